@@ -1,0 +1,77 @@
+cmake_minimum_required(VERSION 3.25)
+project(pgvar VERSION 0.1.0 LANGUAGES CXX)
+
+option(PGVAR_BUILD_TESTS "Build the unit tests" ON)
+option(PGVAR_BUILD_BENCH "Build pgvar_bench" ON)
+option(PGVAR_NATIVE "Optimise for this machine's CPU (-march=native)" ON)
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release)
+endif()
+
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+find_package(box2d REQUIRED)
+find_package(fmt REQUIRED)
+find_package(nlohmann_json 3 REQUIRED)
+find_package(OpenMP REQUIRED)
+find_package(CLI11 REQUIRED)
+find_package(Boost 1.74 REQUIRED)  # header-only: Boost.Random's ziggurat normal
+find_path(RANDOM123_INCLUDE_DIR Random123/philox.h REQUIRED)
+
+# Build facts the report records in its meta section.
+execute_process(COMMAND git rev-parse --short=12 HEAD WORKING_DIRECTORY ${CMAKE_SOURCE_DIR}
+                OUTPUT_VARIABLE PGVAR_GIT_COMMIT OUTPUT_STRIP_TRAILING_WHITESPACE ERROR_QUIET)
+if(NOT PGVAR_GIT_COMMIT)
+  set(PGVAR_GIT_COMMIT "unknown")
+endif()
+string(TOUPPER "${CMAKE_BUILD_TYPE}" _pgvar_bt)
+
+# The core library: everything in src/ and envs/ but the tests and the command-line front end.
+file(GLOB PGVAR_CORE_SOURCES CONFIGURE_DEPENDS src/*.cpp envs/*.cpp)
+list(FILTER PGVAR_CORE_SOURCES EXCLUDE REGEX "_test\\.cpp$|/main\\.cpp$")
+add_library(pgvar_core STATIC ${PGVAR_CORE_SOURCES})
+add_library(pgvar::core ALIAS pgvar_core)
+target_include_directories(pgvar_core PUBLIC src envs ${RANDOM123_INCLUDE_DIR})
+target_link_libraries(pgvar_core PUBLIC Eigen3::Eigen Boost::headers box2d::box2d fmt::fmt
+                      nlohmann_json::nlohmann_json OpenMP::OpenMP_CXX)
+target_compile_options(pgvar_core PUBLIC -Wall -Wextra)
+if(PGVAR_NATIVE)
+  target_compile_options(pgvar_core PUBLIC -march=native)
+endif()
+target_compile_definitions(pgvar_core PRIVATE
+  PGVAR_VERSION="${PROJECT_VERSION}" PGVAR_GIT_COMMIT="${PGVAR_GIT_COMMIT}"
+  PGVAR_COMPILER="${CMAKE_CXX_COMPILER_ID} ${CMAKE_CXX_COMPILER_VERSION}"
+  PGVAR_FLAGS="${CMAKE_CXX_FLAGS} ${CMAKE_CXX_FLAGS_${_pgvar_bt}}$<$<BOOL:${PGVAR_NATIVE}>: -march=native>")
+
+add_executable(pgvar src/main.cpp)
+target_link_libraries(pgvar PRIVATE pgvar::core CLI11::CLI11)
+
+if(PGVAR_BUILD_TESTS)
+  enable_testing()
+  find_package(GTest REQUIRED)
+  include(GoogleTest)
+  # One test binary per *_test.cpp, named after the file.
+  function(pgvar_add_test source)
+    get_filename_component(name ${source} NAME_WE)
+    add_executable(${name} ${source})
+    target_link_libraries(${name} PRIVATE pgvar::core GTest::gtest_main)
+    target_compile_definitions(${name} PRIVATE PGVAR_BINARY="$<TARGET_FILE:pgvar>"
+                               PGVAR_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
+    add_dependencies(${name} pgvar)
+    gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
+  endfunction()
+  file(GLOB PGVAR_TEST_SOURCES CONFIGURE_DEPENDS src/*_test.cpp envs/*_test.cpp)
+  foreach(source ${PGVAR_TEST_SOURCES})
+    pgvar_add_test(${source})
+  endforeach()
+endif()
+
+if(PGVAR_BUILD_BENCH)
+  find_package(benchmark REQUIRED)
+  file(GLOB PGVAR_BENCH_SOURCES CONFIGURE_DEPENDS bench/*.cpp)
+  add_executable(pgvar_bench ${PGVAR_BENCH_SOURCES})
+  target_link_libraries(pgvar_bench PRIVATE pgvar::core benchmark::benchmark)
+endif()

@@ -1,0 +1,60 @@
+// The estimator variants a cell can measure: a baseline, full return or reward-to-go, and a
+// reward offset. README.md ("Baselines") says which are unbiased and why.
+#pragma once
+
+#include <optional>
+#include <string>
+#include <string_view>
+
+namespace pgvar {
+
+enum class BaselineKind {
+  kNone,
+  kConstant,              // a fixed number b
+  kBatchMean,             // mean return of the batch, the episode itself included (biased)
+  kLoo,                   // leave-one-out mean return of the other N-1 episodes
+  kOptimal,               // b* from the environment's exact oracle
+  kOptimalBatch,          // b* estimated from the same batch (biased)
+  kTime,                  // per step: leave-one-out mean reward-to-go at step t
+  kValue,                 // per step: the oracle's exact V_t(s)
+  kFittedValue,           // per step: least-squares V over one-hot (s, t), fitted on its own batch
+  kFittedValueSameBatch,  // the same fit, on the batch being scored (biased)
+};
+
+struct Baseline {
+  BaselineKind kind = BaselineKind::kNone;
+  double value = 0.0;  // only for kConstant
+  bool operator==(const Baseline&) const = default;
+};
+
+// The name used in configs and reports ("loo", "constant", ...).
+std::string_view BaselineName(BaselineKind kind);
+// nullopt for an unknown name.
+std::optional<BaselineKind> ParseBaselineName(std::string_view name);
+// A column heading that tells constants apart: "constant(5)"; otherwise the name.
+std::string BaselineLabel(const Baseline& b);
+// A list of every name, for error messages.
+std::string AllBaselineNames();
+
+// Baselines that need the environment's exact oracle.
+inline bool NeedsOracle(BaselineKind k) {
+  return k == BaselineKind::kOptimal || k == BaselineKind::kValue;
+}
+// Baselines that subtract a different number at each step (and so need the stored steps).
+inline bool IsPerStep(BaselineKind k) {
+  return k == BaselineKind::kTime || k == BaselineKind::kValue ||
+         k == BaselineKind::kFittedValue || k == BaselineKind::kFittedValueSameBatch;
+}
+// The smallest batch for which the baseline is defined (leave-one-out needs another episode).
+inline int MinBatchSize(BaselineKind k) {
+  return (k == BaselineKind::kLoo || k == BaselineKind::kTime) ? 2 : 1;
+}
+
+// One estimator variant of a cell.
+struct Variant {
+  Baseline baseline;
+  bool reward_to_go = false;
+  double offset = 0.0;
+};
+
+}  // namespace pgvar

@@ -1,0 +1,188 @@
+// The command-line front end, through the real binary: bad input gets one clear message that
+// names the JSON path, exit status 2, and no report written or overwritten.
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <string>
+
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+#include <sys/wait.h>
+
+namespace {
+
+namespace fs = std::filesystem;
+
+struct Outcome {
+  int status;
+  std::string out, err;
+};
+
+class Cli : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    dir_ = fs::temp_directory_path() /
+           ("pgvar_cli_" + std::to_string(::getpid()) + "_" +
+            ::testing::UnitTest::GetInstance()->current_test_info()->name());
+    fs::create_directories(dir_);
+  }
+  void TearDown() override { fs::remove_all(dir_); }
+
+  std::string Write(const std::string& name, const std::string& text) {
+    const fs::path p = dir_ / name;
+    std::ofstream(p) << text;
+    return p.string();
+  }
+  static std::string Read(const std::string& path) {
+    std::ifstream in(path);
+    std::stringstream ss;
+    ss << in.rdbuf();
+    return ss.str();
+  }
+  Outcome Run(const std::string& args) {
+    const std::string out = (dir_ / "stdout").string(), err = (dir_ / "stderr").string();
+    const std::string cmd = std::string(PGVAR_BINARY) + " " + args + " >" + out + " 2>" + err;
+    const int raw = std::system(cmd.c_str());
+    return {WIFEXITED(raw) ? WEXITSTATUS(raw) : -1, Read(out), Read(err)};
+  }
+  // Runs a sweep of `config` over an existing report and checks the error and that the report
+  // is untouched.
+  void ExpectRejected(const std::string& config, const std::string& message) {
+    const std::string report = Write("keep.json", "KEEP");
+    const Outcome o = Run("sweep " + Write("bad.json", config) + " --out " + report);
+    EXPECT_EQ(o.status, 2) << o.err;
+    EXPECT_NE(o.err.find(message), std::string::npos) << "stderr was: " << o.err;
+    EXPECT_EQ(std::count(o.err.begin(), o.err.end(), '\n'), 1) << "one message: " << o.err;
+    EXPECT_EQ(Read(report), "KEEP");
+    EXPECT_TRUE(o.out.empty());
+  }
+
+  fs::path dir_;
+};
+
+const char* kGood = R"({"seed": 3, "replicates": 64, "batch_sizes": [1, 4],
+  "reward_offsets": [0, 10], "baselines": ["none", "loo", "optimal", "optimal_batch"],
+  "reward_to_go": [false, true],
+  "envs": [{"name": "bandit", "means": [0, 0.5, 1], "stddev": [1, 2, 0.5]}]})";
+
+TEST_F(Cli, MalformedJson) {
+  ExpectRejected("{\"seed\": 3,\n \"envs\": [}", "malformed JSON: parse error at line 2");
+}
+TEST_F(Cli, UnknownTopLevelKey) { ExpectRejected(R"({"replicate": 5, "envs": []})", "replicate: unknown key"); }
+TEST_F(Cli, UnknownEnvKey) {
+  ExpectRejected(R"({"envs": [{"name": "bandit", "means": [0, 1], "mean": 3}]})", "envs[0].mean: unknown key");
+}
+TEST_F(Cli, UnknownEnvName) {
+  ExpectRejected(R"({"envs": [{"name": "bandits"}]})", "envs[0].name: unknown env \"bandits\"");
+}
+TEST_F(Cli, UnknownBaseline) {
+  ExpectRejected(R"({"baselines": ["none", "lo"], "envs": [{"name": "bandit", "means": [0, 1]}]})",
+                 "baselines[1]: unknown baseline \"lo\"");
+}
+TEST_F(Cli, ConstantBaselineWithoutValue) {
+  ExpectRejected(R"({"baselines": [{"name": "constant"}], "envs": [{"name": "bandit", "means": [0, 1]}]})",
+                 "baselines[0]: the constant baseline needs a value");
+}
+TEST_F(Cli, NonPositiveBatchSize) {
+  ExpectRejected(R"({"batch_sizes": [4, 0], "envs": [{"name": "bandit", "means": [0, 1]}]})",
+                 "batch_sizes[1]: expected an integer in [1, 1000000], got 0");
+}
+TEST_F(Cli, NonPositiveReplicates) {
+  ExpectRejected(R"({"replicates": -5, "envs": [{"name": "bandit", "means": [0, 1]}]})",
+                 "replicates: expected an integer in [2,");
+}
+TEST_F(Cli, NonFiniteNumber) {
+  ExpectRejected(R"({"envs": [{"name": "bandit", "means": [0, 1e999]}]})",
+                 "envs[0].means[1]: expected a finite number");
+}
+TEST_F(Cli, MismatchedLengths) {
+  ExpectRejected(R"({"envs": [{"name": "bandit", "means": [0, 1, 2], "logits": [0, 1]}]})",
+                 "envs[0].logits: expected 3 numbers (one per arm), got 2");
+  ExpectRejected(R"({"envs": [{"name": "bandit", "means": [0, 1, 2], "stddev": [1, 1]}]})",
+                 "envs[0].stddev: expected 3 numbers (one per arm), got 2");
+}
+TEST_F(Cli, WrongType) {
+  ExpectRejected(R"({"envs": [{"name": "bandit", "means": "high"}]})",
+                 "envs[0].means: expected an array of numbers, got a string");
+}
+TEST_F(Cli, UnwritableOut) {
+  const Outcome o = Run("sweep " + Write("good.json", kGood) + " --out " + (dir_ / "no/such/dir/r.json").string());
+  EXPECT_EQ(o.status, 2);
+  EXPECT_NE(o.err.find("cannot write here"), std::string::npos) << o.err;
+}
+TEST_F(Cli, BadFlags) {
+  EXPECT_EQ(Run("sweep --threads 0").status, 2);
+  EXPECT_EQ(Run("frobnicate").status, 2);
+  EXPECT_EQ(Run("sweep " + (dir_ / "missing.json").string()).status, 2);
+}
+TEST_F(Cli, HelpOnEveryCommand) {
+  for (const char* args : {"--help", "sweep --help", "table --help"}) {
+    const Outcome o = Run(args);
+    EXPECT_EQ(o.status, 0) << args;
+    EXPECT_NE(o.out.find("Usage"), std::string::npos) << args;
+  }
+}
+
+nlohmann::json WithoutTimings(nlohmann::json report) {
+  for (auto& c : report["cells"]) c.erase("throughput");
+  return report["cells"];
+}
+
+TEST_F(Cli, MetricsAreBitIdenticalForOneAndTwoThreads) {
+  const std::string config = Write("good.json", kGood);
+  const std::string a = (dir_ / "a.json").string(), b = (dir_ / "b.json").string();
+  ASSERT_EQ(Run("sweep " + config + " --threads 1 --out " + a).status, 0);
+  ASSERT_EQ(Run("sweep " + config + " --threads 2 --out " + b).status, 0);
+  const nlohmann::json ra = nlohmann::json::parse(Read(a)), rb = nlohmann::json::parse(Read(b));
+  EXPECT_EQ(ra["meta"]["threads"], 1);
+  EXPECT_EQ(rb["meta"]["threads"], 2);
+  EXPECT_EQ(WithoutTimings(ra).dump(), WithoutTimings(rb).dump());
+  EXPECT_EQ(ra["cells"].size(), 28u);    // 2 N x 2 offsets x 4 baselines x 2, less loo at N = 1
+  EXPECT_EQ(ra["skipped"].size(), 4u);  // loo at N = 1: 2 offsets x 2 return weightings
+}
+
+TEST_F(Cli, SeedFlagChangesTheNumbers) {
+  const std::string config = Write("good.json", kGood);
+  const std::string a = (dir_ / "a.json").string(), b = (dir_ / "b.json").string();
+  ASSERT_EQ(Run("sweep " + config + " --out " + a).status, 0);
+  ASSERT_EQ(Run("sweep " + config + " --seed 4 --out " + b).status, 0);
+  EXPECT_NE(WithoutTimings(nlohmann::json::parse(Read(a))).dump(),
+            WithoutTimings(nlohmann::json::parse(Read(b))).dump());
+}
+
+TEST_F(Cli, ReportHasTheSchemaAndTheTableReadsIt) {
+  const std::string report = (dir_ / "r.json").string();
+  const Outcome sweep = Run("sweep " + Write("good.json", kGood) + " --out " + report);
+  ASSERT_EQ(sweep.status, 0) << sweep.err;
+  EXPECT_NE(sweep.out.find("| N |"), std::string::npos);  // the table on stdout
+  const nlohmann::json r = nlohmann::json::parse(Read(report));
+  EXPECT_EQ(r["schema"], "pgvar-report/1");
+  for (const char* key : {"version", "git_commit", "compiler", "flags", "cpu", "threads",
+                          "start_time", "seconds", "config"})
+    EXPECT_TRUE(r["meta"].contains(key)) << key;
+  const nlohmann::json& c = r["cells"][0];
+  for (const char* ptr : {"/env", "/label", "/env_params", "/batch_size", "/reward_offset",
+                          "/baseline", "/reward_to_go", "/replicates", "/truth/source",
+                          "/truth/objective", "/truth/gradient", "/mean_gradient", "/bias/vector",
+                          "/bias/norm", "/bias/max_z", "/variance/total", "/variance/ci95",
+                          "/variance/per_component", "/variance/exact_total", "/relative_variance",
+                          "/cosine/mean", "/cosine/wrong_direction_fraction", "/mse",
+                          "/throughput/seconds", "/throughput/episodes_per_second",
+                          "/throughput/steps_per_second"})
+    EXPECT_TRUE(c.contains(nlohmann::json::json_pointer(ptr))) << ptr;
+
+  for (const char* fmt : {"md", "csv", "json"}) {
+    const Outcome t = Run("table " + report + " --format " + fmt + " --metric relative_variance");
+    EXPECT_EQ(t.status, 0) << fmt << t.err;
+    EXPECT_FALSE(t.out.empty());
+  }
+  const Outcome bad = Run("table " + report + " --metric speed");
+  EXPECT_EQ(bad.status, 2);
+  EXPECT_NE(bad.err.find("--metric: unknown metric \"speed\""), std::string::npos) << bad.err;
+  const Outcome notreport = Run("table " + Write("x.json", "{\"a\": 1}"));
+  EXPECT_EQ(notreport.status, 2);
+  EXPECT_NE(notreport.err.find("not a pgvar report"), std::string::npos) << notreport.err;
+}
+
+}  // namespace

@@ -1,0 +1,209 @@
+#include "config.h"
+
+#include <algorithm>
+#include <set>
+
+#include <fmt/format.h>
+
+#include "json_check.h"
+
+namespace pgvar {
+namespace {
+
+Baseline ParseBaseline(const nlohmann::json& j, const std::string& path) {
+  std::string name;
+  if (j.is_string()) {
+    name = j.get<std::string>();
+  } else if (j.is_object()) {
+    CheckObject(j, path, {"name", "value"});
+    if (!j.contains("name")) throw ConfigError(Join(path, "name"), "required");
+    name = String(j["name"], Join(path, "name"));
+  } else {
+    throw ConfigError(path, "expected a baseline name or {\"name\": ..., \"value\": ...}, got " + Describe(j));
+  }
+  const std::optional<BaselineKind> kind = ParseBaselineName(name);
+  if (!kind) throw ConfigError(j.is_object() ? Join(path, "name") : path,
+                               "unknown baseline \"" + name + "\" (known: " + AllBaselineNames() + ")");
+  Baseline b{*kind, 0.0};
+  if (*kind == BaselineKind::kConstant) {
+    if (!j.is_object() || !j.contains("value"))
+      throw ConfigError(path, "the constant baseline needs a value: {\"name\": \"constant\", \"value\": 2.5}");
+    b.value = Number(j["value"], Join(path, "value"));
+  } else if (j.is_object() && j.contains("value")) {
+    throw ConfigError(Join(path, "value"), "only the constant baseline takes a value");
+  }
+  return b;
+}
+
+}  // namespace
+
+namespace {
+
+// Builds the document like nlohmann's own DOM parser, while keeping the JSON path of the value
+// being read, so that an error inside the text (a number too large to be finite, say) can be
+// reported at its path.
+class PathTrackingSax {
+ public:
+  using json = nlohmann::json;
+  explicit PathTrackingSax(json& root) : dom_(root, true) {}
+
+  bool null() { return Counted(), dom_.null(); }
+  bool boolean(bool v) { return Counted(), dom_.boolean(v); }
+  bool number_integer(json::number_integer_t v) { return Counted(), dom_.number_integer(v); }
+  bool number_unsigned(json::number_unsigned_t v) { return Counted(), dom_.number_unsigned(v); }
+  bool number_float(json::number_float_t v, const std::string& s) { return Counted(), dom_.number_float(v, s); }
+  bool string(std::string& v) { return Counted(), dom_.string(v); }
+  bool binary(json::binary_t& v) { return Counted(), dom_.binary(v); }
+  bool start_object(size_t n) {
+    std::string path = Here();
+    Counted();
+    frames_.push_back({std::move(path), false, 0, ""});
+    return dom_.start_object(n);
+  }
+  bool key(std::string& k) {
+    frames_.back().key = k;
+    return dom_.key(k);
+  }
+  bool end_object() {
+    frames_.pop_back();
+    return dom_.end_object();
+  }
+  bool start_array(size_t n) {
+    std::string path = Here();
+    Counted();
+    frames_.push_back({std::move(path), true, 0, ""});
+    return dom_.start_array(n);
+  }
+  bool end_array() {
+    frames_.pop_back();
+    return dom_.end_array();
+  }
+  bool parse_error(size_t, const std::string&, const nlohmann::detail::exception& e) {
+    std::string what = e.what();
+    if (const size_t at = what.find("] "); at != std::string::npos) what = what.substr(at + 2);
+    if (e.id == 406) throw ConfigError(Here(), "expected a finite number (" + what + ")");
+    throw ConfigError("", "malformed JSON: " + what);
+  }
+
+ private:
+  struct Frame {
+    std::string path;
+    bool array;
+    size_t next;  // arrays: index of the next element
+    std::string key;
+  };
+  // The path of the value about to be read.
+  std::string Here() const {
+    if (frames_.empty()) return "";
+    const Frame& f = frames_.back();
+    return f.array ? Index(f.path, f.next) : Join(f.path, f.key);
+  }
+  // A value has been read: an array moves on to its next element.
+  void Counted() {
+    if (!frames_.empty() && frames_.back().array) ++frames_.back().next;
+  }
+
+  nlohmann::detail::json_sax_dom_parser<json> dom_;
+  std::vector<Frame> frames_;
+};
+
+}  // namespace
+
+nlohmann::json ParseJsonText(const std::string& text, const std::string& source) {
+  nlohmann::json root;
+  PathTrackingSax sax(root);
+  try {
+    nlohmann::json::sax_parse(text, &sax);
+  } catch (const ConfigError& e) {
+    const std::string what = e.what();
+    // Paths inside the document stand on their own; other errors are about the file.
+    if (what.rfind("malformed JSON", 0) == 0) throw ConfigError(source, what);
+    throw;
+  }
+  return root;
+}
+
+SweepConfig ParseConfig(const nlohmann::json& j) {
+  CheckObject(j, "", {"seed", "replicates", "batch_sizes", "reward_offsets", "baselines",
+                      "reward_to_go", "envs"});
+  SweepConfig c;
+  c.given = j;
+  if (j.contains("seed")) c.seed = static_cast<uint64_t>(Integer(j["seed"], "seed", 0, INT64_MAX));
+  if (j.contains("replicates"))
+    c.replicates = Integer(j["replicates"], "replicates", 2, 1'000'000'000);
+  if (j.contains("batch_sizes")) {
+    const auto& a = j["batch_sizes"];
+    if (!a.is_array() || a.empty())
+      throw ConfigError("batch_sizes", "expected a non-empty array of positive integers");
+    c.batch_sizes.clear();
+    for (size_t i = 0; i < a.size(); ++i) {
+      const int n = static_cast<int>(Integer(a[i], Index("batch_sizes", i), 1, 1'000'000));
+      if (std::find(c.batch_sizes.begin(), c.batch_sizes.end(), n) != c.batch_sizes.end())
+        throw ConfigError(Index("batch_sizes", i), fmt::format("{} is listed twice", n));
+      c.batch_sizes.push_back(n);
+    }
+  }
+  if (j.contains("reward_offsets")) {
+    c.reward_offsets = NumberArray(j["reward_offsets"], "reward_offsets");
+    if (c.reward_offsets.empty()) throw ConfigError("reward_offsets", "expected at least one offset");
+  }
+  if (j.contains("baselines")) {
+    const auto& a = j["baselines"];
+    if (!a.is_array() || a.empty()) throw ConfigError("baselines", "expected a non-empty array");
+    c.baselines.clear();
+    for (size_t i = 0; i < a.size(); ++i) {
+      const Baseline b = ParseBaseline(a[i], Index("baselines", i));
+      if (std::find(c.baselines.begin(), c.baselines.end(), b) != c.baselines.end())
+        throw ConfigError(Index("baselines", i), BaselineLabel(b) + " is listed twice");
+      c.baselines.push_back(b);
+    }
+  }
+  if (j.contains("reward_to_go")) {
+    const auto& a = j["reward_to_go"];
+    if (!a.is_array() || a.empty()) throw ConfigError("reward_to_go", "expected a non-empty array of booleans");
+    c.reward_to_go.clear();
+    for (size_t i = 0; i < a.size(); ++i) c.reward_to_go.push_back(Boolean(a[i], Index("reward_to_go", i)));
+  }
+  if (!j.contains("envs")) throw ConfigError("envs", "required: a non-empty array of envs");
+  const auto& envs = j["envs"];
+  if (!envs.is_array() || envs.empty()) throw ConfigError("envs", "expected a non-empty array of envs");
+  std::set<std::string> labels;
+  for (size_t i = 0; i < envs.size(); ++i) {
+    const std::string path = Index("envs", i);
+    std::unique_ptr<EnvModel> env = MakeEnv(envs[i], path);
+    if (!labels.insert(env->Label()).second)
+      throw ConfigError(Join(path, "label"), "label \"" + env->Label() + "\" is used by another env");
+    // A baseline the env cannot provide is an error, never a silent fallback.
+    for (size_t b = 0; b < c.baselines.size(); ++b) {
+      const BaselineKind k = c.baselines[b].kind;
+      if (NeedsOracle(k) && env->Oracle() == nullptr)
+        throw ConfigError(Index("baselines", b),
+                          fmt::format("\"{}\" needs an exact oracle, which env \"{}\" ({}) does not have",
+                                      BaselineName(k), env->Label(), path));
+      if ((k == BaselineKind::kFittedValue || k == BaselineKind::kFittedValueSameBatch) &&
+          env->TabularStates() == 0)
+        throw ConfigError(Index("baselines", b),
+                          fmt::format("\"{}\" needs tabular states, which env \"{}\" ({}) does not have",
+                                      BaselineName(k), env->Label(), path));
+    }
+    c.envs.push_back(std::move(env));
+  }
+  return c;
+}
+
+const char* DefaultSweepConfig() {
+  return R"({
+  "seed": 7,
+  "replicates": 4000,
+  "batch_sizes": [1, 2, 4, 8, 16, 32, 64],
+  "reward_offsets": [0, 10, 100],
+  "baselines": ["none", "batch_mean", "loo", "optimal", "optimal_batch", {"name": "constant", "value": 5}],
+  "reward_to_go": [false],
+  "envs": [
+    {"name": "bandit", "label": "bandit10", "means": [0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9],
+     "stddev": 1.0}
+  ]
+})";
+}
+
+}  // namespace pgvar

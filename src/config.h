@@ -1,0 +1,36 @@
+// The sweep config: the grid of cells to measure.
+#pragma once
+
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "baseline.h"
+#include "env_model.h"
+
+namespace pgvar {
+
+struct SweepConfig {
+  uint64_t seed = 7;
+  int64_t replicates = 4000;
+  std::vector<int> batch_sizes = {1, 2, 4, 8, 16, 32, 64};
+  std::vector<double> reward_offsets = {0.0};
+  std::vector<Baseline> baselines = {{BaselineKind::kNone}};
+  std::vector<bool> reward_to_go = {false};
+  std::vector<std::unique_ptr<EnvModel>> envs;
+  nlohmann::json given;  // the config as given, for the report
+};
+
+// Parses and checks a whole config; throws ConfigError naming the JSON path of the first problem.
+SweepConfig ParseConfig(const nlohmann::json& j);
+
+// Parses JSON text; malformed JSON becomes a ConfigError with the line and column.
+nlohmann::json ParseJsonText(const std::string& text, const std::string& source);
+
+// The sweep `pgvar sweep` runs without a config.
+const char* DefaultSweepConfig();
+
+}  // namespace pgvar

@@ -1,0 +1,118 @@
+// A cell group: every variant (baseline x reward-to-go x offset) of one environment at one
+// batch size. The group is the unit of work: its description (env spec, N, replicates, seed,
+// variants) is all it needs, its random streams are keyed by it, and its results do not depend
+// on anything else, so groups can be run anywhere and in any order.
+#pragma once
+
+#include <chrono>
+#include <cstdint>
+#include <functional>
+#include <string>
+#include <vector>
+
+#include <omp.h>
+
+#include <Eigen/Core>
+
+#include "estimator.h"
+#include "rollout.h"
+#include "stats.h"
+
+namespace pgvar {
+
+struct GroupPlan {
+  StreamKey key;
+  int batch_size = 1;
+  int64_t replicates = 1;
+  int threads = 1;
+  std::vector<Variant> variants;
+  std::vector<double> optimal_b;         // per variant: the oracle's b* (kOptimal only)
+  std::vector<Eigen::VectorXd> truths;   // per variant: the gradient to compare against
+  BatchNeeds needs;
+  const ValueTable* value = nullptr;
+  int fit_states = 0;                    // states for the one-hot fitted value
+};
+
+struct VariantResult {
+  GradientAccumulator all;
+  std::vector<double> block_totals;  // tr(Cov) of each block, for the confidence interval
+};
+
+struct GroupResult {
+  std::vector<VariantResult> variants;
+  double seconds = 0.0;      // wall time of the rollouts and scoring
+  double episodes = 0.0;     // scored episodes (independent fit batches not counted)
+  double steps = 0.0;        // env steps of the scored episodes
+};
+
+// The sums a batch must gather for these variants.
+BatchNeeds NeedsOf(const std::vector<Variant>& variants);
+
+// Runs a plan with environments made by `make_env` (one per thread, all built before the
+// parallel region). Blocks of replicates are fixed by the replicate count and merged in block
+// order, so the result is bit-identical for any thread count.
+template <Environment E, class P>
+GroupResult RunGroup(const GroupPlan& plan, const P& policy, const std::function<E()>& make_env) {
+  using Obs = typename E::Observation;
+  using Action = typename E::Action;
+  const int dim = policy.NumParams();
+  const int nv = static_cast<int>(plan.variants.size());
+  const int blocks = BlockCount(plan.replicates);
+  const int threads = std::max(1, plan.threads);
+  std::vector<E> envs;
+  envs.reserve(threads);
+  for (int t = 0; t < threads; ++t) envs.push_back(make_env());
+
+  // acc[b * nv + v]: variant v in block b.
+  std::vector<GradientAccumulator> acc;
+  acc.reserve(static_cast<size_t>(blocks) * nv);
+  for (int b = 0; b < blocks; ++b)
+    for (int v = 0; v < nv; ++v) acc.emplace_back(dim, plan.truths[v]);
+  std::vector<double> block_steps(blocks, 0.0);
+  const BatchRollout<E, P> rollout(policy, plan.needs, plan.value, plan.fit_states);
+
+  const auto start = std::chrono::steady_clock::now();
+#pragma omp parallel num_threads(threads)
+  {
+    E& env = envs[omp_get_thread_num()];
+    RolloutScratch<Obs, Action> scratch;
+    BatchSums sums;
+    Eigen::VectorXd g(dim);
+    // A block is accumulated in thread-local storage and copied out when done, so that threads
+    // never write next to each other's accumulators.
+    std::vector<GradientAccumulator> local;
+    for (int v = 0; v < nv; ++v) local.emplace_back(dim, plan.truths[v]);
+#pragma omp for schedule(dynamic, 1)
+    for (int b = 0; b < blocks; ++b) {
+      for (GradientAccumulator& a : local) a.Clear();
+      double steps = 0.0;
+      for (int64_t r = BlockBegin(plan.replicates, blocks, b);
+           r < BlockBegin(plan.replicates, blocks, b + 1); ++r) {
+        rollout.Run(env, plan.key, static_cast<uint64_t>(r), plan.batch_size, scratch, sums);
+        steps += sums.steps;
+        for (int v = 0; v < nv; ++v) {
+          Estimate(sums, plan.variants[v], plan.optimal_b[v], g);
+          local[v].Add(g);
+        }
+      }
+      block_steps[b] = steps;
+      for (int v = 0; v < nv; ++v) acc[static_cast<size_t>(b) * nv + v] = local[v];
+    }
+  }
+  GroupResult out;
+  out.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  out.episodes = static_cast<double>(plan.replicates) * plan.batch_size;
+  for (double s : block_steps) out.steps += s;
+  for (int v = 0; v < nv; ++v) {
+    VariantResult vr{GradientAccumulator(dim, plan.truths[v]), {}};
+    for (int b = 0; b < blocks; ++b) {
+      const GradientAccumulator& a = acc[static_cast<size_t>(b) * nv + v];
+      vr.all.Merge(a);
+      if (a.Count() >= 2) vr.block_totals.push_back(a.TotalVariance());
+    }
+    out.variants.push_back(std::move(vr));
+  }
+  return out;
+}
+
+}  // namespace pgvar

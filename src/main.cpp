@@ -1,0 +1,111 @@
+// pgvar: sweep policy-gradient estimators over batch size, reward offset, baseline and
+// reward-to-go, and report their bias and variance against the true gradient.
+#include <chrono>
+#include <cstdio>
+#include <fstream>
+#include <iostream>
+#include <sstream>
+
+#include <unistd.h>
+
+#include <CLI/CLI.hpp>
+#include <fmt/format.h>
+#include <omp.h>
+
+#include "config.h"
+#include "json_check.h"
+#include "report_io.h"
+#include "sweep.h"
+#include "table.h"
+
+namespace {
+
+constexpr int kBadInput = 2;
+
+std::string ReadText(const std::string& path) {
+  std::ifstream in(path);
+  if (!in) throw pgvar::ConfigError(path, "cannot read the file");
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+
+int Sweep(const std::string& config_path, std::string out, int threads,
+          std::optional<int64_t> seed) {
+  const bool embedded = config_path.empty();
+  const std::string source = embedded ? "(default sweep)" : config_path;
+  const nlohmann::json j =
+      pgvar::ParseJsonText(embedded ? pgvar::DefaultSweepConfig() : ReadText(config_path), source);
+  pgvar::SweepConfig config = pgvar::ParseConfig(j);
+  if (seed) config.seed = static_cast<uint64_t>(*seed);
+  pgvar::CheckWritable(out);  // before any work: an unwritable --out costs nothing
+
+  pgvar::SweepOptions options;
+  options.threads = threads;
+  if (::isatty(STDERR_FILENO)) {
+    const auto start = std::chrono::steady_clock::now();
+    options.progress = [start](size_t done, size_t total) {
+      const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+      const double eta = done ? s * (total - done) / done : 0.0;
+      fmt::print(stderr, "\r  cells {}/{} · {:.1f} s · ETA {:.0f} s   ", done, total, s, eta);
+      if (done == total) fmt::print(stderr, "\n");
+    };
+  }
+  const nlohmann::json report = pgvar::RunSweep(config, options);
+  pgvar::WriteFileAtomically(out, report.dump(1) + "\n");
+  fmt::print("{}", pgvar::RenderTable(report, {}));
+  fmt::print(stderr, "wrote {} ({} cells, {} skipped, {:.1f} s)\n", out, report["cells"].size(),
+             report["skipped"].size(), report["meta"]["seconds"].get<double>());
+  return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"pgvar: bias and variance of policy-gradient estimators, against the true gradient"};
+  app.require_subcommand(1);
+
+  auto* sweep = app.add_subcommand("sweep", "Run a sweep and write its JSON report");
+  std::string config_path, out = "pgvar-report.json";
+  int threads = omp_get_max_threads();
+  std::optional<int64_t> seed;
+  sweep->add_option("CONFIG", config_path, "Sweep config (JSON); without it, the embedded default sweep")
+      ->check(CLI::ExistingFile);
+  sweep->add_option("--out", out, "Report file, written atomically")->capture_default_str();
+  sweep->add_option("--threads", threads, "OpenMP threads (results do not depend on it)")
+      ->check(CLI::Range(1, 1024))
+      ->capture_default_str();
+  sweep->add_option("--seed", seed, "Override the config's seed")->check(CLI::NonNegativeNumber);
+
+  auto* table = app.add_subcommand("table", "Print variance-versus-batch-size tables of a report");
+  std::string report_path;
+  pgvar::TableOptions topt;
+  double offset = 0;
+  std::string env;
+  table->add_option("REPORT", report_path, "Report file written by `pgvar sweep`")->required();
+  table->add_option("--metric", topt.metric, std::string("One of: ") + pgvar::TableMetrics())
+      ->capture_default_str();
+  table->add_option("--format", topt.format, "md, csv or json")->capture_default_str();
+  auto* env_opt = table->add_option("--env", env, "Only the env with this label");
+  auto* offset_opt = table->add_option("--offset", offset, "Only this reward offset");
+
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    const int code = app.exit(e);
+    return code == 0 ? 0 : kBadInput;
+  }
+  try {
+    if (*sweep) return Sweep(config_path, out, threads, seed);
+    if (*env_opt) topt.env = env;
+    if (*offset_opt) topt.offset = offset;
+    fmt::print("{}", pgvar::RenderTable(pgvar::ReadReport(report_path), topt));
+    return 0;
+  } catch (const pgvar::ConfigError& e) {
+    fmt::print(stderr, "pgvar: error: {}\n", e.what());
+    return kBadInput;
+  } catch (const std::exception& e) {
+    fmt::print(stderr, "pgvar: error: {}\n", e.what());
+    return kBadInput;
+  }
+}

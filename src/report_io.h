@@ -1,0 +1,21 @@
+// Reading and writing report files.
+#pragma once
+
+#include <string>
+
+#include <nlohmann/json.hpp>
+
+namespace pgvar {
+
+// Fails early, before any work, if `path` cannot be written: creates and removes a temporary
+// file beside it. Throws std::runtime_error with the reason.
+void CheckWritable(const std::string& path);
+
+// Writes `text` to `path` atomically: a temporary file in the same directory, flushed, then
+// renamed over the target. On any failure the target is left as it was. Throws on failure.
+void WriteFileAtomically(const std::string& path, const std::string& text);
+
+// Reads a report; throws ConfigError (with the file as the path) if it is not one.
+nlohmann::json ReadReport(const std::string& path);
+
+}  // namespace pgvar

@@ -1,0 +1,341 @@
+// The rollout-and-score core: one batch of N episodes, reduced to the sums from which every
+// estimator variant of a cell is computed (src/estimator.h). All variants share the same
+// trajectories (common random numbers), so comparing them is a paired comparison.
+//
+// Notation (src/oracle.h): s_t the score, R the return, Rb_t = sum_{k<t} gamma^k r_k the return
+// gathered before step t, D = sum_{k<T} gamma^k and Db_t = sum_{k<t} gamma^k the same for a
+// reward of 1 per step (which is how an offset c enters: r_k -> r_k + c). Per episode i,
+//   S_i = sum_t s_t,  X_i = sum_t s_t Rb_t,  Y_i = sum_t s_t Db_t,
+// and the reward-to-go estimator is sum_t s_t w_t = S_i (R_i + c D_i) - X_i - c Y_i,
+// so one forward pass, with no look-ahead, serves every offset and both return weightings.
+#pragma once
+
+#include <algorithm>
+#include <cmath>
+#include <type_traits>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "concepts.h"
+#include "rng.h"
+
+namespace pgvar {
+
+// What a batch must gather beyond the basic sums.
+struct BatchNeeds {
+  bool norms = false;            // per-episode |S|^2 products (optimal_batch)
+  bool time = false;             // the time baseline
+  bool value = false;            // the oracle value baseline
+  bool fitted = false;           // fitted_value: a fit on an independent batch
+  bool fitted_same = false;      // fitted_value_same_batch
+  bool Steps() const { return time || value || fitted || fitted_same; }
+};
+
+// gamma^t V_t(s) at offset 0 (v0) and its offset coefficient (v1), indexed t * states + s.
+struct ValueTable {
+  int states = 0;
+  std::vector<double> v0, v1;
+};
+
+// Sums over the N episodes of one batch. Vectors have the policy's NumParams() entries.
+struct BatchSums {
+  int episodes = 0;
+  double steps = 0;
+  Eigen::VectorXd a1, a_r, a_d;      // sum_i S_i, sum_i R_i S_i, sum_i D_i S_i
+  Eigen::VectorXd x, y;              // sum_i X_i, sum_i Y_i
+  double sum_r = 0, sum_d = 0;       // sum_i R_i, sum_i D_i
+  double nn = 0, nn_r = 0, nn_d = 0; // sum_i |S_i|^2 {1, R_i, D_i}
+  double sx = 0, sy = 0;             // sum_i S_i.X_i, sum_i S_i.Y_i
+  // Per-step baselines: sum_{i,t} s_t beta_t, at offset 0 (first) and the offset coefficient.
+  Eigen::VectorXd time0, time1;      // beta_t = M_t, the batch total of reward-to-go at step t
+  Eigen::VectorXd value0, value1;    // beta_t = gamma^t V_t(s_t)
+  Eigen::VectorXd fit0, fit1;        // beta_t = fitted value, independent batch
+  Eigen::VectorXd fitsb0, fitsb1;    // beta_t = fitted value, same batch
+
+  void Resize(int params) {
+    for (Eigen::VectorXd* v : {&a1, &a_r, &a_d, &x, &y, &time0, &time1, &value0, &value1, &fit0,
+                               &fit1, &fitsb0, &fitsb1})
+      v->setZero(params);
+    episodes = 0;
+    steps = sum_r = sum_d = nn = nn_r = nn_d = sx = sy = 0;
+  }
+};
+
+namespace detail {
+
+template <class Obs, class Action>
+struct StepRecord {
+  Obs obs;
+  Action action;
+  int t;
+  double rb, db;  // Rb_t, Db_t
+};
+
+struct EpisodeRecord {
+  int begin, end;  // its steps in the step buffer
+  double r, d;     // R_i, D_i
+};
+
+// Least squares over one-hot (state, t) features: the fit is the mean target of each visited
+// (state, t) cell, and 0 (the minimum-norm solution) for cells never visited.
+struct OneHotFit {
+  std::vector<double> sum0, sum1, count;
+  void Clear(int cells) {
+    sum0.assign(cells, 0.0);
+    sum1.assign(cells, 0.0);
+    count.assign(cells, 0.0);
+  }
+  void Add(int cell, double y0, double y1) {
+    sum0[cell] += y0;
+    sum1[cell] += y1;
+    count[cell] += 1.0;
+  }
+  double Fit0(int cell) const { return count[cell] > 0 ? sum0[cell] / count[cell] : 0.0; }
+  double Fit1(int cell) const { return count[cell] > 0 ? sum1[cell] / count[cell] : 0.0; }
+};
+
+}  // namespace detail
+
+// Reusable buffers of one thread; nothing in the hot loop allocates once they have grown.
+template <class Obs, class Action>
+struct RolloutScratch {
+  Eigen::VectorXd s, xi, yi;                    // per-episode S_i, X_i, Y_i (dense policies)
+  Eigen::VectorXd w1, wr, wd, wx, wy;           // per-index weight tables (tabular policies)
+  Eigen::VectorXd c0, c1;                       // per-step channels
+  std::vector<int> visits;                      // indices visited this episode (tabular)
+  std::vector<detail::StepRecord<Obs, Action>> steps;
+  std::vector<detail::EpisodeRecord> episodes;
+  std::vector<double> m0, m1;                   // time baseline: sum_j w_t^j and its offset part
+  detail::OneHotFit fit;
+  struct FitVisit { int cell; double rb, db; };
+  std::vector<FitVisit> fit_visits;
+};
+
+// Runs one batch of `n` episodes and fills `out`. Each episode i draws from its own stream
+// (key, purpose, replicate, i). `value` is needed when needs.value; fitted baselines need an
+// integer (tabular) observation.
+template <Environment E, class P>
+  requires Policy<P, typename E::Observation, typename E::Action>
+class BatchRollout {
+ public:
+  using Obs = typename E::Observation;
+  using Action = typename E::Action;
+  static constexpr bool kTabular = TabularScore<P, Obs, Action>;
+
+  BatchRollout(const P& policy, BatchNeeds needs, const ValueTable* value, int fit_states)
+      : policy_(policy), needs_(needs), value_(value), fit_states_(fit_states) {}
+
+  void Run(E& env, StreamKey key, uint64_t replicate, int n, RolloutScratch<Obs, Action>& sc,
+           BatchSums& out) const {
+    const int p = policy_.NumParams();
+    out.Resize(p);
+    Prepare(sc, p);
+    sc.steps.clear();
+    sc.episodes.clear();
+    const double gamma = env.Discount();
+    const int horizon = env.MaxSteps();
+    for (int i = 0; i < n; ++i) {
+      Stream rng(key, Purpose::kBatch, replicate, static_cast<uint64_t>(i));
+      RunEpisode(env, rng, gamma, horizon, sc, out);
+    }
+    out.episodes = n;
+    if constexpr (kTabular) {
+      policy_.ScatterToGradient(sc.w1, out.a1);
+      policy_.ScatterToGradient(sc.wr, out.a_r);
+      policy_.ScatterToGradient(sc.wd, out.a_d);
+      policy_.ScatterToGradient(sc.wx, out.x);
+      policy_.ScatterToGradient(sc.wy, out.y);
+    }
+    if (needs_.Steps()) PerStepChannels(env, key, replicate, n, sc, out);
+  }
+
+ private:
+  void Prepare(RolloutScratch<Obs, Action>& sc, int p) const {
+    if constexpr (kTabular) {
+      for (Eigen::VectorXd* v : {&sc.w1, &sc.wr, &sc.wd, &sc.wx, &sc.wy}) v->setZero(p);
+    }
+    sc.s.setZero(p);
+    sc.xi.setZero(p);
+    sc.yi.setZero(p);
+  }
+
+  void RunEpisode(E& env, Stream& rng, double gamma, int horizon, RolloutScratch<Obs, Action>& sc,
+                  BatchSums& out) const {
+    Obs obs = env.Reset(rng);
+    double rb = 0.0, db = 0.0, disc = 1.0;
+    const int begin = static_cast<int>(sc.steps.size());
+    const bool dense_episode = !kTabular || needs_.norms;
+    int t = 0;
+    while (t < horizon) {
+      const Action a = policy_.Sample(obs, rng);
+      if constexpr (kTabular) {
+        const int idx = policy_.Index(obs, a);
+        sc.visits.push_back(idx);
+        if (t > 0) {  // Rb_0 = Db_0 = 0
+          sc.wx[idx] += rb;
+          sc.wy[idx] += db;
+        }
+      }
+      if (dense_episode) {
+        policy_.AddScore(obs, a, 1.0, sc.s);
+        if (t > 0) {  // Rb_0 = Db_0 = 0
+          policy_.AddScore(obs, a, rb, sc.xi);
+          policy_.AddScore(obs, a, db, sc.yi);
+        }
+      }
+      if (needs_.Steps()) sc.steps.push_back({obs, a, t, rb, db});
+      const StepResult<Obs> step = env.Step(a, rng);
+      rb += disc * step.reward;
+      db += disc;
+      disc *= gamma;
+      obs = step.obs;
+      ++t;
+      if (step.terminal) break;
+    }
+    out.steps += t;
+    out.sum_r += rb;
+    out.sum_d += db;
+    if constexpr (kTabular) {
+      for (int idx : sc.visits) {
+        sc.w1[idx] += 1.0;
+        sc.wr[idx] += rb;
+        sc.wd[idx] += db;
+      }
+      sc.visits.clear();
+    } else {
+      out.a1 += sc.s;
+      out.a_r += rb * sc.s;
+      out.a_d += db * sc.s;
+      out.x += sc.xi;
+      out.y += sc.yi;
+    }
+    if (dense_episode) {
+      if (needs_.norms) {
+        const double nn = sc.s.squaredNorm();
+        out.nn += nn;
+        out.nn_r += nn * rb;
+        out.nn_d += nn * db;
+        out.sx += sc.s.dot(sc.xi);
+        out.sy += sc.s.dot(sc.yi);
+      }
+      sc.s.setZero();
+      sc.xi.setZero();
+      sc.yi.setZero();
+    }
+    if (needs_.Steps())
+      sc.episodes.push_back({begin, static_cast<int>(sc.steps.size()), rb, db});
+  }
+
+  // sum_{i,t} s_t beta_t for one per-step channel, beta given by beta(step) -> {b0, b1}.
+  template <class Beta>
+  void Channel(RolloutScratch<Obs, Action>& sc, Eigen::VectorXd& out0, Eigen::VectorXd& out1,
+               Beta beta) const {
+    if constexpr (kTabular) {
+      sc.c0.setZero(out0.size());
+      sc.c1.setZero(out0.size());
+      for (const auto& st : sc.steps) {
+        const auto [b0, b1] = beta(st);
+        const int idx = policy_.Index(st.obs, st.action);
+        sc.c0[idx] += b0;
+        sc.c1[idx] += b1;
+      }
+      policy_.ScatterToGradient(sc.c0, out0);
+      policy_.ScatterToGradient(sc.c1, out1);
+    } else {
+      for (const auto& st : sc.steps) {
+        const auto [b0, b1] = beta(st);
+        policy_.AddScore(st.obs, st.action, b0, out0);
+        policy_.AddScore(st.obs, st.action, b1, out1);
+      }
+    }
+  }
+
+  void PerStepChannels(E& env, StreamKey key, uint64_t replicate, int n,
+                       RolloutScratch<Obs, Action>& sc, BatchSums& out) const {
+    // Each step's reward-to-go w_t = R - Rb_t, and its offset part D - Db_t.
+    std::vector<detail::StepRecord<Obs, Action>>& steps = sc.steps;
+    auto for_each_step = [&](auto&& f) {
+      for (const auto& ep : sc.episodes)
+        for (int k = ep.begin; k < ep.end; ++k) f(ep, steps[k]);
+    };
+    if (needs_.time) {
+      const int horizon = env.MaxSteps();
+      sc.m0.assign(horizon, 0.0);
+      sc.m1.assign(horizon, 0.0);
+      for_each_step([&](const detail::EpisodeRecord& ep, const auto& st) {
+        sc.m0[st.t] += ep.r - st.rb;
+        sc.m1[st.t] += ep.d - st.db;
+      });
+      Channel(sc, out.time0, out.time1, [&](const auto& st) {
+        return std::pair{sc.m0[st.t], sc.m1[st.t]};
+      });
+    }
+    if constexpr (std::is_same_v<Obs, int>) {
+      if (needs_.value) {
+        const ValueTable& v = *value_;
+        Channel(sc, out.value0, out.value1, [&](const auto& st) {
+          const int cell = st.t * v.states + st.obs;
+          return std::pair{v.v0[cell], v.v1[cell]};
+        });
+      }
+      if (needs_.fitted_same) {
+        FitOn(sc, env.MaxSteps());
+        Channel(sc, out.fitsb0, out.fitsb1, [&](const auto& st) {
+          const int cell = st.t * fit_states_ + st.obs;
+          return std::pair{sc.fit.Fit0(cell), sc.fit.Fit1(cell)};
+        });
+      }
+      if (needs_.fitted) {
+        FitOnIndependentBatch(env, key, replicate, n, sc);
+        Channel(sc, out.fit0, out.fit1, [&](const auto& st) {
+          const int cell = st.t * fit_states_ + st.obs;
+          return std::pair{sc.fit.Fit0(cell), sc.fit.Fit1(cell)};
+        });
+      }
+    }
+  }
+
+  // Fits the one-hot value on the steps in the buffer: targets w_t and D - Db_t.
+  void FitOn(RolloutScratch<Obs, Action>& sc, int horizon) const {
+    sc.fit.Clear(fit_states_ * horizon);
+    for (const auto& ep : sc.episodes)
+      for (int k = ep.begin; k < ep.end; ++k) {
+        const auto& st = sc.steps[k];
+        sc.fit.Add(st.t * fit_states_ + st.obs, ep.r - st.rb, ep.d - st.db);
+      }
+  }
+
+  // Rolls out n more episodes from the kFitBatch streams (no scores) and fits on them.
+  void FitOnIndependentBatch(E& env, StreamKey key, uint64_t replicate, int n,
+                             RolloutScratch<Obs, Action>& sc) const {
+    const int horizon = env.MaxSteps();
+    sc.fit.Clear(fit_states_ * horizon);
+    const double gamma = env.Discount();
+    auto& visits = sc.fit_visits;
+    for (int i = 0; i < n; ++i) {
+      Stream rng(key, Purpose::kFitBatch, replicate, static_cast<uint64_t>(i));
+      Obs obs = env.Reset(rng);
+      double rb = 0.0, db = 0.0, disc = 1.0;
+      visits.clear();
+      for (int t = 0; t < horizon; ++t) {
+        const Action a = policy_.Sample(obs, rng);
+        visits.push_back({t * fit_states_ + obs, rb, db});
+        const StepResult<Obs> step = env.Step(a, rng);
+        rb += disc * step.reward;
+        db += disc;
+        disc *= gamma;
+        obs = step.obs;
+        if (step.terminal) break;
+      }
+      for (const auto& v : visits) sc.fit.Add(v.cell, rb - v.rb, db - v.db);
+    }
+  }
+
+  const P& policy_;
+  BatchNeeds needs_;
+  const ValueTable* value_;
+  int fit_states_;
+};
+
+}  // namespace pgvar

@@ -1,0 +1,68 @@
+// Streaming statistics of replicate gradient estimates.
+#pragma once
+
+#include <cstdint>
+#include <optional>
+#include <vector>
+
+#include <Eigen/Core>
+
+namespace pgvar {
+
+// Mean and full covariance of a stream of vectors (Welford's update; Chan et al.'s merge),
+// plus the per-replicate comparisons with a known true gradient that a cell reports.
+// Merging is exact in the sense of the formulas, but floating point: merge in a fixed order
+// to get bit-identical results.
+class GradientAccumulator {
+ public:
+  // `truth` is the gradient that cosines and squared errors are taken against.
+  GradientAccumulator(int dim, Eigen::VectorXd truth);
+
+  void Clear();
+  void Add(const Eigen::VectorXd& g);
+  void Merge(const GradientAccumulator& other);
+
+  int64_t Count() const { return n_; }
+  const Eigen::VectorXd& Mean() const { return mean_; }
+  // The unbiased sample covariance. REQUIRES: Count() >= 2.
+  Eigen::MatrixXd Covariance() const { return m2_ / static_cast<double>(n_ - 1); }
+  double TotalVariance() const { return m2_.trace() / static_cast<double>(n_ - 1); }
+  // Mean cosine between an estimate and the truth (estimates of norm 0 count as cosine 0).
+  double MeanCosine() const { return n_ ? cos_sum_ / n_ : 0.0; }
+  // Fraction of estimates with a negative cosine to the truth: pointing the wrong way.
+  double WrongDirectionFraction() const { return n_ ? static_cast<double>(wrong_) / n_ : 0.0; }
+  // Mean squared error E |g - truth|^2.
+  double MeanSquaredError() const { return n_ ? sq_err_sum_ / n_ : 0.0; }
+
+ private:
+  int64_t n_ = 0;
+  Eigen::VectorXd truth_;
+  double truth_norm_;
+  Eigen::VectorXd mean_;
+  Eigen::MatrixXd m2_;  // sum of (g - mean)(g - mean)^T
+  Eigen::VectorXd delta_, delta2_;  // scratch for Add()
+  double cos_sum_ = 0.0;
+  int64_t wrong_ = 0;
+  double sq_err_sum_ = 0.0;
+};
+
+// The 97.5% quantile of Student's t with `dof` degrees of freedom, by bisection on its exact
+// distribution function.
+double StudentT975(int dof);
+
+// A 95% confidence interval for the total variance tr(Cov), by batch means: the replicates are
+// split into B fixed blocks, tr(Cov) is estimated in each, and the spread of those B estimates
+// gives the standard error of the whole-sample estimate, SE = sd(T_b) / sqrt(B), with a
+// Student-t quantile on B - 1 degrees of freedom. nullopt with fewer than 2 usable blocks.
+struct Interval {
+  double lo, hi;
+  double se;  // the standard error the interval was built from
+};
+std::optional<Interval> TotalVarianceCI(double total, const std::vector<double>& block_totals);
+
+// How R replicates are split into blocks: fixed by R alone, never by the thread count.
+int BlockCount(int64_t replicates);
+// Replicates [BlockBegin(b), BlockBegin(b + 1)) form block b.
+int64_t BlockBegin(int64_t replicates, int blocks, int b);
+
+}  // namespace pgvar

@@ -1,0 +1,229 @@
+#include "sweep.h"
+
+#include <chrono>
+#include <cmath>
+#include <ctime>
+#include <fstream>
+#include <map>
+
+#include <fmt/format.h>
+
+namespace pgvar {
+namespace {
+
+std::optional<ExactBaseline> ExactKind(BaselineKind k) {
+  switch (k) {
+    case BaselineKind::kNone: return ExactBaseline::kNone;
+    case BaselineKind::kConstant: return ExactBaseline::kConstant;
+    case BaselineKind::kValue: return ExactBaseline::kValue;
+    case BaselineKind::kOptimal: return ExactBaseline::kOptimal;
+    default: return std::nullopt;
+  }
+}
+
+// gamma^t V_t(s) and its offset coefficient, for the value baseline.
+ValueTable MakeValueTable(const EnvModel& env) {
+  ValueTable v;
+  v.states = env.TabularStates();
+  const ExactOracle& o = *env.Oracle();
+  double disc = 1.0;
+  for (int t = 0; t < env.Horizon(); ++t, disc *= env.Discount())
+    for (int s = 0; s < v.states; ++s) {
+      const double v0 = o.StateValue(t, s, 0.0);
+      v.v0.push_back(disc * v0);
+      v.v1.push_back(disc * (o.StateValue(t, s, 1.0) - v0));
+    }
+  return v;
+}
+
+std::string CpuModel() {
+  std::ifstream in("/proc/cpuinfo");
+  std::string line;
+  while (std::getline(in, line))
+    if (line.rfind("model name", 0) == 0) return line.substr(line.find(':') + 2);
+  return "unknown";
+}
+
+std::string NowIso() {
+  const std::time_t t = std::time(nullptr);
+  char buf[32];
+  std::strftime(buf, sizeof buf, "%Y-%m-%dT%H:%M:%SZ", std::gmtime(&t));
+  return buf;
+}
+
+nlohmann::json Vec(const Eigen::VectorXd& v) { return std::vector<double>(v.data(), v.data() + v.size()); }
+
+// JSON has no NaN or infinity; a metric that is undefined is written as null.
+nlohmann::json Num(double x) { return std::isfinite(x) ? nlohmann::json(x) : nlohmann::json(); }
+
+}  // namespace
+
+Eigen::VectorXd CellMeasurement::BiasStderr() const {
+  Eigen::VectorXd var = stats.Covariance().diagonal() / static_cast<double>(stats.Count());
+  if (truth.gradient_stderr) var += truth.gradient_stderr->cwiseAbs2();
+  return var.cwiseSqrt();
+}
+
+double CellMeasurement::MaxZ() const {
+  const Eigen::VectorXd bias = Bias(), se = BiasStderr();
+  double z = 0.0;
+  for (int k = 0; k < bias.size(); ++k) {
+    if (se[k] > 0) z = std::max(z, std::abs(bias[k]) / se[k]);
+    else if (bias[k] != 0) z = std::numeric_limits<double>::infinity();
+  }
+  return z;
+}
+
+std::vector<CellMeasurement> MeasureGroup(const EnvModel& env, int n, int64_t replicates,
+                                          uint64_t seed, int threads,
+                                          const std::vector<Variant>& variants) {
+  const ExactOracle* oracle = env.Oracle();
+  GroupPlan plan;
+  // The trajectories depend on the env spec and the batch size, and on nothing else.
+  plan.key = {seed, Hash64(fmt::format("{}|{}|N={}", env.Name(), env.Params().dump(), n))};
+  plan.batch_size = n;
+  plan.replicates = replicates;
+  plan.threads = threads;
+  plan.variants = variants;
+  plan.needs = NeedsOf(variants);
+  plan.fit_states = env.TabularStates();
+  std::map<double, Truth> truths;
+  for (const Variant& v : variants) {
+    if (!truths.count(v.offset)) truths[v.offset] = env.TruthAt(v.offset);
+    plan.truths.push_back(truths[v.offset].gradient);
+    plan.optimal_b.push_back(v.baseline.kind == BaselineKind::kOptimal
+                                 ? oracle->OptimalBaseline(v.reward_to_go, v.offset)
+                                 : 0.0);
+  }
+  ValueTable value;
+  if (plan.needs.value) {
+    value = MakeValueTable(env);
+    plan.value = &value;
+  }
+  GroupResult run = env.Run(plan);
+
+  std::vector<CellMeasurement> out;
+  for (size_t i = 0; i < variants.size(); ++i) {
+    const Variant& v = variants[i];
+    CellMeasurement m;
+    m.variant = v;
+    m.batch_size = n;
+    m.replicates = replicates;
+    m.truth = truths[v.offset];
+    m.stats = run.variants[i].all;
+    m.ci95 = TotalVarianceCI(m.stats.TotalVariance(), run.variants[i].block_totals);
+    const std::optional<ExactBaseline> ek = ExactKind(v.baseline.kind);
+    if (!oracle) {
+      m.exact_note = "this env has no exact oracle";
+    } else if (!ek) {
+      m.exact_note = fmt::format("no closed form is implemented for the {} baseline",
+                                 BaselineName(v.baseline.kind));
+    } else {
+      const EpisodeEstimator e{v.reward_to_go, *ek, v.baseline.value, v.offset};
+      std::string why;
+      const std::optional<Eigen::MatrixXd> cov = oracle->EpisodeCovariance(e, &why);
+      if (cov) m.exact_total = cov->trace() / n;  // episodes are independent: Cov_N = Cov_1 / N
+      else m.exact_note = why;
+    }
+    m.seconds = run.seconds;
+    m.episodes = run.episodes;
+    m.steps = run.steps;
+    m.shared_by = static_cast<int>(variants.size());
+    out.push_back(std::move(m));
+  }
+  return out;
+}
+
+nlohmann::json CellJson(const EnvModel& env, const CellMeasurement& m) {
+  nlohmann::json c;
+  c["env"] = env.Name();
+  c["label"] = env.Label();
+  c["env_params"] = env.Params();
+  c["batch_size"] = m.batch_size;
+  c["reward_offset"] = m.variant.offset;
+  c["baseline"] = BaselineName(m.variant.baseline.kind);
+  if (m.variant.baseline.kind == BaselineKind::kConstant) c["baseline_value"] = m.variant.baseline.value;
+  c["reward_to_go"] = m.variant.reward_to_go;
+  c["replicates"] = m.replicates;
+  nlohmann::json truth = {{"source", m.truth.source}, {"objective", m.truth.objective},
+                          {"gradient", Vec(m.truth.gradient)}};
+  if (m.truth.objective_stderr) truth["objective_stderr"] = *m.truth.objective_stderr;
+  if (m.truth.gradient_stderr) truth["stderr"] = Vec(*m.truth.gradient_stderr);
+  c["truth"] = truth;
+  c["mean_gradient"] = Vec(m.stats.Mean());
+  const Eigen::VectorXd bias = m.Bias();
+  c["bias"] = {{"vector", Vec(bias)}, {"norm", bias.norm()}, {"max_z", Num(m.MaxZ())},
+               {"stderr", Vec(m.BiasStderr())}};
+  const Eigen::MatrixXd cov = m.stats.Covariance();
+  const double total = cov.trace();
+  nlohmann::json var = {{"total", total}, {"per_component", Vec(cov.diagonal())}};
+  var["ci95"] = m.ci95 ? nlohmann::json({m.ci95->lo, m.ci95->hi}) : nlohmann::json();
+  var["stderr"] = m.ci95 ? nlohmann::json(m.ci95->se) : nlohmann::json();
+  var["ci_method"] = "batch means over fixed blocks of replicates, Student t";
+  var["exact_total"] = m.exact_total ? nlohmann::json(*m.exact_total) : nlohmann::json();
+  if (!m.exact_total) var["exact_note"] = m.exact_note;
+  c["variance"] = var;
+  const double g2 = m.truth.gradient.squaredNorm();
+  c["relative_variance"] = Num(total / g2);
+  // The gradient noise scale B = tr(Cov_1) / |grad J|^2, with Cov_1 = N Cov_N per episode.
+  c["noise_scale"] = Num(total * m.batch_size / g2);
+  c["cosine"] = {{"mean", m.stats.MeanCosine()},
+                 {"wrong_direction_fraction", m.stats.WrongDirectionFraction()}};
+  c["mse"] = m.stats.MeanSquaredError();
+  c["throughput"] = {{"seconds", m.seconds},
+                     {"episodes_per_second", Num(m.episodes / m.seconds)},
+                     {"steps_per_second", Num(m.steps / m.seconds)},
+                     {"shared_by_cells", m.shared_by}};
+  return c;
+}
+
+nlohmann::json RunSweep(const SweepConfig& config, const SweepOptions& options) {
+  const auto start = std::chrono::steady_clock::now();
+  nlohmann::json report;
+  report["schema"] = "pgvar-report/1";
+  nlohmann::json meta = {{"version", PGVAR_VERSION},       {"git_commit", PGVAR_GIT_COMMIT},
+                         {"compiler", PGVAR_COMPILER},     {"flags", PGVAR_FLAGS},
+                         {"cpu", CpuModel()},              {"threads", options.threads},
+                         {"start_time", NowIso()},         {"seed", config.seed},
+                         {"config", config.given}};
+  nlohmann::json cells = nlohmann::json::array(), skipped = nlohmann::json::array();
+
+  size_t total = 0, done = 0;
+  for (size_t e = 0; e < config.envs.size(); ++e)
+    total += config.batch_sizes.size() * config.reward_offsets.size() * config.baselines.size() *
+             config.reward_to_go.size();
+  for (const auto& env : config.envs) {
+    for (int n : config.batch_sizes) {
+      std::vector<Variant> variants;
+      for (double c : config.reward_offsets)
+        for (const Baseline& b : config.baselines)
+          for (bool rtg : config.reward_to_go) {
+            if (n < MinBatchSize(b.kind)) {
+              nlohmann::json s = {{"env", env->Name()}, {"label", env->Label()},
+                                  {"batch_size", n}, {"reward_offset", c},
+                                  {"baseline", BaselineName(b.kind)}, {"reward_to_go", rtg},
+                                  {"reason", fmt::format("{} needs a batch of at least {} episodes",
+                                                         BaselineName(b.kind), MinBatchSize(b.kind))}};
+              skipped.push_back(s);
+              ++done;
+              continue;
+            }
+            variants.push_back({b, rtg, c});
+          }
+      if (!variants.empty()) {
+        for (const CellMeasurement& m :
+             MeasureGroup(*env, n, config.replicates, config.seed, options.threads, variants))
+          cells.push_back(CellJson(*env, m));
+      }
+      done += variants.size();
+      if (options.progress) options.progress(done, total);
+    }
+  }
+  meta["seconds"] = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  report["meta"] = meta;
+  report["cells"] = cells;
+  report["skipped"] = skipped;
+  return report;
+}
+
+}  // namespace pgvar

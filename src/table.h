@@ -1,0 +1,26 @@
+// Variance-versus-batch-size tables from a report: one block per env label and reward offset,
+// rows = batch size, columns = baseline x reward-to-go.
+#pragma once
+
+#include <optional>
+#include <string>
+
+#include <nlohmann/json.hpp>
+
+namespace pgvar {
+
+struct TableOptions {
+  std::string metric = "total_variance";
+  std::string format = "md";  // md, csv or json
+  std::optional<std::string> env;  // only this label
+  std::optional<double> offset;    // only this reward offset
+};
+
+// The metric names `pgvar table --metric` takes.
+const char* TableMetrics();
+
+// Renders the table. Throws ConfigError for an unknown metric or format, or a report that
+// lacks what the table needs.
+std::string RenderTable(const nlohmann::json& report, const TableOptions& options);
+
+}  // namespace pgvar
