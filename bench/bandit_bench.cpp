@@ -1,19 +1,24 @@
-// The bandit rollout-and-score core (K = 10, N = 64, loo), and a plain reference loop doing the
-// same work with std::mt19937_64, measured in the same run.
+// Bandit (K = 10 arms, means 0.1 a, stddev 1, uniform softmax): the layers, the cell-group
+// matrix, the issue-2 target benchmark (BM_BanditRolloutScore: the whole sweep path, N = 64,
+// loo) and a plain reference loop doing that work with std::mt19937_64, in the same binary.
 #include <random>
 
 #include <benchmark/benchmark.h>
 #include <nlohmann/json.hpp>
 
+#include "bandit.h"
+#include "bench_common.h"
 #include "env_model.h"
+#include "rollout.h"
 #include "softmax.h"
 #include "sweep.h"
 
+namespace pgvar::bench {
 namespace {
 
 constexpr int kArms = 10;
 constexpr int kBatch = 64;
-constexpr int kReplicates = 4096;  // batches per iteration
+constexpr int kReplicates = 4096;  // batches per iteration of BM_BanditRolloutScore
 
 nlohmann::json BanditSpec() {
   std::vector<double> means;
@@ -21,6 +26,19 @@ nlohmann::json BanditSpec() {
   return {{"name", "bandit"}, {"means", means}, {"stddev", 1.0}};
 }
 
+BanditDef Def() {
+  BanditDef def;
+  for (int a = 0; a < kArms; ++a) def.means.push_back(0.1 * a);
+  def.stddev.assign(kArms, 1.0);
+  return def;
+}
+
+Stream BenchStream(const char* what) {
+  return Stream(StreamKey{1, Hash64(what)}, Purpose::kTest, 0, 0);
+}
+
+// The issue-2 target: MeasureGroup (what `pgvar sweep` runs per cell group), N = 64, loo.
+// Unchanged since the foundation, so the regression gate can compare it with older commits.
 void BM_BanditRolloutScore(benchmark::State& state) {
   const auto env = pgvar::MakeEnv(BanditSpec(), "bench");
   const int threads = static_cast<int>(state.range(0));
@@ -34,8 +52,6 @@ void BM_BanditRolloutScore(benchmark::State& state) {
   state.SetItemsProcessed(static_cast<int64_t>(samples));
   state.counters["samples_per_second"] = benchmark::Counter(samples, benchmark::Counter::kIsRate);
 }
-BENCHMARK(BM_BanditRolloutScore)->ArgName("threads")->Arg(1)->Arg(2)->UseRealTime()
-    ->Unit(benchmark::kMillisecond);
 
 // The reference: one thread, std::mt19937_64, std::discrete_distribution and
 // std::normal_distribution, the loo estimate of each batch summed into a mean.
@@ -66,6 +82,88 @@ void BM_BanditReferenceMt19937(benchmark::State& state) {
   state.SetItemsProcessed(static_cast<int64_t>(samples));
   state.counters["samples_per_second"] = benchmark::Counter(samples, benchmark::Counter::kIsRate);
 }
-BENCHMARK(BM_BanditReferenceMt19937)->UseRealTime()->Unit(benchmark::kMillisecond);
+
+// Layer 1: the env step alone (one Gaussian reward draw), arms in turn.
+void BM_BanditEnvStep(benchmark::State& state) {
+  BanditEnv env(Def());
+  Stream rng = BenchStream("bandit env step");
+  int arm = 0;
+  for (auto _ : state) {
+    const StepResult<int> r = env.Step(arm, rng);
+    benchmark::DoNotOptimize(r.reward);
+    arm = arm == kArms - 1 ? 0 : arm + 1;
+  }
+  ReportRates(state, static_cast<double>(state.iterations()), static_cast<double>(state.iterations()));
+}
+
+// Layer 2: the policy's sample and the tabular score bookkeeping of one step (the rollout adds
+// the episode's weights into the visited (s, a) index of its tables).
+void BM_BanditPolicySampleScore(benchmark::State& state) {
+  const TabularSoftmax policy = BanditPolicy(Def());
+  Stream rng = BenchStream("bandit policy");
+  Eigen::VectorXd w1 = Eigen::VectorXd::Zero(policy.NumParams());
+  Eigen::VectorXd wr = w1, wd = w1;
+  double reward = 0.0;
+  for (auto _ : state) {
+    const int idx = policy.Index(0, policy.Sample(0, rng));
+    w1[idx] += 1.0;
+    wr[idx] += reward;
+    wd[idx] += 1.0;
+    reward += 0.5;
+  }
+  benchmark::DoNotOptimize(wr.data());
+  ReportRates(state, static_cast<double>(state.iterations()), static_cast<double>(state.iterations()));
+}
+
+// Layer 3: BatchRollout::Run, one thread, one batch of N per iteration (no per-step needs:
+// none, loo, full return and reward-to-go all come from the same sums).
+void BM_BanditRollout(benchmark::State& state) {
+  const int n = static_cast<int>(state.range(0));
+  const TabularSoftmax policy = BanditPolicy(Def());
+  BanditEnv env(Def());
+  const BatchRollout<BanditEnv, TabularSoftmax> rollout(policy, BatchNeeds{}, nullptr, 0);
+  RolloutScratch<int, int> scratch;
+  BatchSums sums;
+  const StreamKey key{7, Hash64("pgvar_bench|bandit rollout")};
+  uint64_t replicate = 0;
+  double steps = 0;
+  for (auto _ : state) {
+    rollout.Run(env, key, replicate++, n, scratch, sums);
+    benchmark::DoNotOptimize(sums.a1.data());
+    steps += sums.steps;
+  }
+  ReportRates(state, steps, static_cast<double>(state.iterations()) * n);
+}
+
+// Layer 4: the cell group (see bench_common.h).
+void BM_BanditGroup(benchmark::State& state) {
+  const BanditDef def = Def();
+  const TabularSoftmax policy = BanditPolicy(def);
+  const BanditOracle oracle(def);
+  GroupBody(state, "bandit", 1 << 16, oracle.Gradient(0.0), [&](const GroupPlan& plan) {
+    return RunGroup<BanditEnv>(plan, policy, std::function<BanditEnv()>([&] { return BanditEnv(def); }));
+  });
+}
 
 }  // namespace
+
+void RegisterBanditBenchmarks(const Options& o) {
+  Iters(benchmark::RegisterBenchmark("BM_BanditReferenceMt19937", BM_BanditReferenceMt19937), o, 4)
+      ->UseRealTime()
+      ->Unit(benchmark::kMillisecond);
+  Iters(benchmark::RegisterBenchmark("BM_BanditRolloutScore", BM_BanditRolloutScore), o, 1)
+      ->ArgName("threads")
+      ->Arg(1)
+      ->Arg(2)
+      ->UseRealTime()
+      ->Unit(benchmark::kMillisecond);
+  Iters(benchmark::RegisterBenchmark("BM_BanditEnvStep", BM_BanditEnvStep), o, 1 << 18);
+  Iters(benchmark::RegisterBenchmark("BM_BanditPolicySampleScore", BM_BanditPolicySampleScore), o,
+        1 << 18);
+  Iters(benchmark::RegisterBenchmark("BM_BanditRollout", BM_BanditRollout), o, 4096)
+      ->ArgName("batch")
+      ->Arg(64);
+  GroupMatrix(Iters(benchmark::RegisterBenchmark("BM_BanditGroup", BM_BanditGroup), o, 2));
+}
+
+}  // namespace pgvar::bench

@@ -35,6 +35,18 @@ Baseline ParseBaseline(const nlohmann::json& j, const std::string& path) {
   return b;
 }
 
+std::vector<Baseline> ParseBaselines(const nlohmann::json& a, const std::string& path) {
+  if (!a.is_array() || a.empty()) throw ConfigError(path, "expected a non-empty array");
+  std::vector<Baseline> out;
+  for (size_t i = 0; i < a.size(); ++i) {
+    const Baseline b = ParseBaseline(a[i], Index(path, i));
+    if (std::find(out.begin(), out.end(), b) != out.end())
+      throw ConfigError(Index(path, i), BaselineLabel(b) + " is listed twice");
+    out.push_back(b);
+  }
+  return out;
+}
+
 }  // namespace
 
 namespace {
@@ -125,12 +137,14 @@ nlohmann::json ParseJsonText(const std::string& text, const std::string& source)
 
 SweepConfig ParseConfig(const nlohmann::json& j) {
   CheckObject(j, "", {"seed", "replicates", "batch_sizes", "reward_offsets", "baselines",
-                      "reward_to_go", "envs"});
+                      "reward_to_go", "sample_estimates", "envs"});
   SweepConfig c;
   c.given = j;
   if (j.contains("seed")) c.seed = static_cast<uint64_t>(Integer(j["seed"], "seed", 0, INT64_MAX));
   if (j.contains("replicates"))
     c.replicates = Integer(j["replicates"], "replicates", 2, 1'000'000'000);
+  if (j.contains("sample_estimates"))
+    c.sample_estimates = Integer(j["sample_estimates"], "sample_estimates", 0, 100000);
   if (j.contains("batch_sizes")) {
     const auto& a = j["batch_sizes"];
     if (!a.is_array() || a.empty())
@@ -147,17 +161,7 @@ SweepConfig ParseConfig(const nlohmann::json& j) {
     c.reward_offsets = NumberArray(j["reward_offsets"], "reward_offsets");
     if (c.reward_offsets.empty()) throw ConfigError("reward_offsets", "expected at least one offset");
   }
-  if (j.contains("baselines")) {
-    const auto& a = j["baselines"];
-    if (!a.is_array() || a.empty()) throw ConfigError("baselines", "expected a non-empty array");
-    c.baselines.clear();
-    for (size_t i = 0; i < a.size(); ++i) {
-      const Baseline b = ParseBaseline(a[i], Index("baselines", i));
-      if (std::find(c.baselines.begin(), c.baselines.end(), b) != c.baselines.end())
-        throw ConfigError(Index("baselines", i), BaselineLabel(b) + " is listed twice");
-      c.baselines.push_back(b);
-    }
-  }
+  if (j.contains("baselines")) c.baselines = ParseBaselines(j["baselines"], "baselines");
   if (j.contains("reward_to_go")) {
     const auto& a = j["reward_to_go"];
     if (!a.is_array() || a.empty()) throw ConfigError("reward_to_go", "expected a non-empty array of booleans");
@@ -170,23 +174,39 @@ SweepConfig ParseConfig(const nlohmann::json& j) {
   std::set<std::string> labels;
   for (size_t i = 0; i < envs.size(); ++i) {
     const std::string path = Index("envs", i);
-    std::unique_ptr<EnvModel> env = MakeEnv(envs[i], path);
+    // The env's own "replicates" and "baselines" (SweepConfig::EnvAxes) are taken out before its
+    // parser sees the object.
+    nlohmann::json spec = envs[i];
+    SweepConfig::EnvAxes axes{c.replicates, c.baselines};
+    std::string baselines_path = "baselines";
+    if (spec.is_object() && spec.contains("replicates")) {
+      axes.replicates = Integer(spec["replicates"], Join(path, "replicates"), 2, 1'000'000'000);
+      spec.erase("replicates");
+    }
+    if (spec.is_object() && spec.contains("baselines")) {
+      baselines_path = Join(path, "baselines");
+      axes.baselines = ParseBaselines(spec["baselines"], baselines_path);
+      spec.erase("baselines");
+    }
+    std::unique_ptr<EnvModel> env = MakeEnv(spec, path);
     if (!labels.insert(env->Label()).second)
       throw ConfigError(Join(path, "label"), "label \"" + env->Label() + "\" is used by another env");
     // A baseline the env cannot provide is an error, never a silent fallback.
-    for (size_t b = 0; b < c.baselines.size(); ++b) {
-      const BaselineKind k = c.baselines[b].kind;
+    for (size_t b = 0; b < axes.baselines.size(); ++b) {
+      const BaselineKind k = axes.baselines[b].kind;
       if (NeedsOracle(k) && env->Oracle() == nullptr)
-        throw ConfigError(Index("baselines", b),
+        throw ConfigError(Index(baselines_path, b),
                           fmt::format("\"{}\" needs an exact oracle, which env \"{}\" ({}) does not have",
                                       BaselineName(k), env->Label(), path));
       if ((k == BaselineKind::kFittedValue || k == BaselineKind::kFittedValueSameBatch) &&
-          env->TabularStates() == 0)
-        throw ConfigError(Index("baselines", b),
-                          fmt::format("\"{}\" needs tabular states, which env \"{}\" ({}) does not have",
+          !env->SupportsFittedValue())
+        throw ConfigError(Index(baselines_path, b),
+                          fmt::format("\"{}\" needs tabular states or dense value features, which env "
+                                      "\"{}\" ({}) does not have",
                                       BaselineName(k), env->Label(), path));
     }
     c.envs.push_back(std::move(env));
+    c.env_axes.push_back(std::move(axes));
   }
   return c;
 }

@@ -20,8 +20,22 @@ struct SweepConfig {
   std::vector<double> reward_offsets = {0.0};
   std::vector<Baseline> baselines = {{BaselineKind::kNone}};
   std::vector<bool> reward_to_go = {false};
+  int64_t sample_estimates = 0;  // replicate estimates kept per cell, for scatter plots
   std::vector<std::unique_ptr<EnvModel>> envs;
   nlohmann::json given;  // the config as given, for the report
+
+  // An env object may override the grid's "replicates" and "baselines" for itself (so that an
+  // env with no oracle can sit next to `optimal`, or a slow env use fewer replicates).
+  // env_axes[e] holds what env e uses; without an entry, the top-level values.
+  struct EnvAxes {
+    int64_t replicates;
+    std::vector<Baseline> baselines;
+  };
+  std::vector<EnvAxes> env_axes;
+  int64_t ReplicatesOf(size_t e) const { return e < env_axes.size() ? env_axes[e].replicates : replicates; }
+  const std::vector<Baseline>& BaselinesOf(size_t e) const {
+    return e < env_axes.size() ? env_axes[e].baselines : baselines;
+  }
 };
 
 // Parses and checks a whole config; throws ConfigError naming the JSON path of the first problem.

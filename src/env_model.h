@@ -5,8 +5,10 @@
 
 #include <memory>
 #include <optional>
+#include <stdexcept>
 #include <string>
 #include <string_view>
+#include <vector>
 
 #include <Eigen/Core>
 #include <nlohmann/json.hpp>
@@ -41,10 +43,32 @@ class EnvModel {
   // For tabular envs, the number of states (observations are 0 .. n-1), which the one-hot
   // fitted value baselines need; 0 otherwise.
   virtual int TabularStates() const { return 0; }
+  // Whether the fitted value baselines can run: tabular envs fit one-hot (state, t) features;
+  // envs with vector observations can fit the dense features of rollout.h (DenseValueFeatures).
+  virtual bool SupportsFittedValue() const { return TabularStates() > 0; }
   // The truth at reward offset c.
   virtual Truth TruthAt(double offset) const = 0;
   // Runs one group (see group.h).
   virtual GroupResult Run(const GroupPlan& plan) const = 0;
+
+  // ---- Finite differences (pgvar fdcheck) ----
+  // Whether ReturnsAt is implemented.
+  virtual bool SupportsFiniteDiff() const { return false; }
+  // The policy parameters the gradient is taken against, and a short name for each.
+  virtual Eigen::VectorXd PolicyParams() const { return Eigen::VectorXd::Zero(NumParams()); }
+  virtual std::vector<std::string> ParamNames() const {
+    std::vector<std::string> names;
+    for (int k = 0; k < NumParams(); ++k) names.push_back("theta[" + std::to_string(k) + "]");
+    return names;
+  }
+  // The return (at offset 0) of each of `episodes` episodes run with the policy parameters set to
+  // `params`, episode i on stream (key, Purpose::kFiniteDiff, 0, i): two calls with the same key
+  // and different parameters use common random numbers. The same numbers for any thread count.
+  // REQUIRES: SupportsFiniteDiff(), params.size() == NumParams().
+  virtual std::vector<double> ReturnsAt(const Eigen::VectorXd& /*params*/, StreamKey /*key*/,
+                                        int64_t /*episodes*/, int /*threads*/) const {
+    throw std::logic_error("ReturnsAt: not supported by env " + std::string(Name()));
+  }
 
   const std::string& Label() const { return label_; }
   void SetLabel(std::string label) { label_ = std::move(label); }

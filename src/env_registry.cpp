@@ -8,13 +8,19 @@
 namespace pgvar {
 
 std::unique_ptr<EnvModel> ParseBandit(const nlohmann::json& j, const std::string& path);
+std::unique_ptr<EnvModel> ParseChain(const nlohmann::json& j, const std::string& path);
+std::unique_ptr<EnvModel> ParseCartpole(const nlohmann::json& j, const std::string& path);
+std::unique_ptr<EnvModel> ParseCartpoleAnalytic(const nlohmann::json& j, const std::string& path);
 
 namespace {
 
 using Parser = std::unique_ptr<EnvModel> (*)(const nlohmann::json&, const std::string&);
-constexpr std::array<std::pair<const char*, Parser>, 1> kEnvs = {{
+constexpr std::pair<const char*, Parser> kEnvs[] = {
     {"bandit", &ParseBandit},
-}};
+    {"chain", &ParseChain},
+    {"cartpole", &ParseCartpole},
+    {"cartpole_analytic", &ParseCartpoleAnalytic},
+};
 
 }  // namespace
 

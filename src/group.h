@@ -31,11 +31,13 @@ struct GroupPlan {
   BatchNeeds needs;
   const ValueTable* value = nullptr;
   int fit_states = 0;                    // states for the one-hot fitted value
+  int64_t sample_count = 0;              // keep the estimates of replicates 0 .. sample_count-1
 };
 
 struct VariantResult {
   GradientAccumulator all;
   std::vector<double> block_totals;  // tr(Cov) of each block, for the confidence interval
+  Eigen::MatrixXd samples;           // one column per kept replicate estimate
 };
 
 struct GroupResult {
@@ -69,6 +71,8 @@ GroupResult RunGroup(const GroupPlan& plan, const P& policy, const std::function
   for (int b = 0; b < blocks; ++b)
     for (int v = 0; v < nv; ++v) acc.emplace_back(dim, plan.truths[v]);
   std::vector<double> block_steps(blocks, 0.0);
+  const int64_t kept = std::min(plan.sample_count, plan.replicates);
+  std::vector<Eigen::MatrixXd> samples(nv, Eigen::MatrixXd(dim, kept));
   const BatchRollout<E, P> rollout(policy, plan.needs, plan.value, plan.fit_states);
 
   const auto start = std::chrono::steady_clock::now();
@@ -93,6 +97,7 @@ GroupResult RunGroup(const GroupPlan& plan, const P& policy, const std::function
         for (int v = 0; v < nv; ++v) {
           Estimate(sums, plan.variants[v], plan.optimal_b[v], g);
           local[v].Add(g);
+          if (r < kept) samples[v].col(r) = g;
         }
       }
       block_steps[b] = steps;
@@ -104,7 +109,7 @@ GroupResult RunGroup(const GroupPlan& plan, const P& policy, const std::function
   out.episodes = static_cast<double>(plan.replicates) * plan.batch_size;
   for (double s : block_steps) out.steps += s;
   for (int v = 0; v < nv; ++v) {
-    VariantResult vr{GradientAccumulator(dim, plan.truths[v]), {}};
+    VariantResult vr{GradientAccumulator(dim, plan.truths[v]), {}, std::move(samples[v])};
     for (int b = 0; b < blocks; ++b) {
       const GradientAccumulator& a = acc[static_cast<size_t>(b) * nv + v];
       vr.all.Merge(a);

@@ -13,6 +13,8 @@
 #include <omp.h>
 
 #include "config.h"
+#include "diff.h"
+#include "fdcheck.h"
 #include "json_check.h"
 #include "report_io.h"
 #include "sweep.h"
@@ -42,6 +44,7 @@ int Sweep(const std::string& config_path, std::string out, int threads,
 
   pgvar::SweepOptions options;
   options.threads = threads;
+  omp_set_num_threads(threads);  // for work outside the cell groups, e.g. a reference truth
   if (::isatty(STDERR_FILENO)) {
     const auto start = std::chrono::steady_clock::now();
     options.progress = [start](size_t done, size_t total) {
@@ -57,6 +60,20 @@ int Sweep(const std::string& config_path, std::string out, int threads,
   fmt::print(stderr, "wrote {} ({} cells, {} skipped, {:.1f} s)\n", out, report["cells"].size(),
              report["skipped"].size(), report["meta"]["seconds"].get<double>());
   return 0;
+}
+
+int FdCheck(const std::string& config_path, const std::string& out, pgvar::FdCheckOptions o,
+            std::optional<int64_t> seed) {
+  pgvar::SweepConfig config = pgvar::ParseConfig(pgvar::ParseJsonText(ReadText(config_path), config_path));
+  if (seed) config.seed = static_cast<uint64_t>(*seed);
+  if (!out.empty()) pgvar::CheckWritable(out);
+  omp_set_num_threads(o.threads);
+  const std::vector<pgvar::FdCheckEnv> envs = pgvar::RunFdCheck(config, o);
+  if (!out.empty()) pgvar::WriteFileAtomically(out, pgvar::FdCheckJson(envs, o, config).dump(1) + "\n");
+  fmt::print("{}", pgvar::FdCheckText(envs, o));
+  bool agree = true;
+  for (const pgvar::FdCheckEnv& e : envs) agree = agree && e.max_abs_z <= o.z_limit;
+  return agree ? 0 : 1;
 }
 
 }  // namespace
@@ -89,6 +106,38 @@ int main(int argc, char** argv) {
   auto* env_opt = table->add_option("--env", env, "Only the env with this label");
   auto* offset_opt = table->add_option("--offset", offset, "Only this reward offset");
 
+  auto* diff = app.add_subcommand("diff", "Compare two reports cell by cell");
+  std::string diff_a, diff_b;
+  bool fail_on_change = false;
+  double diff_z = 4.0;
+  diff->add_option("A", diff_a, "The old report")->required()->check(CLI::ExistingFile);
+  diff->add_option("B", diff_b, "The new report")->required()->check(CLI::ExistingFile);
+  diff->add_flag("--fail-on-change", fail_on_change, "Exit 1 if any cell changed significantly");
+  diff->add_option("--z", diff_z, "Significance threshold on |z|")->capture_default_str();
+
+  auto* fdcheck = app.add_subcommand(
+      "fdcheck", "Check the score-function gradient against finite differences of J (common random "
+                 "numbers); exit 1 if some |z| > 4");
+  std::string fd_config, fd_out;
+  pgvar::FdCheckOptions fdopt;
+  fdopt.threads = threads;
+  std::optional<int64_t> fd_seed;
+  fdcheck->add_option("CONFIG", fd_config, "Sweep config (JSON) naming the envs to check; its seed is used")
+      ->required()
+      ->check(CLI::ExistingFile);
+  fdcheck->add_option("--eps", fdopt.eps, "Finite-difference step, on every parameter")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  fdcheck->add_option("--episodes", fdopt.episodes,
+                      "Episodes per finite-difference evaluation, and for the score function")
+      ->check(CLI::Range(int64_t{2}, int64_t{1'000'000'000}))
+      ->capture_default_str();
+  fdcheck->add_option("--out", fd_out, "Also write a JSON report here (schema pgvar-fdcheck/1), atomically");
+  fdcheck->add_option("--threads", fdopt.threads, "OpenMP threads (results do not depend on it)")
+      ->check(CLI::Range(1, 1024))
+      ->capture_default_str();
+  fdcheck->add_option("--seed", fd_seed, "Override the config's seed")->check(CLI::NonNegativeNumber);
+
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -97,6 +146,13 @@ int main(int argc, char** argv) {
   }
   try {
     if (*sweep) return Sweep(config_path, out, threads, seed);
+    if (*fdcheck) return FdCheck(fd_config, fd_out, fdopt, fd_seed);
+    if (*diff) {
+      const pgvar::DiffResult r =
+          pgvar::DiffReports(pgvar::ReadReport(diff_a), pgvar::ReadReport(diff_b), diff_z);
+      fmt::print("{}", r.text);
+      return fail_on_change && r.significant > 0 ? 1 : 0;
+    }
     if (*env_opt) topt.env = env;
     if (*offset_opt) topt.offset = offset;
     fmt::print("{}", pgvar::RenderTable(pgvar::ReadReport(report_path), topt));

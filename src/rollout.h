@@ -11,10 +11,13 @@
 #pragma once
 
 #include <algorithm>
+#include <array>
 #include <cmath>
+#include <cstddef>
 #include <type_traits>
 #include <vector>
 
+#include <Eigen/Cholesky>
 #include <Eigen/Core>
 
 #include "concepts.h"
@@ -97,6 +100,116 @@ struct OneHotFit {
 
 }  // namespace detail
 
+// Dense features for the fitted value baselines on envs whose observation is a vector of K
+// numbers (std::array<double, K>, e.g. the cart-pole's (x, x_dot, theta, theta_dot)). With
+// tau = t / MaxSteps():
+//   phi(s, t) = [1, tau, tau^2, s_1 .. s_K, s_i s_j for i <= j]
+// every monomial of degree <= 2 in the state, plus a quadratic in time (3 + K + K(K+1)/2
+// features; 17 for K = 4). The quadratic terms matter: under a policy that is symmetric in the
+// state (the cart-pole at zero weights) the value is even in s, so linear terms alone would fit
+// nothing but the time trend. The first kFree features (1, tau, tau^2) are fitted freely, the
+// state ones are shrunk (DenseFit). Other observation types have kCount = 0 (no dense fit).
+template <class Obs>
+struct DenseValueFeatures {
+  static constexpr int kCount = 0;
+  static constexpr int kFree = 0;
+};
+template <size_t K>
+struct DenseValueFeatures<std::array<double, K>> {
+  static constexpr int kCount = static_cast<int>(3 + K + K * (K + 1) / 2);
+  static constexpr int kFree = 3;
+  using Vector = Eigen::Matrix<double, kCount, 1>;
+  static void Compute(const std::array<double, K>& s, int t, double inv_horizon, Vector& phi) {
+    const double tau = t * inv_horizon;
+    phi[0] = 1.0;
+    phi[1] = tau;
+    phi[2] = tau * tau;
+    int k = 3;
+    for (size_t i = 0; i < K; ++i) phi[k++] = s[i];
+    for (size_t i = 0; i < K; ++i)
+      for (size_t j = i; j < K; ++j) phi[k++] = s[i] * s[j];
+  }
+};
+
+namespace detail {
+
+// Least squares over dense features, for both targets at once (y0 = w_t at offset 0 and its
+// offset part y1 = D - Db_t, as in OneHotFit): the normal equations A beta = b with
+// A = sum phi phi^T (over the n steps of the batch), solved by LDLT with a ridge on the diagonal:
+//   A_kk += kTinyRidge A_kk                 for the first `Free` features (intercept and time),
+//   A_kk += (kPriorSteps / n) A_kk          for the others (the state features),
+// scale-free (relative to each feature's own mean square, A_kk / n). The tiny one only settles
+// directions the data leave undetermined. The other is a prior worth kPriorSteps steps that
+// shrinks the state coefficients to 0: with 17 features and the ~20 steps of one cart-pole
+// episode, the plain least-squares fit extrapolates wildly (hold-out error of the fit from 2
+// episodes 350x the variance of the targets, 1.6x with the prior; from 1000 episodes the prior
+// changes it by 0.3%). Fixed-size: nothing allocates.
+template <int F, int Free>
+struct DenseFit {
+  static constexpr double kTinyRidge = 1e-9;
+  static constexpr double kPriorSteps = 100.0;
+  using Vector = Eigen::Matrix<double, F, 1>;
+  using Matrix = Eigen::Matrix<double, F, F>;
+  Matrix a;                     // lower triangle of sum phi phi^T
+  Vector b0, b1, beta0, beta1;
+  Vector ep, ep_rb, ep_db;      // the episode in progress: sum phi, sum phi Rb_t, sum phi Db_t
+  Vector phi;                   // scratch
+  Eigen::LDLT<Matrix> ldlt;
+
+  double steps = 0;
+
+  void Clear() {
+    a.setZero();
+    b0.setZero();
+    b1.setZero();
+    steps = 0;
+  }
+  // One step whose targets are known (a stored batch).
+  void Add(const Vector& x, double y0, double y1) {
+    steps += 1;
+    a.template selfadjointView<Eigen::Lower>().rankUpdate(x);
+    b0 += y0 * x;
+    b1 += y1 * x;
+  }
+  // The steps of an episode in progress: its targets R - Rb_t and D - Db_t are known only at its
+  // end, so sum_t phi_t (R - Rb_t) = R sum_t phi_t - sum_t phi_t Rb_t is gathered in parts.
+  void BeginEpisode() {
+    ep.setZero();
+    ep_rb.setZero();
+    ep_db.setZero();
+  }
+  void AddStep(const Vector& x, double rb, double db) {
+    steps += 1;
+    a.template selfadjointView<Eigen::Lower>().rankUpdate(x);
+    ep += x;
+    ep_rb += rb * x;
+    ep_db += db * x;
+  }
+  void EndEpisode(double r, double d) {
+    b0 += r * ep - ep_rb;
+    b1 += d * ep - ep_db;
+  }
+  void Solve() {
+    const double prior = steps > 0 ? kPriorSteps / steps : 0.0;
+    for (int k = 0; k < F; ++k) a(k, k) *= 1.0 + (k < Free ? kTinyRidge : prior);
+    ldlt.compute(a);  // reads the lower triangle; a zero pivot (a feature never seen) gives 0
+    beta0 = ldlt.solve(b0);
+    beta1 = ldlt.solve(b1);
+  }
+  double Fit0(const Vector& x) const { return beta0.dot(x); }
+  double Fit1(const Vector& x) const { return beta1.dot(x); }
+};
+
+struct NoDenseFit {};
+
+template <class Obs>
+using DenseFitFor = std::conditional_t<(DenseValueFeatures<Obs>::kCount > 0),
+                                       DenseFit<std::max(DenseValueFeatures<Obs>::kCount, 1),
+                                                DenseValueFeatures<Obs>::kFree>,
+                                       NoDenseFit>;
+
+}  // namespace detail
+
 // Reusable buffers of one thread; nothing in the hot loop allocates once they have grown.
 template <class Obs, class Action>
 struct RolloutScratch {
@@ -110,11 +223,13 @@ struct RolloutScratch {
   detail::OneHotFit fit;
   struct FitVisit { int cell; double rb, db; };
   std::vector<FitVisit> fit_visits;
+  detail::DenseFitFor<Obs> dense;               // the dense value fit (vector observations)
 };
 
 // Runs one batch of `n` episodes and fills `out`. Each episode i draws from its own stream
-// (key, purpose, replicate, i). `value` is needed when needs.value; fitted baselines need an
-// integer (tabular) observation.
+// (key, purpose, replicate, i), the purpose kBatch unless given. `value` is needed when
+// needs.value. Fitted baselines need an integer (tabular) observation, fitted one-hot over
+// (state, t), or one with DenseValueFeatures, fitted by dense least squares.
 template <Environment E, class P>
   requires Policy<P, typename E::Observation, typename E::Action>
 class BatchRollout {
@@ -122,9 +237,11 @@ class BatchRollout {
   using Obs = typename E::Observation;
   using Action = typename E::Action;
   static constexpr bool kTabular = TabularScore<P, Obs, Action>;
+  static constexpr bool kDenseFit = DenseValueFeatures<Obs>::kCount > 0;
 
-  BatchRollout(const P& policy, BatchNeeds needs, const ValueTable* value, int fit_states)
-      : policy_(policy), needs_(needs), value_(value), fit_states_(fit_states) {}
+  BatchRollout(const P& policy, BatchNeeds needs, const ValueTable* value, int fit_states,
+               Purpose purpose = Purpose::kBatch)
+      : policy_(policy), needs_(needs), value_(value), fit_states_(fit_states), purpose_(purpose) {}
 
   void Run(E& env, StreamKey key, uint64_t replicate, int n, RolloutScratch<Obs, Action>& sc,
            BatchSums& out) const {
@@ -136,7 +253,7 @@ class BatchRollout {
     const double gamma = env.Discount();
     const int horizon = env.MaxSteps();
     for (int i = 0; i < n; ++i) {
-      Stream rng(key, Purpose::kBatch, replicate, static_cast<uint64_t>(i));
+      Stream rng(key, purpose_, replicate, static_cast<uint64_t>(i));
       RunEpisode(env, rng, gamma, horizon, sc, out);
     }
     out.episodes = n;
@@ -293,7 +410,58 @@ class BatchRollout {
           return std::pair{sc.fit.Fit0(cell), sc.fit.Fit1(cell)};
         });
       }
+    } else if constexpr (kDenseFit) {
+      using Features = DenseValueFeatures<Obs>;
+      const double inv_horizon = 1.0 / env.MaxSteps();
+      auto& fit = sc.dense;
+      auto fitted = [&](const auto& st) {
+        Features::Compute(st.obs, st.t, inv_horizon, fit.phi);
+        return std::pair{fit.Fit0(fit.phi), fit.Fit1(fit.phi)};
+      };
+      if (needs_.fitted_same) {
+        fit.Clear();
+        for_each_step([&](const detail::EpisodeRecord& ep, const auto& st) {
+          Features::Compute(st.obs, st.t, inv_horizon, fit.phi);
+          fit.Add(fit.phi, ep.r - st.rb, ep.d - st.db);
+        });
+        fit.Solve();
+        Channel(sc, out.fitsb0, out.fitsb1, fitted);
+      }
+      if (needs_.fitted) {
+        DenseFitOnIndependentBatch(env, key, replicate, n, sc);
+        Channel(sc, out.fit0, out.fit1, fitted);
+      }
     }
+  }
+
+  // The dense fit on n more episodes from the kFitBatch streams (no scores, nothing stored).
+  void DenseFitOnIndependentBatch(E& env, StreamKey key, uint64_t replicate, int n,
+                                  RolloutScratch<Obs, Action>& sc) const {
+    using Features = DenseValueFeatures<Obs>;
+    const int horizon = env.MaxSteps();
+    const double inv_horizon = 1.0 / horizon;
+    const double gamma = env.Discount();
+    auto& fit = sc.dense;
+    fit.Clear();
+    for (int i = 0; i < n; ++i) {
+      Stream rng(key, Purpose::kFitBatch, replicate, static_cast<uint64_t>(i));
+      Obs obs = env.Reset(rng);
+      double rb = 0.0, db = 0.0, disc = 1.0;
+      fit.BeginEpisode();
+      for (int t = 0; t < horizon; ++t) {
+        const Action a = policy_.Sample(obs, rng);
+        Features::Compute(obs, t, inv_horizon, fit.phi);
+        fit.AddStep(fit.phi, rb, db);
+        const StepResult<Obs> step = env.Step(a, rng);
+        rb += disc * step.reward;
+        db += disc;
+        disc *= gamma;
+        obs = step.obs;
+        if (step.terminal) break;
+      }
+      fit.EndEpisode(rb, db);
+    }
+    fit.Solve();
   }
 
   // Fits the one-hot value on the steps in the buffer: targets w_t and D - Db_t.
@@ -336,6 +504,7 @@ class BatchRollout {
   BatchNeeds needs_;
   const ValueTable* value_;
   int fit_states_;
+  Purpose purpose_;
 };
 
 }  // namespace pgvar

@@ -94,6 +94,27 @@ std::optional<Interval> TotalVarianceCI(double total, const std::vector<double>&
   return Interval{std::max(0.0, total - half), total + half, se};
 }
 
+std::optional<Slope> LogLogSlope(const std::vector<double>& x, const std::vector<double>& y) {
+  const size_t n = x.size();
+  if (n < 3) return std::nullopt;
+  double mx = 0, my = 0;
+  for (size_t i = 0; i < n; ++i) mx += std::log(x[i]) / n, my += std::log(y[i]) / n;
+  double sxx = 0, sxy = 0;
+  for (size_t i = 0; i < n; ++i) {
+    const double dx = std::log(x[i]) - mx;
+    sxx += dx * dx;
+    sxy += dx * (std::log(y[i]) - my);
+  }
+  if (sxx <= 0) return std::nullopt;
+  const double slope = sxy / sxx, intercept = my - slope * mx;
+  double rss = 0;
+  for (size_t i = 0; i < n; ++i) {
+    const double r = std::log(y[i]) - intercept - slope * std::log(x[i]);
+    rss += r * r;
+  }
+  return Slope{slope, std::sqrt(rss / (n - 2) / sxx)};
+}
+
 int BlockCount(int64_t replicates) {
   // At least 8 replicates a block, at most 32 blocks.
   return static_cast<int>(std::clamp<int64_t>(replicates / 8, 1, 32));

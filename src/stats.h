@@ -60,6 +60,14 @@ struct Interval {
 };
 std::optional<Interval> TotalVarianceCI(double total, const std::vector<double>& block_totals);
 
+// Least-squares slope of log y against log x, with its standard error from the residuals
+// (n - 2 degrees of freedom). REQUIRES: x, y > 0 and the same length. nullopt for fewer than 3
+// points (no error estimate).
+struct Slope {
+  double slope, se;
+};
+std::optional<Slope> LogLogSlope(const std::vector<double>& x, const std::vector<double>& y);
+
 // How R replicates are split into blocks: fixed by R alone, never by the thread count.
 int BlockCount(int64_t replicates);
 // Replicates [BlockBegin(b), BlockBegin(b + 1)) form block b.

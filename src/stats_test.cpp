@@ -73,6 +73,22 @@ TEST(StudentT, KnownQuantiles) {
   EXPECT_NEAR(StudentT975(1000), 1.9623, 1e-4);
 }
 
+TEST(LogLogSlope, RecoversAPowerLawAndItsError) {
+  const std::vector<double> n = {1, 2, 4, 8, 16};
+  std::vector<double> exact, noisy;
+  for (double x : n) exact.push_back(3.0 / x);
+  const auto s = LogLogSlope(n, exact);
+  ASSERT_TRUE(s.has_value());
+  EXPECT_NEAR(s->slope, -1.0, 1e-12);
+  EXPECT_NEAR(s->se, 0.0, 1e-12);
+  // Residuals +-e alternate in log space: slope unchanged, a non-zero standard error.
+  for (size_t i = 0; i < n.size(); ++i) noisy.push_back(exact[i] * std::exp(i % 2 ? 0.1 : -0.1));
+  const auto t = LogLogSlope(n, noisy);
+  EXPECT_GT(t->se, 0.0);
+  EXPECT_NEAR(t->slope, -1.0, 4 * t->se);
+  EXPECT_FALSE(LogLogSlope({1, 2}, {1, 0.5}).has_value());
+}
+
 TEST(Blocks, CoverEveryReplicateOnce) {
   for (int64_t r : {2, 7, 8, 100, 255, 4000, 100000}) {
     const int b = BlockCount(r);

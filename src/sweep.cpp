@@ -76,7 +76,8 @@ double CellMeasurement::MaxZ() const {
 
 std::vector<CellMeasurement> MeasureGroup(const EnvModel& env, int n, int64_t replicates,
                                           uint64_t seed, int threads,
-                                          const std::vector<Variant>& variants) {
+                                          const std::vector<Variant>& variants,
+                                          int64_t sample_count) {
   const ExactOracle* oracle = env.Oracle();
   GroupPlan plan;
   // The trajectories depend on the env spec and the batch size, and on nothing else.
@@ -87,6 +88,7 @@ std::vector<CellMeasurement> MeasureGroup(const EnvModel& env, int n, int64_t re
   plan.variants = variants;
   plan.needs = NeedsOf(variants);
   plan.fit_states = env.TabularStates();
+  plan.sample_count = sample_count;
   std::map<double, Truth> truths;
   for (const Variant& v : variants) {
     if (!truths.count(v.offset)) truths[v.offset] = env.TruthAt(v.offset);
@@ -129,6 +131,7 @@ std::vector<CellMeasurement> MeasureGroup(const EnvModel& env, int n, int64_t re
     m.episodes = run.episodes;
     m.steps = run.steps;
     m.shared_by = static_cast<int>(variants.size());
+    m.samples = std::move(run.variants[i].samples);
     out.push_back(std::move(m));
   }
   return out;
@@ -174,6 +177,11 @@ nlohmann::json CellJson(const EnvModel& env, const CellMeasurement& m) {
                      {"episodes_per_second", Num(m.episodes / m.seconds)},
                      {"steps_per_second", Num(m.steps / m.seconds)},
                      {"shared_by_cells", m.shared_by}};
+  if (m.samples.cols() > 0) {
+    nlohmann::json samples = nlohmann::json::array();
+    for (int r = 0; r < m.samples.cols(); ++r) samples.push_back(Vec(m.samples.col(r)));
+    c["samples"] = samples;  // replicate estimates 0, 1, ...: for scatter plots
+  }
   return c;
 }
 
@@ -190,13 +198,14 @@ nlohmann::json RunSweep(const SweepConfig& config, const SweepOptions& options) 
 
   size_t total = 0, done = 0;
   for (size_t e = 0; e < config.envs.size(); ++e)
-    total += config.batch_sizes.size() * config.reward_offsets.size() * config.baselines.size() *
+    total += config.batch_sizes.size() * config.reward_offsets.size() * config.BaselinesOf(e).size() *
              config.reward_to_go.size();
-  for (const auto& env : config.envs) {
+  for (size_t e = 0; e < config.envs.size(); ++e) {
+    const auto& env = config.envs[e];
     for (int n : config.batch_sizes) {
       std::vector<Variant> variants;
       for (double c : config.reward_offsets)
-        for (const Baseline& b : config.baselines)
+        for (const Baseline& b : config.BaselinesOf(e))
           for (bool rtg : config.reward_to_go) {
             if (n < MinBatchSize(b.kind)) {
               nlohmann::json s = {{"env", env->Name()}, {"label", env->Label()},
@@ -212,7 +221,8 @@ nlohmann::json RunSweep(const SweepConfig& config, const SweepOptions& options) 
           }
       if (!variants.empty()) {
         for (const CellMeasurement& m :
-             MeasureGroup(*env, n, config.replicates, config.seed, options.threads, variants))
+             MeasureGroup(*env, n, config.ReplicatesOf(e), config.seed, options.threads, variants,
+                          config.sample_estimates))
           cells.push_back(CellJson(*env, m));
       }
       done += variants.size();

@@ -26,6 +26,7 @@ struct CellMeasurement {
   std::string exact_note;             // why exact_total is null
   double seconds = 0, episodes = 0, steps = 0;  // of the group's shared rollouts
   int shared_by = 1;                            // cells that share those rollouts
+  Eigen::MatrixXd samples;                      // kept replicate estimates, one per column
 
   // bias = mean - truth; its standard error per component combines the Monte Carlo one with the
   // truth's own (for a reference truth).
@@ -36,9 +37,11 @@ struct CellMeasurement {
 
 // Measures every variant of `env` at batch size n over `replicates` batches.
 // REQUIRES: n >= MinBatchSize of every variant's baseline.
+// The estimates of the first `sample_count` replicates are kept.
 std::vector<CellMeasurement> MeasureGroup(const EnvModel& env, int n, int64_t replicates,
                                           uint64_t seed, int threads,
-                                          const std::vector<Variant>& variants);
+                                          const std::vector<Variant>& variants,
+                                          int64_t sample_count = 0);
 
 // One cell of the report (schema pgvar-report/1).
 nlohmann::json CellJson(const EnvModel& env, const CellMeasurement& m);

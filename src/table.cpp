@@ -1,5 +1,6 @@
 #include "table.h"
 
+#include <algorithm>
 #include <cmath>
 #include <map>
 #include <vector>
@@ -7,13 +8,14 @@
 #include <fmt/format.h>
 
 #include "json_check.h"
+#include "stats.h"
 
 namespace pgvar {
 namespace {
 
 struct Metric {
   const char* name;
-  const char* pointer;     // JSON pointer into a cell
+  const char* pointer;  // JSON pointer into a cell
   bool higher_is_better;
 };
 
@@ -28,25 +30,157 @@ constexpr Metric kMetrics[] = {
     {"noise_scale", "/noise_scale", false},
 };
 
-std::string ColumnName(const nlohmann::json& cell) {
+double Get(const nlohmann::json& cell, const char* pointer) {
+  const nlohmann::json::json_pointer ptr(pointer);
+  return cell.contains(ptr) && cell[ptr].is_number() ? cell[ptr].get<double>() : NAN;
+}
+
+struct Entry {
+  double value;     // the metric
+  double variance;  // tr Cov, for the slope
+  bool biased;      // max_z > 4 (or undefined)
+};
+
+// One table: an env label at one reward offset.
+struct Block {
+  std::string label;
+  double offset;
+  std::vector<std::string> columns;               // in first-seen order
+  std::map<int, std::map<std::string, Entry>> rows;  // N -> column -> entry
+
+  // The best unbiased column of row n, or "" if none.
+  std::string Best(int n, bool higher_is_better) const {
+    std::string best;
+    double best_value = NAN;
+    for (const auto& [col, e] : rows.at(n)) {
+      if (!std::isfinite(e.value) || e.biased) continue;
+      if (best.empty() || (higher_is_better ? e.value > best_value : e.value < best_value))
+        best = col, best_value = e.value;
+    }
+    return best;
+  }
+  // Slope of log tr Cov against log N for a column.
+  std::optional<Slope> VarianceSlope(const std::string& col) const {
+    std::vector<double> n, v;
+    for (const auto& [size, entries] : rows) {
+      const auto it = entries.find(col);
+      if (it == entries.end() || !(it->second.variance > 0)) continue;
+      n.push_back(size);
+      v.push_back(it->second.variance);
+    }
+    return LogLogSlope(n, v);
+  }
+};
+
+std::vector<Block> Collect(const nlohmann::json& report, const TableOptions& o, const Metric& metric) {
+  std::vector<Block> blocks;
+  for (const nlohmann::json& c : report.at("cells")) {
+    const std::string label = c.at("label").get<std::string>();
+    const double offset = c.at("reward_offset").get<double>();
+    if ((o.env && *o.env != label) || (o.offset && *o.offset != offset)) continue;
+    auto it = std::find_if(blocks.begin(), blocks.end(),
+                           [&](const Block& b) { return b.label == label && b.offset == offset; });
+    Block& b = it != blocks.end() ? *it : blocks.emplace_back(Block{label, offset, {}, {}});
+    const std::string col = TableColumn(c);
+    if (std::find(b.columns.begin(), b.columns.end(), col) == b.columns.end()) b.columns.push_back(col);
+    const double z = Get(c, "/bias/max_z");
+    b.rows[c.at("batch_size").get<int>()][col] = {Get(c, metric.pointer), Get(c, "/variance/total"),
+                                                  !(z <= 4.0)};
+  }
+  return blocks;
+}
+
+std::string Format(double x) { return std::isfinite(x) ? fmt::format("{:.4g}", x) : "—"; }
+
+std::string Markdown(const std::vector<Block>& blocks, const Metric& metric) {
+  std::string out;
+  for (const Block& b : blocks) {
+    out += fmt::format("### {} · offset {:g} · {}\n\n| N |", b.label, b.offset, metric.name);
+    for (const auto& col : b.columns) out += " " + col + " |";
+    out += "\n|---:|";
+    for (size_t k = 0; k < b.columns.size(); ++k) out += "---:|";
+    out += "\n";
+    for (const auto& [n, entries] : b.rows) {
+      const std::string best = b.Best(n, metric.higher_is_better);
+      out += fmt::format("| {} |", n);
+      for (const auto& col : b.columns) {
+        const auto it = entries.find(col);
+        std::string text;
+        if (it != entries.end()) {
+          text = Format(it->second.value);
+          if (it->second.biased) text += " ⚠";
+          if (col == best) text = "**" + text + "**";
+        }
+        out += " " + text + " |";
+      }
+      out += "\n";
+    }
+    out += "| slope |";
+    for (const auto& col : b.columns) {
+      const auto s = b.VarianceSlope(col);
+      out += s ? fmt::format(" {:.3f} ± {:.3f} |", s->slope, s->se) : " |";
+    }
+    out += "\n\n";
+  }
+  out += "**bold**: best in the row among unbiased cells · ⚠: significant bias (max_z > 4) · "
+         "slope: log–log slope of total variance against N, ± its standard error "
+         "(−1 for independent episodes)\n";
+  return out;
+}
+
+std::string Csv(const std::vector<Block>& blocks, const Metric& metric) {
+  std::string out = fmt::format("label,reward_offset,batch_size,variant,{},biased,best\n", metric.name);
+  for (const Block& b : blocks)
+    for (const auto& [n, entries] : b.rows) {
+      const std::string best = b.Best(n, metric.higher_is_better);
+      for (const auto& col : b.columns) {
+        const auto it = entries.find(col);
+        if (it == entries.end()) continue;
+        const double v = it->second.value;
+        out += fmt::format("{},{:g},{},{},{},{},{}\n", b.label, b.offset, n, col,
+                           std::isfinite(v) ? fmt::format("{:.17g}", v) : "",
+                           it->second.biased ? 1 : 0, col == best ? 1 : 0);
+      }
+    }
+  return out;
+}
+
+std::string Json(const std::vector<Block>& blocks, const Metric& metric) {
+  nlohmann::json out = nlohmann::json::array();
+  for (const Block& b : blocks) {
+    nlohmann::json jb = {{"label", b.label}, {"reward_offset", b.offset}, {"metric", metric.name},
+                         {"columns", b.columns}, {"rows", nlohmann::json::array()},
+                         {"variance_slope", nlohmann::json::array()}};
+    for (const auto& [n, entries] : b.rows) {
+      nlohmann::json row = {{"batch_size", n}, {"best", b.Best(n, metric.higher_is_better)},
+                            {"values", nlohmann::json::array()}, {"biased", nlohmann::json::array()}};
+      for (const auto& col : b.columns) {
+        const auto it = entries.find(col);
+        const bool have = it != entries.end() && std::isfinite(it->second.value);
+        row["values"].push_back(have ? nlohmann::json(it->second.value) : nlohmann::json());
+        row["biased"].push_back(it != entries.end() && it->second.biased);
+      }
+      jb["rows"].push_back(row);
+    }
+    for (const auto& col : b.columns) {
+      const auto s = b.VarianceSlope(col);
+      jb["variance_slope"].push_back(s ? nlohmann::json({{"slope", s->slope}, {"se", s->se}})
+                                       : nlohmann::json());
+    }
+    out.push_back(jb);
+  }
+  return out.dump(2) + "\n";
+}
+
+}  // namespace
+
+std::string TableColumn(const nlohmann::json& cell) {
   std::string name = cell.at("baseline").get<std::string>();
   if (name == "constant" && cell.contains("baseline_value"))
     name = fmt::format("constant({:g})", cell["baseline_value"].get<double>());
   if (cell.at("reward_to_go").get<bool>()) name += "+rtg";
   return name;
 }
-
-struct Block {
-  std::string label;
-  double offset;
-  std::vector<std::string> columns;                 // in first-seen order
-  std::map<int, std::map<std::string, double>> rows;  // N -> column -> value (NaN for null)
-  std::map<int, std::map<std::string, bool>> biased;  // max_z > 4
-};
-
-std::string Format(double x) { return std::isfinite(x) ? fmt::format("{:.4g}", x) : "—"; }
-
-}  // namespace
 
 const char* TableMetrics() {
   return "total_variance, relative_variance, bias_norm, max_z, mse, cosine, "
@@ -59,82 +193,12 @@ std::string RenderTable(const nlohmann::json& report, const TableOptions& o) {
     if (o.metric == m.name) metric = &m;
   if (!metric)
     throw ConfigError("--metric", "unknown metric \"" + o.metric + "\" (known: " + TableMetrics() + ")");
-  if (o.format != "md" && o.format != "csv" && o.format != "json")
-    throw ConfigError("--format", "unknown format \"" + o.format + "\" (known: md, csv, json)");
-
-  std::vector<Block> blocks;
-  const nlohmann::json& cells = report.at("cells");
-  for (size_t i = 0; i < cells.size(); ++i) {
-    const nlohmann::json& c = cells[i];
-    const std::string label = c.at("label").get<std::string>();
-    const double offset = c.at("reward_offset").get<double>();
-    if (o.env && *o.env != label) continue;
-    if (o.offset && *o.offset != offset) continue;
-    Block* b = nullptr;
-    for (Block& x : blocks)
-      if (x.label == label && x.offset == offset) b = &x;
-    if (!b) b = &blocks.emplace_back(Block{label, offset, {}, {}, {}});
-    const std::string col = ColumnName(c);
-    if (std::find(b->columns.begin(), b->columns.end(), col) == b->columns.end()) b->columns.push_back(col);
-    const nlohmann::json::json_pointer ptr(metric->pointer);
-    const double value = c.contains(ptr) && c[ptr].is_number() ? c[ptr].get<double>() : NAN;
-    const int n = c.at("batch_size").get<int>();
-    b->rows[n][col] = value;
-    const auto& z = c.at("/bias/max_z"_json_pointer);
-    b->biased[n][col] = !z.is_number() || z.get<double>() > 4.0;
-  }
+  const std::vector<Block> blocks = Collect(report, o, *metric);
   if (blocks.empty()) throw ConfigError("", "no cells match the filters");
-
-  std::string out;
-  nlohmann::json json_out = nlohmann::json::array();
-  if (o.format == "csv") out = "label,reward_offset,batch_size,variant," + std::string(metric->name) + ",biased\n";
-  for (const Block& b : blocks) {
-    if (o.format == "md") {
-      out += fmt::format("### {} · offset {:g} · {}\n\n| N |", b.label, b.offset, metric->name);
-      for (const auto& col : b.columns) out += " " + col + " |";
-      out += "\n|---:|";
-      for (size_t k = 0; k < b.columns.size(); ++k) out += "---:|";
-      out += "\n";
-    }
-    nlohmann::json jb = {{"label", b.label}, {"reward_offset", b.offset}, {"metric", metric->name},
-                         {"columns", b.columns}, {"rows", nlohmann::json::array()}};
-    for (const auto& [n, values] : b.rows) {
-      // The best unbiased value of the row is marked; biased cells (max_z > 4) are flagged.
-      std::string best;
-      double best_value = NAN;
-      for (const auto& [col, v] : values) {
-        if (!std::isfinite(v) || b.biased.at(n).at(col)) continue;
-        const bool better = metric->higher_is_better ? v > best_value : v < best_value;
-        if (best.empty() || better) best = col, best_value = v;
-      }
-      if (o.format == "md") out += fmt::format("| {} |", n);
-      nlohmann::json row = {{"batch_size", n}, {"values", nlohmann::json::array()},
-                            {"biased", nlohmann::json::array()}, {"best", best}};
-      for (const auto& col : b.columns) {
-        const auto it = values.find(col);
-        const bool have = it != values.end();
-        const double v = have ? it->second : NAN;
-        const bool biased = have && b.biased.at(n).at(col);
-        if (o.format == "md") {
-          std::string text = have ? Format(v) : "";
-          if (biased) text += " ⚠";
-          if (col == best) text = "**" + text + "**";
-          out += " " + text + " |";
-        } else if (o.format == "csv" && have) {
-          out += fmt::format("{},{:g},{},{},{},{}\n", b.label, b.offset, n, col,
-                             std::isfinite(v) ? fmt::format("{:.17g}", v) : "", biased ? 1 : 0);
-        }
-        row["values"].push_back(have && std::isfinite(v) ? nlohmann::json(v) : nlohmann::json());
-        row["biased"].push_back(biased);
-      }
-      if (o.format == "md") out += "\n";
-      jb["rows"].push_back(row);
-    }
-    if (o.format == "md") out += "\n**bold**: best in the row among unbiased cells; ⚠: bias is significant (max_z > 4).\n\n";
-    json_out.push_back(jb);
-  }
-  if (o.format == "json") out = json_out.dump(2) + "\n";
-  return out;
+  if (o.format == "md") return Markdown(blocks, *metric);
+  if (o.format == "csv") return Csv(blocks, *metric);
+  if (o.format == "json") return Json(blocks, *metric);
+  throw ConfigError("--format", "unknown format \"" + o.format + "\" (known: md, csv, json)");
 }
 
 }  // namespace pgvar

@@ -16,6 +16,9 @@ struct TableOptions {
   std::optional<double> offset;    // only this reward offset
 };
 
+// A cell's column name: its baseline ("constant(5)" for a constant), "+rtg" for reward-to-go.
+std::string TableColumn(const nlohmann::json& cell);
+
 // The metric names `pgvar table --metric` takes.
 const char* TableMetrics();
 

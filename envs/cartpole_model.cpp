@@ -1,0 +1,269 @@
+// The cart-pole envs as the sweep sees them: `cartpole` (Box2D, cartpole.h) and
+// `cartpole_analytic` (the classic equations, cartpole_analytic.h), each with a linear softmax
+// or Gaussian policy (linear_policy.h). There is no closed-form truth: TruthAt is a reference
+// estimate (src/reference.h), computed once per model and cached on disk.
+#include <cmath>
+#include <mutex>
+
+#include <fmt/format.h>
+#include <omp.h>
+
+#include "cartpole.h"
+#include "cartpole_analytic.h"
+#include "env_model.h"
+#include "json_check.h"
+#include "linear_policy.h"
+#include "reference.h"
+
+namespace pgvar {
+namespace {
+
+enum class PolicyKind { kSoftmax, kGaussian };
+
+constexpr const char* kFeatureNames[kCartpoleFeatures] = {"x", "x_dot", "theta", "theta_dot", "bias"};
+
+struct CartpoleSpec {
+  PolicyKind policy = PolicyKind::kSoftmax;
+  Eigen::VectorXd params;  // softmax: W row by row (10); gaussian: [w (5), log_std]
+  int max_steps = cartpole::kDefaultMaxSteps;
+  int velocity_iterations = CartpoleDef{}.velocity_iterations;  // Box2D only
+  int position_iterations = CartpoleDef{}.position_iterations;
+};
+
+template <class Physics>
+struct PhysicsTraits;
+template <>
+struct PhysicsTraits<Box2DCartpole> {
+  static constexpr const char* kName = "cartpole";
+  static constexpr bool kIterations = true;
+  static CartpoleDef Def(const CartpoleSpec& s) {
+    return {.max_steps = s.max_steps, .velocity_iterations = s.velocity_iterations,
+            .position_iterations = s.position_iterations};
+  }
+};
+template <>
+struct PhysicsTraits<AnalyticCartpole> {
+  static constexpr const char* kName = "cartpole_analytic";
+  static constexpr bool kIterations = false;
+  static CartpoleAnalyticDef Def(const CartpoleSpec& s) {
+    return {.max_steps = s.max_steps, .integrator = CartpoleIntegrator::kSemiImplicitEuler};
+  }
+};
+
+template <class Physics>
+class CartpoleModel final : public EnvModel {
+  using Traits = PhysicsTraits<Physics>;
+
+ public:
+  explicit CartpoleModel(CartpoleSpec spec) : spec_(std::move(spec)) {}
+
+  std::string_view Name() const override { return Traits::kName; }
+  nlohmann::json Params() const override {
+    nlohmann::json j;
+    const Eigen::VectorXd& p = spec_.params;
+    if (spec_.policy == PolicyKind::kSoftmax) {
+      j["policy"] = "softmax";
+      j["weights"] = {std::vector<double>(p.data(), p.data() + kCartpoleFeatures),
+                      std::vector<double>(p.data() + kCartpoleFeatures, p.data() + 2 * kCartpoleFeatures)};
+    } else {
+      j["policy"] = "gaussian";
+      j["weights"] = std::vector<double>(p.data(), p.data() + kCartpoleFeatures);
+      j["log_std"] = p[kCartpoleFeatures];
+    }
+    j["max_steps"] = spec_.max_steps;
+    if constexpr (Traits::kIterations) {
+      j["velocity_iterations"] = spec_.velocity_iterations;
+      j["position_iterations"] = spec_.position_iterations;
+    }
+    return j;
+  }
+  int NumParams() const override { return static_cast<int>(spec_.params.size()); }
+  int Horizon() const override { return spec_.max_steps; }
+  double Discount() const override { return 1.0; }
+  bool SupportsFittedValue() const override { return true; }  // dense features, rollout.h
+
+  // Every reward is 1 + c and an episode of T steps returns (1 + c) T, so J_c = (1 + c) E[T] and
+  // grad J_c = (1 + c) grad E[T]: the reference at c = 0 scales exactly, standard errors with it.
+  Truth TruthAt(double offset) const override {
+    const ReferenceEstimate& r = Reference();
+    const double k = 1.0 + offset;
+    return {"reference", k * r.objective, std::abs(k) * r.objective_stderr, k * r.gradient,
+            Eigen::VectorXd(std::abs(k) * r.gradient_stderr)};
+  }
+
+  GroupResult Run(const GroupPlan& plan) const override {
+    return WithPolicy(spec_.params, [&](const auto& policy, const auto& make_env) {
+      return RunGroup(plan, policy, make_env);
+    });
+  }
+
+  bool SupportsFiniteDiff() const override { return true; }
+  Eigen::VectorXd PolicyParams() const override { return spec_.params; }
+  std::vector<std::string> ParamNames() const override {
+    std::vector<std::string> names;
+    if (spec_.policy == PolicyKind::kSoftmax) {
+      for (const char* action : {"left", "right"})
+        for (const char* f : kFeatureNames) names.push_back(fmt::format("{}.{}", action, f));
+    } else {
+      for (const char* f : kFeatureNames) names.push_back(fmt::format("w.{}", f));
+      names.push_back("log_std");
+    }
+    return names;
+  }
+  std::vector<double> ReturnsAt(const Eigen::VectorXd& params, StreamKey key, int64_t episodes,
+                                int threads) const override {
+    return WithPolicy(params, [&](const auto& policy, const auto& make_env) {
+      using E = typename std::decay_t<decltype(make_env)>::result_type;
+      threads = std::max(1, threads);
+      std::vector<E> envs;
+      envs.reserve(threads);
+      for (int t = 0; t < threads; ++t) envs.push_back(make_env());
+      std::vector<double> out(episodes);
+#pragma omp parallel num_threads(threads)
+      {
+        E& env = envs[omp_get_thread_num()];
+#pragma omp for schedule(dynamic, 64)
+        for (int64_t i = 0; i < episodes; ++i) {
+          Stream rng(key, Purpose::kFiniteDiff, 0, static_cast<uint64_t>(i));
+          CartpoleObs obs = env.Reset(rng);
+          double ret = 0.0;
+          for (int t = 0; t < env.MaxSteps(); ++t) {
+            const auto step = env.Step(policy.Sample(obs, rng), rng);
+            ret += step.reward;
+            obs = step.obs;
+            if (step.terminal) break;
+          }
+          out[i] = ret;
+        }
+      }
+      return out;
+    });
+  }
+
+ private:
+  // Calls f(policy, make_env) with the concrete policy at `params` and its env factory.
+  template <class F>
+  auto WithPolicy(const Eigen::VectorXd& params, F&& f) const {
+    const auto def = Traits::Def(spec_);
+    if (spec_.policy == PolicyKind::kSoftmax) {
+      using E = CartpoleTask<Physics, CartpoleActions::kDiscrete>;
+      const LinearSoftmaxPolicy policy(params);
+      return f(policy, std::function<E()>([def] { return E(def); }));
+    }
+    using E = CartpoleTask<Physics, CartpoleActions::kContinuous>;
+    const GaussianLinearPolicy policy(params);
+    return f(policy, std::function<E()>([def] { return E(def); }));
+  }
+
+  // The reference at offset 0: from the cache if it holds this very one, else computed (with
+  // OpenMP's default thread count; the result does not depend on it) and cached.
+  const ReferenceEstimate& Reference() const {
+    std::lock_guard<std::mutex> lock(mu_);
+    if (reference_) return *reference_;
+    const ReferenceSettings settings;
+    const nlohmann::json params = Params();
+    const nlohmann::json cache_key = {{"env", Name()}, {"params", params}, {"reference", settings.ToJson()}};
+    if (std::optional<ReferenceEstimate> cached = LoadReference(cache_key)) {
+      reference_ = std::move(cached);
+      return *reference_;
+    }
+    const StreamKey key{settings.seed, Hash64(fmt::format("reference|{}|{}", Name(), params.dump()))};
+    reference_ = WithPolicy(spec_.params, [&](const auto& policy, const auto& make_env) {
+      return EstimateReference(policy, make_env, key, settings, omp_get_max_threads());
+    });
+    const std::string path = StoreReference(cache_key, *reference_);
+    fmt::print(stderr, "pgvar: reference gradient of {} \"{}\": {} episodes, |stderr|/|grad| = {:.2f}%, "
+               "{:.1f} s{}\n", Name(), Label(), reference_->episodes, 100 * reference_->RelativeStderr(),
+               reference_->seconds, path.empty() ? "" : ", cached in " + path);
+    if (!reference_->converged)
+      fmt::print(stderr, "pgvar: warning: the reference of \"{}\" stopped at {} episodes above its target "
+                 "(|stderr|/|grad| <= {}%): its stderr is reported and enters every max_z\n",
+                 Label(), reference_->episodes, 100 * settings.target_relative_stderr);
+    return *reference_;
+  }
+
+  CartpoleSpec spec_;
+  mutable std::mutex mu_;
+  mutable std::optional<ReferenceEstimate> reference_;
+};
+
+// Names the JSON shape of `j` for messages about nested arrays.
+std::string Shape(const nlohmann::json& j) {
+  if (!j.is_array()) return Describe(j);
+  if (!j.empty() && j[0].is_array()) return fmt::format("a nested array of {} rows", j.size());
+  return fmt::format("an array of {} numbers", j.size());
+}
+
+template <class Physics>
+std::unique_ptr<EnvModel> ParseCartpoleWith(const nlohmann::json& j, const std::string& path) {
+  using Traits = PhysicsTraits<Physics>;
+  if constexpr (!Traits::kIterations)
+    for (const char* key : {"velocity_iterations", "position_iterations"})
+      if (j.contains(key))
+        throw ConfigError(Join(path, key), std::string("only the Box2D \"cartpole\" has solver iterations (") +
+                                               Traits::kName + " integrates the classic equations)");
+  CheckObject(j, path, {"name", "label", "policy", "weights", "log_std", "max_steps",
+                        "velocity_iterations", "position_iterations"});
+  CartpoleSpec s;
+  if (j.contains("policy")) {
+    const std::string p = String(j["policy"], Join(path, "policy"));
+    if (p == "gaussian") s.policy = PolicyKind::kGaussian;
+    else if (p != "softmax")
+      throw ConfigError(Join(path, "policy"), "unknown policy \"" + p + "\" (known: softmax, gaussian)");
+  }
+  const std::string wpath = Join(path, "weights");
+  if (s.policy == PolicyKind::kSoftmax) {
+    s.params.setZero(LinearSoftmaxPolicy::kNumParams);
+    if (j.contains("log_std"))
+      throw ConfigError(Join(path, "log_std"), "only the gaussian policy has a log_std");
+    if (j.contains("weights")) {
+      const auto& w = j["weights"];
+      if (!w.is_array() || w.empty() || !w[0].is_array())
+        throw ConfigError(wpath, "expected a 2x5 nested array (one row of weights for [x, x_dot, theta, "
+                                 "theta_dot, 1] per action: left, right), got " + Shape(w));
+      if (w.size() != 2)
+        throw ConfigError(wpath, fmt::format("expected 2 rows (one per action: left, right), got {}", w.size()));
+      for (size_t a = 0; a < 2; ++a) {
+        const std::vector<double> row = NumberArray(w[a], Index(wpath, a), kCartpoleFeatures);
+        for (int f = 0; f < kCartpoleFeatures; ++f) s.params[a * kCartpoleFeatures + f] = row[f];
+      }
+    }
+  } else {
+    s.params.setZero(GaussianLinearPolicy::kNumParams);
+    if (j.contains("weights")) {
+      const auto& w = j["weights"];
+      if (w.is_array() && !w.empty() && w[0].is_array())
+        throw ConfigError(wpath, "the gaussian policy takes 5 weights for [x, x_dot, theta, theta_dot, 1] "
+                                 "(a flat array), got " + Shape(w));
+      const std::vector<double> row = NumberArray(w, wpath, kCartpoleFeatures);
+      for (int f = 0; f < kCartpoleFeatures; ++f) s.params[f] = row[f];
+    }
+    if (j.contains("log_std")) {
+      const double ls = Number(j["log_std"], Join(path, "log_std"));
+      if (std::abs(ls) > 20)
+        throw ConfigError(Join(path, "log_std"), fmt::format("expected a log standard deviation in [-20, 20], got {}", ls));
+      s.params[kCartpoleFeatures] = ls;
+    }
+  }
+  if (j.contains("max_steps"))
+    s.max_steps = static_cast<int>(Integer(j["max_steps"], Join(path, "max_steps"), 1, 100000));
+  if (j.contains("velocity_iterations"))
+    s.velocity_iterations =
+        static_cast<int>(Integer(j["velocity_iterations"], Join(path, "velocity_iterations"), 1, 1000));
+  if (j.contains("position_iterations"))
+    s.position_iterations =
+        static_cast<int>(Integer(j["position_iterations"], Join(path, "position_iterations"), 0, 1000));
+  return std::make_unique<CartpoleModel<Physics>>(std::move(s));
+}
+
+}  // namespace
+
+std::unique_ptr<EnvModel> ParseCartpole(const nlohmann::json& j, const std::string& path) {
+  return ParseCartpoleWith<Box2DCartpole>(j, path);
+}
+
+std::unique_ptr<EnvModel> ParseCartpoleAnalytic(const nlohmann::json& j, const std::string& path) {
+  return ParseCartpoleWith<AnalyticCartpole>(j, path);
+}
+
+}  // namespace pgvar

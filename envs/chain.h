@@ -1,0 +1,119 @@
+// The NChain environment of Strens (2000), episodic with a fixed horizon.
+//
+// States 0..n-1, every episode starts in state 0. Actions: 0 = back, 1 = forward. With
+// probability `slip` the chosen action is flipped before it takes effect. The applied action:
+//   forward from s < n-1  -> s + 1, reward step_reward;
+//   forward from n-1      -> stays at n-1, reward large;
+//   back (from any s)     -> 0, reward small.
+// Episodes never terminate early; the rollout truncates them at MaxSteps() = horizon. Reward
+// offsets are not applied here (the estimator layer adds c to every reward).
+//
+// The policy for this environment is TabularSoftmax(ChainLogits(def)) with observation = state
+// (not time-dependent); its parameter vector is the n x 2 logits table flattened row by row.
+#pragma once
+
+#include <cmath>
+#include <stdexcept>
+#include <string>
+
+#include <Eigen/Core>
+
+#include "concepts.h"
+#include "rng.h"
+
+namespace pgvar {
+
+inline constexpr int kChainBack = 0;
+inline constexpr int kChainForward = 1;
+inline constexpr int kChainActions = 2;
+
+struct ChainDef {
+  int states = 5;
+  double slip = 0.2;          // probability that the chosen action is flipped
+  double step_reward = 0.0;   // forward from s < n-1
+  double large = 10.0;        // forward from n-1
+  double small = 2.0;         // back
+  int horizon = 20;
+  double discount = 1.0;
+  Eigen::MatrixXd logits{};   // states x 2; empty means all zero
+};
+
+// Throws std::invalid_argument naming the first bad field of `def`.
+inline void ValidateChainDef(const ChainDef& def) {
+  auto bad = [](const std::string& what) { throw std::invalid_argument("chain: " + what); };
+  if (def.states < 2) bad("states must be >= 2, got " + std::to_string(def.states));
+  if (!(def.slip >= 0.0 && def.slip <= 1.0)) bad("slip must be in [0, 1], got " + std::to_string(def.slip));
+  if (!std::isfinite(def.step_reward)) bad("step_reward must be finite");
+  if (!std::isfinite(def.large)) bad("large must be finite");
+  if (!std::isfinite(def.small)) bad("small must be finite");
+  if (def.horizon < 1) bad("horizon must be >= 1, got " + std::to_string(def.horizon));
+  if (!(def.discount > 0.0 && def.discount <= 1.0))
+    bad("discount must be in (0, 1], got " + std::to_string(def.discount));
+  if (def.logits.size() != 0) {
+    if (def.logits.rows() != def.states || def.logits.cols() != kChainActions)
+      bad("logits must be states x 2 (" + std::to_string(def.states) + " x 2), got " +
+          std::to_string(def.logits.rows()) + " x " + std::to_string(def.logits.cols()));
+    if (!def.logits.allFinite()) bad("logits must be finite");
+  }
+}
+
+// The logits table the policy uses: def.logits, or states x 2 zeros when it is empty.
+inline Eigen::MatrixXd ChainLogits(const ChainDef& def) {
+  if (def.logits.size() == 0) return Eigen::MatrixXd::Zero(def.states, kChainActions);
+  return def.logits;
+}
+
+// Where an applied action leads and what it pays.
+struct ChainMove {
+  int next;
+  double reward;
+};
+
+// The deterministic effect of the applied (post-slip) action in state s.
+inline ChainMove ChainApply(const ChainDef& def, int s, int applied) {
+  if (applied == kChainBack) return {0, def.small};
+  if (s < def.states - 1) return {s + 1, def.step_reward};
+  return {s, def.large};
+}
+
+class ChainEnv {
+ public:
+  using Observation = int;
+  using Action = int;
+
+  // Validates `def` (ValidateChainDef).
+  explicit ChainEnv(const ChainDef& def) : def_(def) {
+    ValidateChainDef(def_);
+    def_.logits.resize(0, 0);  // the environment does not need the policy's table
+  }
+
+  // Starts an episode in state 0; draws nothing from `rng`.
+  int Reset(Stream& /*rng*/) {
+    state_ = 0;
+    return state_;
+  }
+
+  // REQUIRES: a is kChainBack or kChainForward. Draws exactly one rng.Uniform() u in (0, 1]
+  // and flips the action iff u <= slip, so the flip probability is slip (exactly 0 for
+  // slip = 0 and exactly 1 for slip = 1, since u is never 0). Never terminal.
+  StepResult<int> Step(int a, Stream& rng) {
+    const double u = rng.Uniform();
+    const int applied = (u <= def_.slip) ? 1 - a : a;
+    const ChainMove m = ChainApply(def_, state_, applied);
+    state_ = m.next;
+    return {state_, m.reward, false};
+  }
+
+  int MaxSteps() const { return def_.horizon; }
+  double Discount() const { return def_.discount; }
+  int State() const { return state_; }
+  const ChainDef& Def() const { return def_; }  // without logits
+
+ private:
+  ChainDef def_;
+  int state_ = 0;
+};
+
+static_assert(Environment<ChainEnv>);
+
+}  // namespace pgvar

@@ -1,0 +1,79 @@
+#include "diff.h"
+
+#include <cmath>
+#include <map>
+#include <tuple>
+
+#include <fmt/format.h>
+
+#include "table.h"
+
+namespace pgvar {
+namespace {
+
+using Key = std::tuple<std::string, int, double, std::string>;  // label, N, offset, column
+
+Key KeyOf(const nlohmann::json& c) {
+  return {c.at("label").get<std::string>(), c.at("batch_size").get<int>(),
+          c.at("reward_offset").get<double>(), TableColumn(c)};
+}
+
+double Num(const nlohmann::json& j) { return j.is_number() ? j.get<double>() : NAN; }
+
+// z of a change in total variance, from the two standard errors.
+double VarianceZ(const nlohmann::json& a, const nlohmann::json& b) {
+  const double d = Num(b["variance"]["total"]) - Num(a["variance"]["total"]);
+  const double se = std::hypot(Num(a["variance"]["stderr"]), Num(b["variance"]["stderr"]));
+  return se > 0 ? d / se : (d == 0 ? 0.0 : INFINITY);
+}
+
+// The largest |z| over components of a change in the bias vector.
+double BiasZ(const nlohmann::json& a, const nlohmann::json& b) {
+  const auto& va = a["bias"]["vector"];
+  const auto& vb = b["bias"]["vector"];
+  const auto& sa = a["bias"]["stderr"];
+  const auto& sb = b["bias"]["stderr"];
+  if (va.size() != vb.size() || sa.size() != va.size() || sb.size() != vb.size()) return NAN;
+  double z = 0;
+  for (size_t k = 0; k < va.size(); ++k) {
+    const double d = Num(vb[k]) - Num(va[k]);
+    const double se = std::hypot(Num(sa[k]), Num(sb[k]));
+    z = std::max(z, se > 0 ? std::abs(d) / se : (d == 0 ? 0.0 : INFINITY));
+  }
+  return z;
+}
+
+}  // namespace
+
+DiffResult DiffReports(const nlohmann::json& a, const nlohmann::json& b, double z_threshold) {
+  std::map<Key, const nlohmann::json*> in_a, in_b;
+  for (const auto& c : a.at("cells")) in_a[KeyOf(c)] = &c;
+  for (const auto& c : b.at("cells")) in_b[KeyOf(c)] = &c;
+  DiffResult r;
+  std::string& out = r.text;
+  out += fmt::format("| label | N | offset | variant | variance A | variance B | change | z | bias A | bias B | bias z | |\n");
+  out += "|---|---:|---:|---|---:|---:|---:|---:|---:|---:|---:|---|\n";
+  for (const auto& [key, ca] : in_a) {
+    const auto it = in_b.find(key);
+    if (it == in_b.end()) continue;
+    const nlohmann::json& cb = *it->second;
+    ++r.matched;
+    const double va = Num((*ca)["variance"]["total"]), vb = Num(cb["variance"]["total"]);
+    const double zv = VarianceZ(*ca, cb), zb = BiasZ(*ca, cb);
+    const bool sig = std::abs(zv) > z_threshold || zb > z_threshold;
+    r.significant += sig;
+    const auto& [label, n, offset, column] = key;
+    out += fmt::format("| {} | {} | {:g} | {} | {:.4g} | {:.4g} | {:+.1f}% | {:+.2f} | {:.3g} | {:.3g} | {:.2f} | {} |\n",
+                       label, n, offset, column, va, vb, 100.0 * (vb - va) / va, zv,
+                       Num((*ca)["bias"]["norm"]), Num(cb["bias"]["norm"]), zb,
+                       sig ? "**changed**" : "");
+  }
+  int only_a = 0, only_b = 0;
+  for (const auto& [key, c] : in_a) only_a += !in_b.count(key);
+  for (const auto& [key, c] : in_b) only_b += !in_a.count(key);
+  out += fmt::format("\n{} cells matched, {} changed significantly (|z| > {:g}); {} only in A, {} only in B.\n",
+                     r.matched, r.significant, z_threshold, only_a, only_b);
+  return r;
+}
+
+}  // namespace pgvar

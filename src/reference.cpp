@@ -1,0 +1,119 @@
+#include "reference.h"
+
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include <fmt/format.h>
+
+#include "report_io.h"
+
+namespace pgvar {
+namespace {
+
+constexpr const char* kSchema = "pgvar-reference/1";
+
+nlohmann::json Vec(const Eigen::VectorXd& v) { return std::vector<double>(v.data(), v.data() + v.size()); }
+
+std::optional<Eigen::VectorXd> VecFrom(const nlohmann::json& j) {
+  if (!j.is_array()) return std::nullopt;
+  Eigen::VectorXd v(j.size());
+  for (size_t i = 0; i < j.size(); ++i) {
+    if (!j[i].is_number()) return std::nullopt;
+    v[i] = j[i].get<double>();
+  }
+  return v;
+}
+
+}  // namespace
+
+nlohmann::json ReferenceSettings::ToJson() const {
+  return {{"estimator", "reward_to_go, time baseline"},
+          {"seed", seed},
+          {"batch_size", batch_size},
+          {"chunk", chunk},
+          {"min_replicates", min_replicates},
+          {"max_episodes", max_episodes},
+          {"target_relative_stderr", target_relative_stderr}};
+}
+
+// Doubles are written by nlohmann's shortest round-trip form, so a loaded reference is
+// bit-identical to the computed one.
+nlohmann::json ReferenceToJson(const ReferenceEstimate& r) {
+  return {{"gradient", Vec(r.gradient)},
+          {"stderr", Vec(r.gradient_stderr)},
+          {"objective", r.objective},
+          {"objective_stderr", r.objective_stderr},
+          {"batch_size", r.batch_size},
+          {"replicates", r.replicates},
+          {"episodes", r.episodes},
+          {"steps", r.steps},
+          {"seconds", r.seconds},
+          {"converged", r.converged},
+          {"relative_stderr", r.RelativeStderr()}};
+}
+
+std::optional<ReferenceEstimate> ReferenceFromJson(const nlohmann::json& j) {
+  try {
+    ReferenceEstimate r;
+    const auto g = VecFrom(j.at("gradient")), se = VecFrom(j.at("stderr"));
+    if (!g || !se || g->size() != se->size() || g->size() == 0) return std::nullopt;
+    r.gradient = *g;
+    r.gradient_stderr = *se;
+    r.objective = j.at("objective").get<double>();
+    r.objective_stderr = j.at("objective_stderr").get<double>();
+    r.batch_size = j.at("batch_size").get<int>();
+    r.replicates = j.at("replicates").get<int64_t>();
+    r.episodes = j.at("episodes").get<int64_t>();
+    r.steps = j.at("steps").get<double>();
+    r.converged = j.at("converged").get<bool>();
+    r.seconds = 0;
+    return r;
+  } catch (const nlohmann::json::exception&) {
+    return std::nullopt;
+  }
+}
+
+std::string ReferenceCacheDir() {
+  if (const char* dir = std::getenv("PGVAR_REFERENCE_DIR")) return dir;
+  return "results/reference";
+}
+
+std::string ReferenceCachePath(const nlohmann::json& key) {
+  const std::string dir = ReferenceCacheDir();
+  if (dir.empty()) return "";
+  return (std::filesystem::path(dir) / fmt::format("{:016x}.json", Hash64(key.dump()))).string();
+}
+
+std::optional<ReferenceEstimate> LoadReference(const nlohmann::json& key) {
+  const std::string path = ReferenceCachePath(key);
+  if (path.empty()) return std::nullopt;
+  std::ifstream in(path);
+  if (!in) return std::nullopt;
+  std::stringstream ss;
+  ss << in.rdbuf();
+  const nlohmann::json j = nlohmann::json::parse(ss.str(), nullptr, /*allow_exceptions=*/false);
+  // A file that is not exactly this reference (corrupt, another schema, a hash collision) is
+  // ignored and will be overwritten.
+  if (!j.is_object() || j.value("schema", "") != kSchema || !j.contains("key") || j["key"] != key ||
+      !j.contains("reference"))
+    return std::nullopt;
+  return ReferenceFromJson(j["reference"]);
+}
+
+std::string StoreReference(const nlohmann::json& key, const ReferenceEstimate& r) {
+  const std::string path = ReferenceCachePath(key);
+  if (path.empty()) return "";
+  try {
+    std::filesystem::create_directories(std::filesystem::path(path).parent_path());
+    const nlohmann::json j = {{"schema", kSchema}, {"key", key}, {"reference", ReferenceToJson(r)}};
+    WriteFileAtomically(path, j.dump(1) + "\n");
+    return path;
+  } catch (const std::exception& e) {
+    fmt::print(stderr, "pgvar: warning: reference not cached: {}\n", e.what());
+    return "";
+  }
+}
+
+}  // namespace pgvar
