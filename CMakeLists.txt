@@ -67,6 +67,9 @@ if(PGVAR_BUILD_TESTS)
   foreach(source ${PGVAR_TEST_SOURCES})
     pgvar_add_test(${source})
   endforeach()
+  # The committed reference study: its tables and README findings regenerate identically.
+  add_test(NAME docs_match_committed_report
+           COMMAND bash ${CMAKE_SOURCE_DIR}/scripts/check-docs $<TARGET_FILE:pgvar>)
 endif()
 
 if(PGVAR_BUILD_BENCH)

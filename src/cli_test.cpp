@@ -186,3 +186,32 @@ TEST_F(Cli, ReportHasTheSchemaAndTheTableReadsIt) {
 }
 
 }  // namespace
+
+namespace {
+
+TEST_F(Cli, DiffFlagsSignificantChangesOnly) {
+  const char* base = R"({"seed": 3, "replicates": 2000, "batch_sizes": [4, 16], "baselines": ["none", "loo"],
+    "envs": [{"name": "bandit", "label": "b", "means": [0, 0.5, MEAN]}]})";
+  auto config = [&](const std::string& mean, const std::string& name) {
+    std::string text = base;
+    text.replace(text.find("MEAN"), 4, mean);
+    return Write(name, text);
+  };
+  const std::string a = (dir_ / "a.json").string(), b = (dir_ / "b.json").string(),
+                    c = (dir_ / "c.json").string();
+  ASSERT_EQ(Run("sweep " + config("1", "a.cfg") + " --out " + a).status, 0);
+  ASSERT_EQ(Run("sweep " + config("1", "a.cfg") + " --seed 99 --out " + b).status, 0);
+  ASSERT_EQ(Run("sweep " + config("4", "c.cfg") + " --out " + c).status, 0);
+  // Same estimator, other random numbers: nothing significant.
+  const Outcome same = Run("diff " + a + " " + b + " --fail-on-change");
+  EXPECT_EQ(same.status, 0) << same.out;
+  EXPECT_NE(same.out.find("4 cells matched, 0 changed significantly"), std::string::npos) << same.out;
+  // A different bandit: the no-baseline variance changes by far more than the noise.
+  const Outcome changed = Run("diff " + a + " " + c + " --fail-on-change");
+  EXPECT_EQ(changed.status, 1) << changed.out;
+  EXPECT_NE(changed.out.find("**changed**"), std::string::npos);
+  EXPECT_EQ(Run("diff " + a + " " + c).status, 0);  // without the flag it only reports
+  EXPECT_EQ(Run("diff " + a + " " + Write("x.json", "{}")).status, 2);
+}
+
+}  // namespace

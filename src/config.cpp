@@ -47,6 +47,13 @@ std::vector<Baseline> ParseBaselines(const nlohmann::json& a, const std::string&
   return out;
 }
 
+std::vector<bool> ParseRewardToGo(const nlohmann::json& a, const std::string& path) {
+  if (!a.is_array() || a.empty()) throw ConfigError(path, "expected a non-empty array of booleans");
+  std::vector<bool> out;
+  for (size_t i = 0; i < a.size(); ++i) out.push_back(Boolean(a[i], Index(path, i)));
+  return out;
+}
+
 }  // namespace
 
 namespace {
@@ -162,12 +169,7 @@ SweepConfig ParseConfig(const nlohmann::json& j) {
     if (c.reward_offsets.empty()) throw ConfigError("reward_offsets", "expected at least one offset");
   }
   if (j.contains("baselines")) c.baselines = ParseBaselines(j["baselines"], "baselines");
-  if (j.contains("reward_to_go")) {
-    const auto& a = j["reward_to_go"];
-    if (!a.is_array() || a.empty()) throw ConfigError("reward_to_go", "expected a non-empty array of booleans");
-    c.reward_to_go.clear();
-    for (size_t i = 0; i < a.size(); ++i) c.reward_to_go.push_back(Boolean(a[i], Index("reward_to_go", i)));
-  }
+  if (j.contains("reward_to_go")) c.reward_to_go = ParseRewardToGo(j["reward_to_go"], "reward_to_go");
   if (!j.contains("envs")) throw ConfigError("envs", "required: a non-empty array of envs");
   const auto& envs = j["envs"];
   if (!envs.is_array() || envs.empty()) throw ConfigError("envs", "expected a non-empty array of envs");
@@ -177,7 +179,16 @@ SweepConfig ParseConfig(const nlohmann::json& j) {
     // The env's own "replicates" and "baselines" (SweepConfig::EnvAxes) are taken out before its
     // parser sees the object.
     nlohmann::json spec = envs[i];
-    SweepConfig::EnvAxes axes{c.replicates, c.baselines};
+    SweepConfig::EnvAxes axes{c.replicates, c.baselines, c.sample_estimates, c.reward_to_go};
+    if (spec.is_object() && spec.contains("reward_to_go")) {
+      axes.reward_to_go = ParseRewardToGo(spec["reward_to_go"], Join(path, "reward_to_go"));
+      spec.erase("reward_to_go");
+    }
+    if (spec.is_object() && spec.contains("sample_estimates")) {
+      axes.sample_estimates =
+          Integer(spec["sample_estimates"], Join(path, "sample_estimates"), 0, 100000);
+      spec.erase("sample_estimates");
+    }
     std::string baselines_path = "baselines";
     if (spec.is_object() && spec.contains("replicates")) {
       axes.replicates = Integer(spec["replicates"], Join(path, "replicates"), 2, 1'000'000'000);
@@ -212,16 +223,22 @@ SweepConfig ParseConfig(const nlohmann::json& j) {
 }
 
 const char* DefaultSweepConfig() {
+  // The reference study (results/sweep-default.json). Under 60 s on 2 cores.
   return R"({
   "seed": 7,
   "replicates": 4000,
   "batch_sizes": [1, 2, 4, 8, 16, 32, 64],
   "reward_offsets": [0, 10, 100],
-  "baselines": ["none", "batch_mean", "loo", "optimal", "optimal_batch", {"name": "constant", "value": 5}],
-  "reward_to_go": [false],
+  "reward_to_go": [false, true],
   "envs": [
     {"name": "bandit", "label": "bandit10", "means": [0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9],
-     "stddev": 1.0}
+     "stddev": 1.0, "sample_estimates": 200, "reward_to_go": [false],
+     "baselines": ["none", "batch_mean", "loo", "optimal", "optimal_batch", {"name": "constant", "value": 5}]},
+    {"name": "chain", "label": "chain5",
+     "baselines": ["none", "batch_mean", "loo", "time", "value", "optimal", "fitted_value",
+                   "fitted_value_same_batch"]},
+    {"name": "cartpole", "label": "cartpole", "policy": "softmax", "replicates": 1000,
+     "baselines": ["none", "batch_mean", "loo", "time", "fitted_value"]}
   ]
 })";
 }

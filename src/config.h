@@ -30,9 +30,17 @@ struct SweepConfig {
   struct EnvAxes {
     int64_t replicates;
     std::vector<Baseline> baselines;
+    int64_t sample_estimates;
+    std::vector<bool> reward_to_go;
   };
   std::vector<EnvAxes> env_axes;
   int64_t ReplicatesOf(size_t e) const { return e < env_axes.size() ? env_axes[e].replicates : replicates; }
+  const std::vector<bool>& RewardToGoOf(size_t e) const {
+    return e < env_axes.size() ? env_axes[e].reward_to_go : reward_to_go;
+  }
+  int64_t SampleEstimatesOf(size_t e) const {
+    return e < env_axes.size() ? env_axes[e].sample_estimates : sample_estimates;
+  }
   const std::vector<Baseline>& BaselinesOf(size_t e) const {
     return e < env_axes.size() ? env_axes[e].baselines : baselines;
   }

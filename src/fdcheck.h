@@ -23,7 +23,7 @@
 namespace pgvar {
 
 struct FdCheckOptions {
-  double eps = 0.05;
+  double eps = 0.1;
   int64_t episodes = 20000;       // per finite-difference evaluation, and for the score function
   int score_batch = 64;           // batch size of the score-function estimator (time baseline)
   int threads = 1;

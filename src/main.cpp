@@ -55,7 +55,7 @@ int Sweep(const std::string& config_path, std::string out, int threads,
     };
   }
   const nlohmann::json report = pgvar::RunSweep(config, options);
-  pgvar::WriteFileAtomically(out, report.dump(1) + "\n");
+  pgvar::WriteFileAtomically(out, pgvar::ReportText(report));
   fmt::print("{}", pgvar::RenderTable(report, {}));
   fmt::print(stderr, "wrote {} ({} cells, {} skipped, {:.1f} s)\n", out, report["cells"].size(),
              report["skipped"].size(), report["meta"]["seconds"].get<double>());

@@ -66,6 +66,23 @@ void WriteFileAtomically(const std::string& path, const std::string& text) {
   }
 }
 
+std::string ReportText(const nlohmann::json& report) {
+  std::string out = "{";
+  bool first = true;
+  for (const auto& [key, value] : report.items()) {
+    out += (first ? "\n" : ",\n") + nlohmann::json(key).dump() + ": ";
+    first = false;
+    if (value.is_array() && !value.empty()) {
+      out += "[";
+      for (size_t i = 0; i < value.size(); ++i) out += (i ? ",\n  " : "\n  ") + value[i].dump();
+      out += "\n]";
+    } else {
+      out += value.dump();
+    }
+  }
+  return out + "\n}\n";
+}
+
 nlohmann::json ReadReport(const std::string& path) {
   std::ifstream in(path);
   if (!in) throw ConfigError(path, std::string("cannot read: ") + std::strerror(errno));

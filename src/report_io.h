@@ -15,6 +15,10 @@ void CheckWritable(const std::string& path);
 // renamed over the target. On any failure the target is left as it was. Throws on failure.
 void WriteFileAtomically(const std::string& path, const std::string& text);
 
+// A report as text: compact JSON with one cell per line, so that reports stay small and diff
+// line by line.
+std::string ReportText(const nlohmann::json& report);
+
 // Reads a report; throws ConfigError (with the file as the path) if it is not one.
 nlohmann::json ReadReport(const std::string& path);
 

@@ -179,8 +179,14 @@ nlohmann::json CellJson(const EnvModel& env, const CellMeasurement& m) {
                      {"shared_by_cells", m.shared_by}};
   if (m.samples.cols() > 0) {
     nlohmann::json samples = nlohmann::json::array();
-    for (int r = 0; r < m.samples.cols(); ++r) samples.push_back(Vec(m.samples.col(r)));
-    c["samples"] = samples;  // replicate estimates 0, 1, ...: for scatter plots
+    // Replicate estimates 0, 1, ... for scatter plots, to 6 significant digits (they are for
+    // looking at; every statistic above is computed at full precision).
+    for (int r = 0; r < m.samples.cols(); ++r) {
+      std::vector<double> g(m.samples.rows());
+      for (int k = 0; k < m.samples.rows(); ++k) g[k] = std::stod(fmt::format("{:.6g}", m.samples(k, r)));
+      samples.push_back(g);
+    }
+    c["samples"] = samples;
   }
   return c;
 }
@@ -199,14 +205,14 @@ nlohmann::json RunSweep(const SweepConfig& config, const SweepOptions& options) 
   size_t total = 0, done = 0;
   for (size_t e = 0; e < config.envs.size(); ++e)
     total += config.batch_sizes.size() * config.reward_offsets.size() * config.BaselinesOf(e).size() *
-             config.reward_to_go.size();
+             config.RewardToGoOf(e).size();
   for (size_t e = 0; e < config.envs.size(); ++e) {
     const auto& env = config.envs[e];
     for (int n : config.batch_sizes) {
       std::vector<Variant> variants;
       for (double c : config.reward_offsets)
         for (const Baseline& b : config.BaselinesOf(e))
-          for (bool rtg : config.reward_to_go) {
+          for (bool rtg : config.RewardToGoOf(e)) {
             if (n < MinBatchSize(b.kind)) {
               nlohmann::json s = {{"env", env->Name()}, {"label", env->Label()},
                                   {"batch_size", n}, {"reward_offset", c},
@@ -222,7 +228,7 @@ nlohmann::json RunSweep(const SweepConfig& config, const SweepOptions& options) 
       if (!variants.empty()) {
         for (const CellMeasurement& m :
              MeasureGroup(*env, n, config.ReplicatesOf(e), config.seed, options.threads, variants,
-                          config.sample_estimates))
+                          config.SampleEstimatesOf(e)))
           cells.push_back(CellJson(*env, m));
       }
       done += variants.size();

@@ -1,0 +1,139 @@
+#!/usr/bin/env python3
+"""The README's "Findings", computed from a report, so that every number there comes from it.
+
+    scripts/findings.py results/sweep-default.json
+
+Prints Markdown bullets. scripts/check-docs checks that README.md holds exactly this text.
+Only the standard library is used.
+"""
+import json
+import math
+import sys
+
+
+def column(cell):
+    return cell["baseline"] + ("+rtg" if cell["reward_to_go"] else "")
+
+
+class Report:
+    def __init__(self, path):
+        with open(path) as f:
+            self.report = json.load(f)
+        self.cells = self.report["cells"]
+
+    def find(self, label, n, offset, variant):
+        for c in self.cells:
+            if (c["label"], c["batch_size"], c["reward_offset"], column(c)) == (label, n, offset, variant):
+                return c
+        return None
+
+    def labels(self, env):
+        seen = []
+        for c in self.cells:
+            if c["env"] == env and c["label"] not in seen:
+                seen.append(c["label"])
+        return seen
+
+
+def total(c):
+    return c["variance"]["total"]
+
+
+def bias_ratio(c):
+    """Projection of the mean estimate on the truth, as a fraction of |grad J|."""
+    g = c["truth"]["gradient"]
+    g2 = sum(x * x for x in g)
+    return sum(m * x for m, x in zip(c["mean_gradient"], g)) / g2
+
+
+def fmt(x):
+    if x == 0 or not math.isfinite(x):
+        return "%g" % x
+    if abs(x) >= 1000:
+        return "{:,.0f}".format(x)
+    return "%.3g" % x
+
+
+def main():
+    r = Report(sys.argv[1])
+    lines = []
+
+    def say(text):
+        lines.append("- " + text)
+
+    for label in r.labels("bandit"):
+        a, b = r.find(label, 16, 100, "none"), r.find(label, 16, 100, "loo")
+        if a and b:
+            say("**Offset trap, bandit `%s`:** at N = 16 and offset 100, no baseline has total variance "
+                "%s, loo %s: loo cuts it by %s×. At offset 0 the two are %s and %s."
+                % (label, fmt(total(a)), fmt(total(b)), fmt(total(a) / total(b)),
+                   fmt(total(r.find(label, 16, 0, "none"))), fmt(total(r.find(label, 16, 0, "loo")))))
+        for n in (2, 4):
+            c = r.find(label, n, 0, "batch_mean")
+            if c:
+                say("**batch_mean is biased, bandit `%s`:** at N = %d its mean estimate is %s of ∇J "
+                    "along ∇J (theory (N−1)/N = %s; max_z %s)."
+                    % (label, n, fmt(bias_ratio(c)), fmt((n - 1) / n), fmt(c["bias"]["max_z"])))
+        c = r.find(label, 2, 0, "optimal_batch")
+        if c:
+            say("**optimal_batch, bandit `%s`:** at N = 2 its mean estimate is %s of ∇J (max_z %s), "
+                "against %s for the oracle's b* (max_z %s)."
+                % (label, fmt(bias_ratio(c)), fmt(c["bias"]["max_z"]),
+                   fmt(bias_ratio(r.find(label, 2, 0, "optimal"))),
+                   fmt(r.find(label, 2, 0, "optimal")["bias"]["max_z"])))
+
+    for label in r.labels("chain"):
+        full, rtg = r.find(label, 16, 0, "none"), r.find(label, 16, 0, "none+rtg")
+        if full and rtg:
+            say("**Reward-to-go, chain `%s`:** at N = 16, offset 0, reward-to-go has %s× the total "
+                "variance of the full return (%s vs %s; exact %s)."
+                % (label, fmt(total(rtg) / total(full)), fmt(total(rtg)), fmt(total(full)),
+                   fmt(rtg["variance"]["exact_total"] / full["variance"]["exact_total"])))
+        for b in ("loo+rtg", "time+rtg", "value+rtg"):
+            a, c = r.find(label, 16, 100, "none+rtg"), r.find(label, 16, 100, b)
+            if a and c:
+                say("**Offset 100, chain `%s`, N = 16:** %s cuts the total variance of reward-to-go "
+                    "by %s× (%s → %s)." % (label, b.split("+")[0], fmt(total(a) / total(c)),
+                                          fmt(total(a)), fmt(total(c))))
+        c = r.find(label, 2, 0, "fitted_value_same_batch+rtg")
+        d = r.find(label, 2, 0, "fitted_value+rtg")
+        if c and d:
+            say("**Fitting the baseline on the scored batch, chain `%s`:** at N = 2 the same-batch fit "
+                "gives %s of ∇J along ∇J (max_z %s); the fit on an independent batch gives %s (max_z %s)."
+                % (label, fmt(bias_ratio(c)), fmt(c["bias"]["max_z"]), fmt(bias_ratio(d)),
+                   fmt(d["bias"]["max_z"])))
+        a, c = r.find(label, 64, 0, "none"), r.find(label, 64, 0, "value+rtg")
+        if a and c:
+            say("**Gradient noise scale, chain `%s`:** B = tr Cov₁/‖∇J‖² is %s episodes with no "
+                "baseline and %s with reward-to-go and the exact value baseline."
+                % (label, fmt(a["noise_scale"]), fmt(c["noise_scale"])))
+
+    for label in r.labels("cartpole"):
+        a = r.find(label, 16, 0, "none+rtg")
+        b = r.find(label, 16, 0, "time+rtg")
+        if a and b:
+            say("**Cart-pole `%s` (reference truth):** at N = 16, the time baseline cuts the total "
+                "variance of reward-to-go by %s× (%s → %s); relative variance %s → %s."
+                % (label, fmt(total(a) / total(b)), fmt(total(a)), fmt(total(b)),
+                   fmt(a["relative_variance"]), fmt(b["relative_variance"])))
+        offsets = sorted({c["reward_offset"] for c in r.cells if c["label"] == label})
+        if len(offsets) > 1:
+            c0, c1 = r.find(label, 16, offsets[0], "none+rtg"), r.find(label, 16, offsets[-1], "none+rtg")
+            if c0 and c1:
+                say("**An offset changes the cart-pole's objective:** J is %s at offset %g and %s at "
+                    "offset %g (J_c = (1 + c)·E[T]): early termination makes the offset part of the "
+                    "objective, not just noise."
+                    % (fmt(c0["truth"]["objective"]), offsets[0], fmt(c1["truth"]["objective"]), offsets[-1]))
+
+    exact = [c for c in r.cells if c["variance"].get("exact_total") is not None and c["variance"].get("stderr")]
+    if exact:
+        z = [abs(total(c) - c["variance"]["exact_total"]) / c["variance"]["stderr"] for c in exact]
+        say("**Agreement with closed forms:** %d cells have an exact total variance; the Monte Carlo "
+            "value is within 2 standard errors of it in %d (%.0f%%), within 4 in %d; the largest "
+            "|z| is %s." % (len(z), sum(x <= 2 for x in z), 100.0 * sum(x <= 2 for x in z) / len(z),
+                            sum(x <= 4 for x in z), fmt(max(z))))
+    print("\n".join(lines))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,192 @@
+#!/usr/bin/python3
+"""Plots of a pgvar report (schema pgvar-report/1).
+
+    scripts/plot_report.py REPORT [--out DIR]
+
+Writes, per env label:
+  variance_vs_n-LABEL-offsetC.png  total variance against N, log-log, one line per variant,
+                                   95% CI bands, and a dashed 1/N guide;
+  offset_trap-LABEL.png            total variance against the reward offset at one N, with and
+                                   without a baseline (the textbook offset trap);
+  scatter-LABEL.png                replicate estimates projected on the true gradient direction
+                                   and on the orthogonal direction of largest spread, small and
+                                   large N, with and without a baseline (cells that kept samples).
+Runs on Debian's python3 with python3-matplotlib (scripts/run installs it).
+"""
+import argparse
+import json
+import os
+import sys
+from collections import defaultdict
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+
+def column(cell):
+    name = cell["baseline"]
+    if name == "constant" and "baseline_value" in cell:
+        name = "constant(%g)" % cell["baseline_value"]
+    return name + ("+rtg" if cell["reward_to_go"] else "")
+
+
+def safe(label):
+    return "".join(c if c.isalnum() or c in "-_" else "_" for c in label)
+
+
+def variance_vs_n(cells, label, offset, out):
+    by_variant = defaultdict(list)
+    for c in cells:
+        by_variant[column(c)].append(c)
+    fig, ax = plt.subplots(figsize=(8, 5.5))
+    ax.set_prop_cycle(color=plt.cm.tab20(np.linspace(0, 1, 20)))
+    all_n = sorted({c["batch_size"] for c in cells})
+    for name, cs in by_variant.items():
+        cs = sorted((c for c in cs if c["variance"]["total"] > 0), key=lambda c: c["batch_size"])
+        if not cs:
+            continue
+        n = np.array([c["batch_size"] for c in cs])
+        v = np.array([c["variance"]["total"] for c in cs])
+        biased = any(c["bias"]["max_z"] is None or c["bias"]["max_z"] > 4 for c in cs)
+        line, = ax.plot(n, v, marker="o", ms=3, label=name + (" (biased)" if biased else ""),
+                        linestyle=":" if biased else "-")
+        ci = [c["variance"]["ci95"] for c in cs]
+        if all(x is not None for x in ci):
+            lo = np.maximum([x[0] for x in ci], v * 1e-3)
+            ax.fill_between(n, lo, [x[1] for x in ci], color=line.get_color(), alpha=0.15)
+    ref = [c for c in cells if c["batch_size"] == all_n[0] and c["variance"]["total"] > 0]
+    if ref:
+        v0 = np.median([c["variance"]["total"] for c in ref])
+        ns = np.array(all_n, dtype=float)
+        ax.plot(ns, v0 * ns[0] / ns, "k--", lw=1, label="1/N guide")
+    ax.set_xscale("log", base=2)
+    ax.set_yscale("log")
+    ax.set_xlabel("batch size N")
+    ax.set_ylabel("total variance tr Cov(ĝ)")
+    ax.set_title("%s, reward offset %g" % (label, offset))
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=7, ncol=2)
+    fig.tight_layout()
+    path = os.path.join(out, "variance_vs_n-%s-offset%g.png" % (safe(label), offset))
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def offset_trap(cells, label, out):
+    sizes = sorted({c["batch_size"] for c in cells})
+    n = 16 if 16 in sizes else sizes[len(sizes) // 2]
+    chosen = [c for c in cells if c["batch_size"] == n]
+    offsets = sorted({c["reward_offset"] for c in chosen})
+    if len(offsets) < 2:
+        return None
+    by_variant = defaultdict(dict)
+    for c in chosen:
+        by_variant[column(c)][c["reward_offset"]] = c
+    fig, ax = plt.subplots(figsize=(8, 5.5))
+    ax.set_prop_cycle(color=plt.cm.tab20(np.linspace(0, 1, 20)))
+    x = np.arange(len(offsets))
+    for name, per in by_variant.items():
+        if len(per) < len(offsets):
+            continue
+        v = [per[o]["variance"]["total"] for o in offsets]
+        ci = [per[o]["variance"]["ci95"] for o in offsets]
+        kind = "-" if name.split("+")[0] != "none" else "--"
+        ax.plot(x, v, kind, marker="o", ms=4, label=name)
+        if all(c is not None for c in ci):
+            ax.errorbar(x, v, yerr=[[vv - c[0] for vv, c in zip(v, ci)], [c[1] - vv for vv, c in zip(v, ci)]],
+                        fmt="none", ecolor="gray", alpha=0.5)
+    ax.set_xticks(x, ["%g" % o for o in offsets])
+    ax.set_yscale("log")
+    ax.set_xlabel("reward offset c (added to every reward)")
+    ax.set_ylabel("total variance tr Cov(ĝ)")
+    ax.set_title("%s, N = %d: the offset trap (dashed: no baseline)" % (label, n))
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=7, ncol=2)
+    fig.tight_layout()
+    path = os.path.join(out, "offset_trap-%s.png" % safe(label))
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def scatter(cells, label, out):
+    kept = [c for c in cells if c.get("samples")]
+    if not kept:
+        return None
+    sizes = sorted({c["batch_size"] for c in kept})
+    small, large = sizes[0], sizes[-1]
+    offsets = sorted({c["reward_offset"] for c in kept})
+    offset = next((o for o in offsets if o > 0), offsets[-1])  # an offset shows the contrast best
+    panels = []
+    for n in (small, large):
+        here = [c for c in kept if c["batch_size"] == n and c["reward_offset"] == offset]
+        none = [c for c in here if c["baseline"] == "none" and not c["reward_to_go"]]
+        other = [c for c in here if c["baseline"] != "none" and not c["reward_to_go"]
+                 and c["bias"]["max_z"] is not None and c["bias"]["max_z"] <= 4]
+        if none and other:
+            panels.append((n, none[0], other[0]))
+    if not panels:
+        return None
+    g = np.array(panels[0][1]["truth"]["gradient"])
+    u = g / np.linalg.norm(g)
+    pooled = np.vstack([np.array(c["samples"]) for _, a, b in panels for c in (a, b)])
+    resid = pooled - np.outer(pooled @ u, u)
+    resid -= resid.mean(axis=0)
+    v = np.linalg.svd(resid, full_matrices=False)[2][0]  # largest spread orthogonal to u
+    fig, axes = plt.subplots(1, len(panels), figsize=(6 * len(panels), 5), squeeze=False)
+    for ax, (n, a, b) in zip(axes[0], panels):
+        for cell, colour, z in ((a, "tab:red", 1), (b, "tab:blue", 2)):
+            s = np.array(cell["samples"])
+            ax.scatter(s @ u, s @ v, s=8, alpha=0.6, color=colour, zorder=z,
+                       label="%s (%d estimates)" % (column(cell), len(s)))
+        ax.scatter([np.linalg.norm(g)], [0.0], marker="x", s=60, color="k", zorder=3,
+                   label="true gradient")
+        ax.axhline(0, color="gray", lw=0.5)
+        ax.axvline(0, color="gray", lw=0.5)
+        ax.set_xlabel("component along ∇J")
+        ax.set_ylabel("component along the widest orthogonal direction")
+        ax.set_title("%s, N = %d, offset %g" % (label, n, offset))
+        ax.legend(fontsize=8)
+    fig.suptitle("A baseline tightens the cloud around the same centre")
+    fig.tight_layout()
+    path = os.path.join(out, "scatter-%s.png" % safe(label))
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("report")
+    parser.add_argument("--out", default="results/plots")
+    args = parser.parse_args()
+    try:
+        with open(args.report) as f:
+            report = json.load(f)
+    except (OSError, ValueError) as e:
+        print("plot_report: error: %s: %s" % (args.report, e), file=sys.stderr)
+        return 2
+    if report.get("schema") != "pgvar-report/1":
+        print("plot_report: error: %s: not a pgvar report" % args.report, file=sys.stderr)
+        return 2
+    os.makedirs(args.out, exist_ok=True)
+    by_label = defaultdict(list)
+    for c in report["cells"]:
+        by_label[c["label"]].append(c)
+    written = []
+    for label, cells in by_label.items():
+        for offset in sorted({c["reward_offset"] for c in cells}):
+            written.append(variance_vs_n([c for c in cells if c["reward_offset"] == offset], label, offset, args.out))
+        written.append(offset_trap(cells, label, args.out))
+        written.append(scatter(cells, label, args.out))
+    for path in filter(None, written):
+        print(path)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
