@@ -94,7 +94,7 @@ LinearSoftmaxPolicy GoldenPolicy() {
 // The golden hash of TrajectoryHash(Cartpole{}, GoldenPolicy(), 1000). It pins the Box2D build
 // (Debian's libbox2d 2.4.1, float, baseline x86-64) together with this code; see
 // CARTPOLE_NOTES.md for what may change it.
-constexpr uint64_t kGoldenHash = 0xde865dfb9b97fa14ULL;
+constexpr uint64_t kGoldenHash = 0xb2ff04199e632354ULL;  // with Philox4x32-10 streams
 
 struct EpisodeStats {
   double mean = 0, se = 0;

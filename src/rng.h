@@ -1,4 +1,4 @@
-// Counter-based random streams (Philox4x64-10 from Random123).
+// Counter-based random streams (Philox4x32-10 from Random123).
 //
 // Every episode owns its own stream, addressed by what it belongs to: the sweep seed and the
 // cell group (the key), and the purpose, replicate and episode (the counter). Nothing depends on
@@ -35,11 +35,27 @@ constexpr uint64_t Hash64(std::string_view text, uint64_t h = 0xcbf29ce484222325
   return h;
 }
 
+// splitmix64's finaliser: a bijective mix of 64 bits.
+constexpr uint64_t Mix64(uint64_t x) {
+  x = (x ^ (x >> 30)) * 0xbf58476d1ce4e5b9ULL;
+  x = (x ^ (x >> 27)) * 0x94d049bb133111ebULL;
+  return x ^ (x >> 31);
+}
+
 // One random stream. Not copyable, so a stream cannot be repeated by accident.
+//
+// Philox4x32-10: the key is a 64-bit mix of (seed, group); the 128-bit counter is (block,
+// episode, replicate, purpose). Its 32-bit multiplies vectorise, so after a first single block
+// (enough for a one-step episode) the stream refills eight blocks at a time in one SIMD loop.
+// REQUIRES: episode and replicate < 2^32.
 class Stream {
  public:
-  Stream(StreamKey key, Purpose purpose, uint64_t replicate, uint64_t episode)
-      : key_{{key.seed, key.group}}, ctr_{{0, episode, replicate, static_cast<uint64_t>(purpose)}} {}
+  Stream(StreamKey key, Purpose purpose, uint64_t replicate, uint64_t episode) {
+    const uint64_t k = Mix64(Mix64(key.seed) ^ key.group);
+    key_ = {{static_cast<uint32_t>(k), static_cast<uint32_t>(k >> 32)}};
+    ctr_ = {{0, static_cast<uint32_t>(episode), static_cast<uint32_t>(replicate),
+             static_cast<uint32_t>(purpose)}};
+  }
   Stream(const Stream&) = delete;
   Stream& operator=(const Stream&) = delete;
 
@@ -51,8 +67,10 @@ class Stream {
 
   // The next 64 random bits.
   uint64_t Bits() {
-    if (used_ == 4) Refill();
-    return block_[used_++];
+    if (used_ == available_) Refill();
+    const uint64_t hi = words_[2 * used_], lo = words_[2 * used_ + 1];
+    ++used_;
+    return (hi << 32) | lo;
   }
 
   // Uniform in (0, 1]: never 0, so log() of it is finite.
@@ -63,17 +81,26 @@ class Stream {
   double Normal() { return boost::random::normal_distribution<double>()(*this); }
 
  private:
-  using Philox = r123::Philox4x64;
+  using Philox = r123::Philox4x32;
+  static constexpr int kBlocks = 8;  // blocks per refill after the first
+
   void Refill() {
-    block_ = Philox()(ctr_, key_);
-    ctr_.v[0]++;
+    const int blocks = ctr_.v[0] == 0 ? 1 : kBlocks;
+    for (int j = 0; j < blocks; ++j) {  // independent counters: one SIMD loop
+      Philox::ctr_type c = ctr_;
+      c.v[0] += static_cast<uint32_t>(j);
+      const Philox::ctr_type r = Philox()(c, key_);
+      for (int w = 0; w < 4; ++w) words_[4 * j + w] = r.v[w];
+    }
+    ctr_.v[0] += static_cast<uint32_t>(blocks);
+    available_ = 2 * blocks;
     used_ = 0;
   }
 
   Philox::key_type key_;
   Philox::ctr_type ctr_;
-  Philox::ctr_type block_{};
-  int used_ = 4;
+  alignas(64) uint32_t words_[4 * kBlocks];
+  int used_ = 0, available_ = 0;  // in 64-bit words
 };
 
 }  // namespace pgvar
