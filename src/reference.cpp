@@ -30,6 +30,7 @@ std::optional<Eigen::VectorXd> VecFrom(const nlohmann::json& j) {
 
 nlohmann::json ReferenceSettings::ToJson() const {
   return {{"estimator", "reward_to_go, time baseline"},
+          {"streams", kStreamVersion},  // other random numbers, another reference
           {"seed", seed},
           {"batch_size", batch_size},
           {"chunk", chunk},

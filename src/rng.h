@@ -35,6 +35,9 @@ constexpr uint64_t Hash64(std::string_view text, uint64_t h = 0xcbf29ce484222325
   return h;
 }
 
+// Names the random numbers a Stream draws; anything cached from streams records it.
+inline constexpr const char* kStreamVersion = "philox4x32-10, 8-block refills";
+
 // splitmix64's finaliser: a bijective mix of 64 bits.
 constexpr uint64_t Mix64(uint64_t x) {
   x = (x ^ (x >> 30)) * 0xbf58476d1ce4e5b9ULL;
