@@ -132,6 +132,9 @@ def main():
             "value is within 2 standard errors of it in %d (%.0f%%), within 4 in %d; the largest "
             "|z| is %s." % (len(z), sum(x <= 2 for x in z), 100.0 * sum(x <= 2 for x in z) / len(z),
                             sum(x <= 4 for x in z), fmt(max(z))))
+    meta = r.report["meta"]
+    say("**The sweep itself:** %d cells (and %d skipped) in %.1f s on %d threads (%s)."
+        % (len(r.cells), len(r.report["skipped"]), meta["seconds"], meta["threads"], meta["cpu"]))
     print("\n".join(lines))
 
 
