@@ -3,6 +3,7 @@
 // or Gaussian policy (linear_policy.h). There is no closed-form truth: TruthAt is a reference
 // estimate (src/reference.h), computed once per model and cached on disk.
 #include <cmath>
+#include <cstring>
 #include <mutex>
 
 #include <fmt/format.h>
@@ -162,7 +163,10 @@ class CartpoleModel final : public EnvModel {
     if (reference_) return *reference_;
     const ReferenceSettings settings;
     const nlohmann::json params = Params();
-    const nlohmann::json cache_key = {{"env", Name()}, {"params", params}, {"reference", settings.ToJson()}};
+    // The key also holds a fingerprint of the code the episodes run on (random streams, physics,
+    // policy sampling), so that a cache written by another build of any of them is not reused.
+    const nlohmann::json cache_key = {{"env", Name()}, {"params", params}, {"reference", settings.ToJson()},
+                                      {"fingerprint", Fingerprint(settings.seed)}};
     if (std::optional<ReferenceEstimate> cached = LoadReference(cache_key)) {
       reference_ = std::move(cached);
       return *reference_;
@@ -180,6 +184,35 @@ class CartpoleModel final : public EnvModel {
                  "(|stderr|/|grad| <= {}%): its stderr is reported and enters every max_z\n",
                  Label(), reference_->episodes, 100 * settings.target_relative_stderr);
     return *reference_;
+  }
+
+  // FNV-1a over the bits of every observation and action of 4 episodes (at most 100 steps each)
+  // of this env and policy, on streams no estimate uses.
+  std::string Fingerprint(uint64_t seed) const {
+    const uint64_t h = WithPolicy(spec_.params, [&](const auto& policy, const auto& make_env) {
+      auto env = make_env();
+      uint64_t hash = Hash64("fingerprint");
+      auto mix = [&hash](const auto& value) {
+        unsigned char bytes[sizeof(value)];
+        std::memcpy(bytes, &value, sizeof(value));
+        for (unsigned char c : bytes) hash = (hash ^ c) * 0x100000001b3ULL;
+      };
+      for (uint64_t i = 0; i < 4; ++i) {
+        Stream rng({seed, Hash64("fingerprint")}, Purpose::kReference, ~uint64_t{0}, i);
+        CartpoleObs obs = env.Reset(rng);
+        mix(obs);
+        for (int t = 0; t < std::min(env.MaxSteps(), 100); ++t) {
+          const auto a = policy.Sample(obs, rng);
+          mix(a);
+          const auto step = env.Step(a, rng);
+          obs = step.obs;
+          mix(obs);
+          if (step.terminal) break;
+        }
+      }
+      return hash;
+    });
+    return fmt::format("{:016x}", h);
   }
 
   CartpoleSpec spec_;

@@ -23,6 +23,7 @@
 #include "config.h"
 #include "env_model.h"
 #include "fdcheck.h"
+#include "group.h"
 #include "json_check.h"
 #include "linear_policy.h"
 #include "reference.h"
@@ -371,14 +372,29 @@ TEST(CartpoleSweep, BitIdenticalForOneAndTwoThreads) {
   for (BaselineKind k : {BaselineKind::kNone, BaselineKind::kLoo, BaselineKind::kOptimalBatch, BaselineKind::kTime,
                          BaselineKind::kFittedValue, BaselineKind::kFittedValueSameBatch})
     variants.push_back({{k}, true, 1.0});
+  // The group alone (MeasureGroup would also compute the references, which have their own test).
+  auto run = [&](const EnvModel& env, int threads) {
+    GroupPlan plan;
+    plan.key = {3, Hash64("threads")};
+    plan.batch_size = 4;
+    plan.replicates = 64;
+    plan.threads = threads;
+    plan.variants = variants;
+    plan.optimal_b.assign(variants.size(), 0.0);
+    plan.truths.assign(variants.size(), Eigen::VectorXd::Zero(env.NumParams()));
+    plan.needs = NeedsOf(variants);
+    return env.Run(plan);
+  };
   for (const nlohmann::json& spec : {kSoftmax, kGaussian}) {
     const auto env = Env(spec);
-    const auto one = MeasureGroup(*env, 4, 64, 3, 1, variants);
-    const auto two = MeasureGroup(*env, 4, 64, 3, 2, variants);
-    for (size_t i = 0; i < one.size(); ++i) {
-      EXPECT_EQ(one[i].stats.Mean(), two[i].stats.Mean()) << Name(one[i]);
-      EXPECT_EQ(one[i].stats.Covariance(), two[i].stats.Covariance()) << Name(one[i]);
+    const GroupResult one = run(*env, 1), two = run(*env, 2);
+    for (size_t i = 0; i < variants.size(); ++i) {
+      const std::string name = spec.dump() + " " + BaselineLabel(variants[i].baseline);
+      EXPECT_EQ(one.variants[i].all.Mean(), two.variants[i].all.Mean()) << name;
+      EXPECT_EQ(one.variants[i].all.Covariance(), two.variants[i].all.Covariance()) << name;
+      EXPECT_EQ(one.variants[i].block_totals, two.variants[i].block_totals) << name;
     }
+    EXPECT_EQ(one.steps, two.steps);
   }
 }
 

@@ -125,9 +125,8 @@ int main(int argc, char** argv) {
   fdcheck->add_option("CONFIG", fd_config, "Sweep config (JSON) naming the envs to check; its seed is used")
       ->required()
       ->check(CLI::ExistingFile);
-  fdcheck->add_option("--eps", fdopt.eps, "Finite-difference step, on every parameter")
-      ->check(CLI::PositiveNumber)
-      ->capture_default_str();
+  fdcheck->add_option("--eps", fdopt.eps, "Finite-difference step, on every parameter (> 0)")
+      ->capture_default_str();  // checked by RunFdCheck, with a readable message
   fdcheck->add_option("--episodes", fdopt.episodes,
                       "Episodes per finite-difference evaluation, and for the score function")
       ->check(CLI::Range(int64_t{2}, int64_t{1'000'000'000}))

@@ -142,7 +142,7 @@ namespace detail {
 // directions the data leave undetermined. The other is a prior worth kPriorSteps steps that
 // shrinks the state coefficients to 0: with 17 features and the ~20 steps of one cart-pole
 // episode, the plain least-squares fit extrapolates wildly (hold-out error of the fit from 2
-// episodes 350x the variance of the targets, 1.6x with the prior; from 1000 episodes the prior
+// episodes 350x the variance of the targets, 2x with the prior; from 1000 episodes the prior
 // changes it by 0.3%). Fixed-size: nothing allocates.
 template <int F, int Free>
 struct DenseFit {
