@@ -19,6 +19,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include "binary_test_fixture.h"
 #include "cartpole.h"
 #include "config.h"
 #include "env_model.h"
@@ -542,36 +543,9 @@ TEST(CartpoleFdCheck, CommonRandomNumbersAndThreadCountDoNotChangeReturns) {
 
 // ---- pgvar fdcheck through the binary ----
 
-struct Outcome {
-  int status;
-  std::string out, err;
-};
-
-class FdCheckCli : public ::testing::Test {
+class FdCheckCli : public BinaryTest {
  protected:
-  void SetUp() override {
-    dir_ = fs::temp_directory_path() / ("pgvar_fdcheck_" + std::to_string(::getpid()) + "_" +
-                                        ::testing::UnitTest::GetInstance()->current_test_info()->name());
-    fs::create_directories(dir_);
-  }
-  void TearDown() override { fs::remove_all(dir_); }
-  std::string Write(const std::string& name, const std::string& text) {
-    const fs::path p = dir_ / name;
-    std::ofstream(p) << text;
-    return p.string();
-  }
-  static std::string Read(const std::string& path) {
-    std::ifstream in(path);
-    std::stringstream ss;
-    ss << in.rdbuf();
-    return ss.str();
-  }
-  Outcome Run(const std::string& args) {
-    const std::string out = (dir_ / "stdout").string(), err = (dir_ / "stderr").string();
-    const std::string cmd = std::string(PGVAR_BINARY) + " fdcheck " + args + " >" + out + " 2>" + err;
-    const int raw = std::system(cmd.c_str());
-    return {WIFEXITED(raw) ? WEXITSTATUS(raw) : -1, Read(out), Read(err)};
-  }
+  Outcome Run(const std::string& args) { return BinaryTest::Run("fdcheck " + args); }
   void ExpectRejected(const std::string& args, const std::string& message) {
     const Outcome o = Run(args);
     EXPECT_EQ(o.status, 2) << o.err;

@@ -8,44 +8,17 @@
 
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
-#include <sys/wait.h>
+
+#include "binary_test_fixture.h"
 
 namespace {
 
 namespace fs = std::filesystem;
 
-struct Outcome {
-  int status;
-  std::string out, err;
-};
+using pgvar::Outcome;
 
-class Cli : public ::testing::Test {
+class Cli : public pgvar::BinaryTest {
  protected:
-  void SetUp() override {
-    dir_ = fs::temp_directory_path() /
-           ("pgvar_cli_" + std::to_string(::getpid()) + "_" +
-            ::testing::UnitTest::GetInstance()->current_test_info()->name());
-    fs::create_directories(dir_);
-  }
-  void TearDown() override { fs::remove_all(dir_); }
-
-  std::string Write(const std::string& name, const std::string& text) {
-    const fs::path p = dir_ / name;
-    std::ofstream(p) << text;
-    return p.string();
-  }
-  static std::string Read(const std::string& path) {
-    std::ifstream in(path);
-    std::stringstream ss;
-    ss << in.rdbuf();
-    return ss.str();
-  }
-  Outcome Run(const std::string& args) {
-    const std::string out = (dir_ / "stdout").string(), err = (dir_ / "stderr").string();
-    const std::string cmd = std::string(PGVAR_BINARY) + " " + args + " >" + out + " 2>" + err;
-    const int raw = std::system(cmd.c_str());
-    return {WIFEXITED(raw) ? WEXITSTATUS(raw) : -1, Read(out), Read(err)};
-  }
   // Runs a sweep of `config` over an existing report and checks the error and that the report
   // is untouched.
   void ExpectRejected(const std::string& config, const std::string& message) {
@@ -57,8 +30,6 @@ class Cli : public ::testing::Test {
     EXPECT_EQ(Read(report), "KEEP");
     EXPECT_TRUE(o.out.empty());
   }
-
-  fs::path dir_;
 };
 
 const char* kGood = R"({"seed": 3, "replicates": 64, "batch_sizes": [1, 4],
