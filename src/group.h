@@ -61,9 +61,14 @@ GroupResult RunGroup(const GroupPlan& plan, const P& policy, const std::function
   const int nv = static_cast<int>(plan.variants.size());
   const int blocks = BlockCount(plan.replicates);
   const int threads = std::max(1, plan.threads);
-  std::vector<E> envs;
+  // Each thread's env on cache lines of its own: envs write their state every step, and two
+  // envs side by side in one vector made the threads fight over a line (false sharing).
+  struct alignas(64) OwnLines {
+    E env;
+  };
+  std::vector<OwnLines> envs;
   envs.reserve(threads);
-  for (int t = 0; t < threads; ++t) envs.push_back(make_env());
+  for (int t = 0; t < threads; ++t) envs.push_back(OwnLines{make_env()});
 
   // acc[b * nv + v]: variant v in block b.
   std::vector<GradientAccumulator> acc;
@@ -78,7 +83,7 @@ GroupResult RunGroup(const GroupPlan& plan, const P& policy, const std::function
   const auto start = std::chrono::steady_clock::now();
 #pragma omp parallel num_threads(threads)
   {
-    E& env = envs[omp_get_thread_num()];
+    E& env = envs[omp_get_thread_num()].env;
     RolloutScratch<Obs, Action> scratch;
     BatchSums sums;
     Eigen::VectorXd g(dim);
