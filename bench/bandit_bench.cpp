@@ -121,18 +121,7 @@ void BM_BanditRollout(benchmark::State& state) {
   const int n = static_cast<int>(state.range(0));
   const TabularSoftmax policy = BanditPolicy(Def());
   BanditEnv env(Def());
-  const BatchRollout<BanditEnv, TabularSoftmax> rollout(policy, BatchNeeds{}, nullptr, 0);
-  RolloutScratch<int, int> scratch;
-  BatchSums sums;
-  const StreamKey key{7, Hash64("pgvar_bench|bandit rollout")};
-  uint64_t replicate = 0;
-  double steps = 0;
-  for (auto _ : state) {
-    rollout.Run(env, key, replicate++, n, scratch, sums);
-    benchmark::DoNotOptimize(sums.a1.data());
-    steps += sums.steps;
-  }
-  ReportRates(state, steps, static_cast<double>(state.iterations()) * n);
+  RunRolloutLayer(state, env, policy, n, "pgvar_bench|bandit rollout");
 }
 
 // Layer 4: the cell group (see bench_common.h).

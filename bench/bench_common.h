@@ -32,6 +32,7 @@
 #include "baseline.h"
 #include "group.h"
 #include "rng.h"
+#include "rollout.h"
 
 namespace pgvar::bench {
 
@@ -117,5 +118,24 @@ inline void GroupBody(benchmark::State& state, const std::string& what, int64_t 
 void RegisterBanditBenchmarks(const Options& o);
 void RegisterChainBenchmarks(const Options& o);
 void RegisterCartpoleBenchmarks(const Options& o);
+
+// Layer 3, one thread: BatchRollout::Run of batches of n episodes on `env`, with streams
+// keyed by `tag`. Returns the env steps done, after reporting the rates.
+template <class Env, class P>
+double RunRolloutLayer(benchmark::State& state, Env& env, const P& policy, int n, const char* tag) {
+  const BatchRollout<Env, P> rollout(policy, BatchNeeds{}, nullptr, 0);
+  RolloutScratch<typename Env::Observation, typename Env::Action> scratch;
+  BatchSums sums;
+  const StreamKey key{7, Hash64(tag)};
+  uint64_t replicate = 0;
+  double steps = 0;
+  for (auto _ : state) {
+    rollout.Run(env, key, replicate++, n, scratch, sums);
+    benchmark::DoNotOptimize(sums.a1.data());
+    steps += sums.steps;
+  }
+  ReportRates(state, steps, static_cast<double>(state.iterations()) * n);
+  return steps;
+}
 
 }  // namespace pgvar::bench

@@ -142,18 +142,7 @@ template <class Env, class P>
 void RolloutScore(benchmark::State& state, const P& policy) {
   const int n = static_cast<int>(state.range(1));
   Env env;
-  const BatchRollout<Env, P> rollout(policy, BatchNeeds{}, nullptr, 0);
-  RolloutScratch<CartpoleObs, typename Env::Action> scratch;
-  BatchSums sums;
-  const StreamKey key{7, Hash64("pgvar_bench|cartpole rollout")};
-  uint64_t replicate = 0;
-  double steps = 0;
-  for (auto _ : state) {
-    rollout.Run(env, key, replicate++, n, scratch, sums);
-    benchmark::DoNotOptimize(sums.a1.data());
-    steps += sums.steps;
-  }
-  ReportRates(state, steps, static_cast<double>(state.iterations()) * n);
+  const double steps = RunRolloutLayer(state, env, policy, n, "pgvar_bench|cartpole rollout");
   ReportPerStep(state, steps);
 }
 

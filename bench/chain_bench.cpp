@@ -76,18 +76,7 @@ void BM_ChainRollout(benchmark::State& state) {
   const ChainDef def = Def();
   const TabularSoftmax policy(ChainLogits(def));
   ChainEnv env(def);
-  const BatchRollout<ChainEnv, TabularSoftmax> rollout(policy, BatchNeeds{}, nullptr, 0);
-  RolloutScratch<int, int> scratch;
-  BatchSums sums;
-  const StreamKey key{7, Hash64("pgvar_bench|chain rollout")};
-  uint64_t replicate = 0;
-  double steps = 0;
-  for (auto _ : state) {
-    rollout.Run(env, key, replicate++, n, scratch, sums);
-    benchmark::DoNotOptimize(sums.a1.data());
-    steps += sums.steps;
-  }
-  ReportRates(state, steps, static_cast<double>(state.iterations()) * n);
+  RunRolloutLayer(state, env, policy, n, "pgvar_bench|chain rollout");
 }
 
 // Layer 4: the cell group (see bench_common.h).
