@@ -213,8 +213,7 @@ using DenseFitFor = std::conditional_t<(DenseValueFeatures<Obs>::kCount > 0),
 // Reusable buffers of one thread; nothing in the hot loop allocates once they have grown.
 template <class Obs, class Action>
 struct RolloutScratch {
-  Eigen::VectorXd s, xi, yi;  // per-episode S_i, X_i, Y_i (dense policies)
-  Eigen::VectorXd step;       // one step's score (dense policies)
+  Eigen::VectorXd s, xi, yi;                    // per-episode S_i, X_i, Y_i (dense policies)
   Eigen::VectorXd w1, wr, wd, wx, wy;           // per-index weight tables (tabular policies)
   Eigen::VectorXd c0, c1;                       // per-step channels
   std::vector<int> visits;                      // indices visited this episode (tabular)
@@ -276,7 +275,6 @@ class BatchRollout {
     sc.s.setZero(p);
     sc.xi.setZero(p);
     sc.yi.setZero(p);
-    sc.step.setZero(p);
   }
 
   void RunEpisode(E& env, Stream& rng, double gamma, int horizon, RolloutScratch<Obs, Action>& sc,
@@ -297,13 +295,10 @@ class BatchRollout {
         }
       }
       if (dense_episode) {
-        // The step's score once, then added with its three weights.
-        sc.step.setZero();
-        policy_.AddScore(obs, a, 1.0, sc.step);
-        sc.s += sc.step;
+        policy_.AddScore(obs, a, 1.0, sc.s);
         if (t > 0) {  // Rb_0 = Db_0 = 0
-          sc.xi += rb * sc.step;
-          sc.yi += db * sc.step;
+          policy_.AddScore(obs, a, rb, sc.xi);
+          policy_.AddScore(obs, a, db, sc.yi);
         }
       }
       if (needs_.Steps()) sc.steps.push_back({obs, a, t, rb, db});
