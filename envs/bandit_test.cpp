@@ -80,7 +80,7 @@ TEST(BanditMonteCarlo, MeanAndTotalVarianceMatchTheOracle) {
       for (const CellMeasurement& m : cells) {
         SCOPED_TRACE(rewards + " N=" + std::to_string(n) + " " + BaselineLabel(m.variant.baseline) +
                      " c=" + std::to_string(m.variant.offset));
-        EXPECT_LT(m.MaxZ(), kZ);
+        EXPECT_LT(m.MaxZ().value(), kZ);
         ASSERT_TRUE(m.exact_total.has_value());
         ASSERT_TRUE(m.ci95.has_value());
         EXPECT_NEAR(m.exact_total.value(),
@@ -114,7 +114,7 @@ TEST(BanditMonteCarlo, BatchMeanIsBiasedByNMinusOneOverNAndLooIsNot) {
     EXPECT_LT(std::abs(bm - (n - 1.0) / n), kZ * bm_se);
     EXPECT_GT(std::abs(bm - 1.0), kZ * bm_se);  // the bias is detectable
     EXPECT_LT(std::abs(loo - 1.0), kZ * loo_se);
-    EXPECT_LT(cells[1].MaxZ(), kZ);
+    EXPECT_LT(cells[1].MaxZ().value(), kZ);
   }
 }
 

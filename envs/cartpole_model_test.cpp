@@ -328,15 +328,15 @@ TEST(CartpoleSweep, EveryApplicableBaselineRunsAndTheUnbiasedOnesAgreeWithTheRef
     const auto cells = MeasureGroup(*env, n, 2000, 13, 2, variants);
     for (const CellMeasurement& m : cells) {
       const BaselineKind k = m.variant.baseline.kind;
-      std::cout << Name(m) << ": max_z " << m.MaxZ() << ", tr Cov " << m.stats.TotalVariance() << "\n";
-      RecordProperty(Name(m), std::to_string(m.MaxZ()));
+      std::cout << Name(m) << ": max_z " << m.MaxZ().value() << ", tr Cov " << m.stats.TotalVariance() << "\n";
+      RecordProperty(Name(m), std::to_string(m.MaxZ().value()));
       ASSERT_TRUE(std::isfinite(m.stats.TotalVariance())) << Name(m);
       if (k == BaselineKind::kNone || k == BaselineKind::kLoo || k == BaselineKind::kTime ||
           k == BaselineKind::kFittedValue)
-        EXPECT_LT(m.MaxZ(), kZ) << Name(m);
+        EXPECT_LT(m.MaxZ().value(), kZ) << Name(m);
       // batch_mean includes the episode's own return: E[g] = ((N - 1) / N) grad J, half of it at
       // N = 2, which 2000 batches detect.
-      if (k == BaselineKind::kBatchMean && n == 2) EXPECT_GT(m.MaxZ(), kZ) << Name(m);
+      if (k == BaselineKind::kBatchMean && n == 2) EXPECT_GT(m.MaxZ().value(), kZ) << Name(m);
     }
     // Rewards are all 1 + c: every estimate at c = 10 is 11 times the one at c = 0, and so is the
     // truth, so z does not move.
@@ -345,7 +345,7 @@ TEST(CartpoleSweep, EveryApplicableBaselineRunsAndTheUnbiasedOnesAgreeWithTheRef
     ASSERT_EQ(loo0.variant.baseline.kind, BaselineKind::kLoo);
     ASSERT_TRUE(loo0.variant.reward_to_go);
     EXPECT_LT((loo10.stats.Mean() - 11.0 * loo0.stats.Mean()).norm(), 1e-9 * loo10.stats.Mean().norm());
-    EXPECT_NEAR(loo10.MaxZ(), loo0.MaxZ(), 1e-9);
+    EXPECT_NEAR(loo10.MaxZ().value(), loo0.MaxZ().value(), 1e-9);
   }
 }
 
@@ -362,8 +362,8 @@ TEST(CartpoleSweep, GaussianPolicyAndTheAnalyticEnvAgreeWithTheirReferences) {
                 t.gradient_stderr->norm() / t.gradient.norm());
     EXPECT_LT(t.gradient_stderr->norm(), 0.02 * t.gradient.norm());
     for (const CellMeasurement& m : MeasureGroup(*env, 8, 1500, 17, 2, variants)) {
-      std::cout << spec["name"] << " " << spec["policy"] << " " << Name(m) << ": max_z " << m.MaxZ() << "\n";
-      EXPECT_LT(m.MaxZ(), kZ) << spec.dump() << " " << Name(m);
+      std::cout << spec["name"] << " " << spec["policy"] << " " << Name(m) << ": max_z " << m.MaxZ().value() << "\n";
+      EXPECT_LT(m.MaxZ().value(), kZ) << spec.dump() << " " << Name(m);
     }
   }
 }

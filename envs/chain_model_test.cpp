@@ -30,7 +30,7 @@ TEST(ChainSweep, MonteCarloMatchesTheOracle) {
     for (const CellMeasurement& m : cells) {
       SCOPED_TRACE(fmt::format("N={} {}{} c={}", n, BaselineLabel(m.variant.baseline),
                                m.variant.reward_to_go ? "+rtg" : "", m.variant.offset));
-      EXPECT_LT(m.MaxZ(), kZ);
+      EXPECT_LT(m.MaxZ().value(), kZ);
       ASSERT_TRUE(m.exact_total && m.ci95);
       EXPECT_LT(std::abs(m.stats.TotalVariance() - *m.exact_total), kZ * m.ci95->se)
           << m.stats.TotalVariance() << " vs exact " << *m.exact_total;
@@ -62,11 +62,11 @@ TEST(ChainSweep, UnbiasedBaselinesShowNoBiasAndTheSameBatchFitDoes) {
     for (const CellMeasurement& m : cells) {
       const std::string name = fmt::format("N={} {}{}", n, BaselineLabel(m.variant.baseline),
                                            m.variant.reward_to_go ? "+rtg" : "");
-      std::cout << name << " max_z " << m.MaxZ() << "\n";
+      std::cout << name << " max_z " << m.MaxZ().value() << "\n";
       if (m.variant.baseline.kind == BaselineKind::kFittedValueSameBatch)
-        EXPECT_GT(m.MaxZ(), kZ) << name << ": its bias should be detectable";
+        EXPECT_GT(m.MaxZ().value(), kZ) << name << ": its bias should be detectable";
       else
-        EXPECT_LT(m.MaxZ(), kZ) << name;
+        EXPECT_LT(m.MaxZ().value(), kZ) << name;
     }
   }
 }

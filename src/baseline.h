@@ -50,6 +50,18 @@ inline int MinBatchSize(BaselineKind k) {
   return (k == BaselineKind::kLoo || k == BaselineKind::kTime) ? 2 : 1;
 }
 
+// Whether the batch estimate is identically 0, whatever the episodes:
+//   - with one episode, the batch mean return is the episode's own return R, and so is the batch
+//     b* when the estimator is S R (full return, or reward-to-go on a one-step env): S (R - R) = 0;
+//   - a one-hot (state, t) fit on one episode sees each of its cells once, so it reproduces every
+//     reward-to-go target: sum_t s_t (w_t - w_t) = 0.
+inline bool IdenticallyZero(BaselineKind k, int batch_size, bool full_return, bool reward_to_go,
+                            bool one_hot_fit) {
+  if (batch_size != 1) return false;
+  if (full_return && (k == BaselineKind::kBatchMean || k == BaselineKind::kOptimalBatch)) return true;
+  return reward_to_go && one_hot_fit && k == BaselineKind::kFittedValueSameBatch;
+}
+
 // One estimator variant of a cell.
 struct Variant {
   Baseline baseline;

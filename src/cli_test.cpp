@@ -128,15 +128,17 @@ TEST_F(Cli, ReportHasTheSchemaAndTheTableReadsIt) {
   ASSERT_EQ(sweep.status, 0) << sweep.err;
   EXPECT_NE(sweep.out.find("| N |"), std::string::npos);  // the table on stdout
   const nlohmann::json r = nlohmann::json::parse(Read(report));
-  EXPECT_EQ(r["schema"], "pgvar-report/1");
+  EXPECT_EQ(r["schema"], "pgvar-report/2");
   for (const char* key : {"version", "git_commit", "compiler", "flags", "cpu", "threads",
-                          "start_time", "seconds", "config"})
+                          "start_time", "seconds", "config", "bias_test"})
     EXPECT_TRUE(r["meta"].contains(key)) << key;
   const nlohmann::json& c = r["cells"][0];
   for (const char* ptr : {"/env", "/label", "/env_params", "/batch_size", "/reward_offset",
                           "/baseline", "/reward_to_go", "/replicates", "/truth/source",
                           "/truth/objective", "/truth/gradient", "/mean_gradient", "/bias/vector",
-                          "/bias/norm", "/bias/max_z", "/variance/total", "/variance/ci95",
+                          "/bias/norm", "/bias/max_z", "/bias/test/p_value", "/bias/test/method",
+                          "/bias/test/df", "/bias/significant", "/bias/detectable",
+                          "/variance/degenerate", "/variance/total", "/variance/ci95",
                           "/variance/per_component", "/variance/exact_total", "/relative_variance",
                           "/cosine/mean", "/cosine/wrong_direction_fraction", "/mse",
                           "/throughput/seconds", "/throughput/episodes_per_second",
@@ -154,6 +156,14 @@ TEST_F(Cli, ReportHasTheSchemaAndTheTableReadsIt) {
   const Outcome notreport = Run("table " + Write("x.json", "{\"a\": 1}"));
   EXPECT_EQ(notreport.status, 2);
   EXPECT_NE(notreport.err.find("not a pgvar report"), std::string::npos) << notreport.err;
+  // A report from before the calibrated verdicts, and one from a newer pgvar.
+  const Outcome old = Run("table " + Write("old.json", R"({"schema": "pgvar-report/1", "cells": []})"));
+  EXPECT_EQ(old.status, 2);
+  EXPECT_NE(old.err.find("schema: pgvar-report/1 predates the calibrated bias verdicts"), std::string::npos)
+      << old.err;
+  const Outcome newer = Run("table " + Write("new.json", R"({"schema": "pgvar-report/3", "cells": []})"));
+  EXPECT_EQ(newer.status, 2);
+  EXPECT_NE(newer.err.find("a newer pgvar wrote it?"), std::string::npos) << newer.err;
 }
 
 }  // namespace

@@ -40,8 +40,25 @@ struct VariantResult {
   Eigen::MatrixXd samples;           // one column per kept replicate estimate
 };
 
+// Means over replicates of the Gram products of the unbaselined parts of a batch's estimate,
+// u = a_r - [rtg] x and v = a_d - [rtg] y (rollout.h), so that the mean squared size of the
+// unbaselined estimate at offset c is (uu + 2 c uv + c^2 vv) / N^2: the scale of the summands
+// that rounding is measured against (verdict.h, RoundingTolerance).
+struct RawScale {
+  double uu = 0, uv = 0, vv = 0;
+  void Add(const RawScale& o, double w = 1.0) {
+    uu += w * o.uu;
+    uv += w * o.uv;
+    vv += w * o.vv;
+  }
+  static RawScale Of(const Eigen::VectorXd& u, const Eigen::VectorXd& v) {
+    return {u.squaredNorm(), u.dot(v), v.squaredNorm()};
+  }
+};
+
 struct GroupResult {
   std::vector<VariantResult> variants;
+  RawScale raw_full, raw_rtg;  // RawScale of the full return and of reward-to-go
   double seconds = 0.0;      // wall time of the rollouts and scoring
   double episodes = 0.0;     // scored episodes (independent fit batches not counted)
   double steps = 0.0;        // env steps of the scored episodes
@@ -76,6 +93,7 @@ GroupResult RunGroup(const GroupPlan& plan, const P& policy, const std::function
   for (int b = 0; b < blocks; ++b)
     for (int v = 0; v < nv; ++v) acc.emplace_back(dim, plan.truths[v]);
   std::vector<double> block_steps(blocks, 0.0);
+  std::vector<RawScale> block_full(blocks), block_rtg(blocks);
   const int64_t kept = std::min(plan.sample_count, plan.replicates);
   std::vector<Eigen::MatrixXd> samples(nv, Eigen::MatrixXd(dim, kept));
   const BatchRollout<E, P> rollout(policy, plan.needs, plan.value, plan.fit_states);
@@ -86,7 +104,7 @@ GroupResult RunGroup(const GroupPlan& plan, const P& policy, const std::function
     E& env = envs[omp_get_thread_num()].env;
     RolloutScratch<Obs, Action> scratch;
     BatchSums sums;
-    Eigen::VectorXd g(dim);
+    Eigen::VectorXd g(dim), u(dim), v(dim);
     // A block is accumulated in thread-local storage and copied out when done, so that threads
     // never write next to each other's accumulators.
     std::vector<GradientAccumulator> local;
@@ -95,10 +113,15 @@ GroupResult RunGroup(const GroupPlan& plan, const P& policy, const std::function
     for (int b = 0; b < blocks; ++b) {
       for (GradientAccumulator& a : local) a.Clear();
       double steps = 0.0;
+      RawScale full, rtg;
       for (int64_t r = BlockBegin(plan.replicates, blocks, b);
            r < BlockBegin(plan.replicates, blocks, b + 1); ++r) {
         rollout.Run(env, plan.key, static_cast<uint64_t>(r), plan.batch_size, scratch, sums);
         steps += sums.steps;
+        full.Add(RawScale::Of(sums.a_r, sums.a_d));
+        u = sums.a_r - sums.x;
+        v = sums.a_d - sums.y;
+        rtg.Add(RawScale::Of(u, v));
         for (int v = 0; v < nv; ++v) {
           Estimate(sums, plan.variants[v], plan.optimal_b[v], g);
           local[v].Add(g);
@@ -106,6 +129,8 @@ GroupResult RunGroup(const GroupPlan& plan, const P& policy, const std::function
         }
       }
       block_steps[b] = steps;
+      block_full[b] = full;
+      block_rtg[b] = rtg;
       for (int v = 0; v < nv; ++v) acc[static_cast<size_t>(b) * nv + v] = local[v];
     }
   }
@@ -113,6 +138,10 @@ GroupResult RunGroup(const GroupPlan& plan, const P& policy, const std::function
   out.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   out.episodes = static_cast<double>(plan.replicates) * plan.batch_size;
   for (double s : block_steps) out.steps += s;
+  for (int b = 0; b < blocks; ++b) {  // in block order: the same sums for any thread count
+    out.raw_full.Add(block_full[b], 1.0 / static_cast<double>(plan.replicates));
+    out.raw_rtg.Add(block_rtg[b], 1.0 / static_cast<double>(plan.replicates));
+  }
   for (int v = 0; v < nv; ++v) {
     VariantResult vr{GradientAccumulator(dim, plan.truths[v]), {}, std::move(samples[v])};
     for (int b = 0; b < blocks; ++b) {

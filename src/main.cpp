@@ -33,7 +33,7 @@ std::string ReadText(const std::string& path) {
 }
 
 int Sweep(const std::string& config_path, std::string out, int threads,
-          std::optional<int64_t> seed) {
+          std::optional<int64_t> seed, double alpha) {
   const bool embedded = config_path.empty();
   const std::string source = embedded ? "(default sweep)" : config_path;
   const nlohmann::json j =
@@ -44,6 +44,7 @@ int Sweep(const std::string& config_path, std::string out, int threads,
 
   pgvar::SweepOptions options;
   options.threads = threads;
+  options.alpha = alpha;
   omp_set_num_threads(threads);  // for work outside the cell groups, e.g. a reference truth
   if (::isatty(STDERR_FILENO)) {
     const auto start = std::chrono::steady_clock::now();
@@ -93,6 +94,11 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(1, 1024))
       ->capture_default_str();
   sweep->add_option("--seed", seed, "Override the config's seed")->check(CLI::NonNegativeNumber);
+  double alpha = 0.01;
+  sweep->add_option("--alpha", alpha,
+                    "Family-wise level of the bias verdicts over all cells (Holm), in (0, 1)")
+      ->check(CLI::Range(1e-12, 0.5))
+      ->capture_default_str();
 
   auto* table = app.add_subcommand("table", "Print variance-versus-batch-size tables of a report");
   std::string report_path;
@@ -144,7 +150,7 @@ int main(int argc, char** argv) {
     return code == 0 ? 0 : kBadInput;
   }
   try {
-    if (*sweep) return Sweep(config_path, out, threads, seed);
+    if (*sweep) return Sweep(config_path, out, threads, seed, alpha);
     if (*fdcheck) return FdCheck(fd_config, fd_out, fdopt, fd_seed);
     if (*diff) {
       const pgvar::DiffResult r =

@@ -7,6 +7,11 @@
 
 namespace pgvar {
 
+// The report schema this build writes and reads. Version 2 added the bias verdicts
+// (bias.test, bias.significant, bias.detectable) and variance.degenerate; readers refuse
+// version 1, whose max_z > 4 flags were not calibrated (re-run `pgvar sweep`), and any newer one.
+inline constexpr const char* kReportSchema = "pgvar-report/2";
+
 // Fails early, before any work, if `path` cannot be written: creates and removes a temporary
 // file beside it. Throws std::runtime_error with the reason.
 void CheckWritable(const std::string& path);

@@ -112,7 +112,40 @@ std::optional<Slope> LogLogSlope(const std::vector<double>& x, const std::vector
     const double r = std::log(y[i]) - intercept - slope * std::log(x[i]);
     rss += r * r;
   }
-  return Slope{slope, std::sqrt(rss / (n - 2) / sxx)};
+  return Slope{slope, std::sqrt(rss / (n - 2) / sxx), static_cast<int>(n)};
+}
+
+std::optional<Slope> WeightedLogLogSlope(const std::vector<double>& x, const std::vector<double>& y,
+                                         const std::vector<double>& se_y) {
+  const size_t n = x.size();
+  if (n < 3) return std::nullopt;
+  std::vector<double> lx(n), ly(n), w(n);
+  double sw = 0, mx = 0, my = 0;
+  for (size_t i = 0; i < n; ++i) {
+    lx[i] = std::log(x[i]);
+    ly[i] = std::log(y[i]);
+    const double rel = se_y[i] / y[i];
+    w[i] = 1.0 / (rel * rel);
+    sw += w[i];
+    mx += w[i] * lx[i];
+    my += w[i] * ly[i];
+  }
+  mx /= sw;
+  my /= sw;
+  double sxx = 0, sxy = 0;
+  for (size_t i = 0; i < n; ++i) {
+    sxx += w[i] * (lx[i] - mx) * (lx[i] - mx);
+    sxy += w[i] * (lx[i] - mx) * (ly[i] - my);
+  }
+  if (!(sxx > 0)) return std::nullopt;
+  const double slope = sxy / sxx;
+  double chi2 = 0;
+  for (size_t i = 0; i < n; ++i) {
+    const double r = ly[i] - my - slope * (lx[i] - mx);
+    chi2 += w[i] * r * r;
+  }
+  const double inflate = std::max(1.0, chi2 / static_cast<double>(n - 2));
+  return Slope{slope, std::sqrt(inflate / sxx), static_cast<int>(n)};
 }
 
 int BlockCount(int64_t replicates) {

@@ -65,8 +65,17 @@ std::optional<Interval> TotalVarianceCI(double total, const std::vector<double>&
 // points (no error estimate).
 struct Slope {
   double slope, se;
+  int points = 0;  // how many (x, y) pairs the fit used
 };
 std::optional<Slope> LogLogSlope(const std::vector<double>& x, const std::vector<double>& y);
+
+// Weighted least-squares slope of log y against log x, each point weighted by 1 / var(log y)
+// with var(log y) = (se_y / y)^2 (the delta method). Its standard error is the weighted fit's,
+// sqrt(1 / S_xx), inflated by sqrt(chi^2 / (n - 2)) when the points scatter more than their errors
+// say (a curved relation, or errors that are too small). REQUIRES: x, y, se_y > 0, equal lengths.
+// nullopt for fewer than 3 points.
+std::optional<Slope> WeightedLogLogSlope(const std::vector<double>& x, const std::vector<double>& y,
+                                         const std::vector<double>& se_y);
 
 // How R replicates are split into blocks: fixed by R alone, never by the thread count.
 int BlockCount(int64_t replicates);

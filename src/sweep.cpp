@@ -8,6 +8,8 @@
 
 #include <fmt/format.h>
 
+#include "report_io.h"
+
 namespace pgvar {
 namespace {
 
@@ -64,14 +66,31 @@ Eigen::VectorXd CellMeasurement::BiasStderr() const {
   return var.cwiseSqrt();
 }
 
-double CellMeasurement::MaxZ() const {
+std::optional<double> CellMeasurement::MaxZ() const {
   const Eigen::VectorXd bias = Bias(), se = BiasStderr();
-  double z = 0.0;
-  for (int k = 0; k < bias.size(); ++k) {
-    if (se[k] > 0) z = std::max(z, std::abs(bias[k]) / se[k]);
-    else if (bias[k] != 0) z = std::numeric_limits<double>::infinity();
-  }
+  // A standard error at the rounding level of the mean is no spread at all (degenerate, or a
+  // component no episode reached): dividing by it would give z of 1e17.
+  const double floor = rounding / std::sqrt(static_cast<double>(std::max<int64_t>(1, stats.Count())));
+  std::optional<double> z;
+  for (int k = 0; k < bias.size(); ++k)
+    if (se[k] > floor) z = std::max(z.value_or(0.0), std::abs(bias[k]) / se[k]);
   return z;
+}
+
+bool CellMeasurement::Degenerate() const { return stats.TotalVariance() <= rounding * rounding; }
+
+BiasTest CellMeasurement::Test() const {
+  BiasTestInput in;
+  in.bias = Bias();
+  in.covariance = Degenerate() ? Eigen::MatrixXd::Zero(in.bias.size(), in.bias.size())
+                               : stats.Covariance();
+  in.replicates = stats.Count();
+  in.truth_stderr = truth.gradient_stderr;
+  in.exact_covariance = exact_covariance;
+  in.truth = truth.gradient;
+  in.rounding = rounding;
+  in.deterministic = deterministic;
+  return TestBias(in);
 }
 
 std::vector<CellMeasurement> MeasureGroup(const EnvModel& env, int n, int64_t replicates,
@@ -124,9 +143,19 @@ std::vector<CellMeasurement> MeasureGroup(const EnvModel& env, int n, int64_t re
       const EpisodeEstimator e{v.reward_to_go, *ek, v.baseline.value, v.offset};
       std::string why;
       const std::optional<Eigen::MatrixXd> cov = oracle->EpisodeCovariance(e, &why);
-      if (cov) m.exact_total = cov->trace() / n;  // episodes are independent: Cov_N = Cov_1 / N
-      else m.exact_note = why;
+      if (cov) {
+        m.exact_covariance = *cov / n;  // episodes are independent: Cov_N = Cov_1 / N
+        m.exact_total = m.exact_covariance->trace();
+      } else {
+        m.exact_note = why;
+      }
     }
+    const RawScale& raw = v.reward_to_go ? run.raw_rtg : run.raw_full;
+    const double c = v.offset;
+    const double scale = std::sqrt(std::max(0.0, raw.uu + 2 * c * raw.uv + c * c * raw.vv)) / n;
+    m.rounding = RoundingTolerance(n, env.Horizon(), scale, m.truth.gradient.norm());
+    m.deterministic = IdenticallyZero(v.baseline.kind, n, !v.reward_to_go || env.Horizon() == 1,
+                                      v.reward_to_go, env.TabularStates() > 0);
     m.seconds = run.seconds;
     m.episodes = run.episodes;
     m.steps = run.steps;
@@ -155,13 +184,24 @@ nlohmann::json CellJson(const EnvModel& env, const CellMeasurement& m) {
   c["truth"] = truth;
   c["mean_gradient"] = Vec(m.stats.Mean());
   const Eigen::VectorXd bias = m.Bias();
-  c["bias"] = {{"vector", Vec(bias)}, {"norm", bias.norm()}, {"max_z", Num(m.MaxZ())},
-               {"stderr", Vec(m.BiasStderr())}};
-  const Eigen::MatrixXd cov = m.stats.Covariance();
+  const std::optional<double> max_z = m.MaxZ();
+  c["bias"] = {{"vector", Vec(bias)}, {"norm", bias.norm()},
+               {"max_z", max_z ? Num(*max_z) : nlohmann::json()},
+               {"stderr", Vec(m.BiasStderr())}, {"test", BiasTestJson(m.Test())}};
+  // significant and detectable are decided over the whole report (ApplyFamilyVerdicts).
+  const bool degenerate = m.Degenerate();
+  const Eigen::MatrixXd cov = degenerate ? Eigen::MatrixXd::Zero(bias.size(), bias.size())
+                                         : m.stats.Covariance();
   const double total = cov.trace();
-  nlohmann::json var = {{"total", total}, {"per_component", Vec(cov.diagonal())}};
-  var["ci95"] = m.ci95 ? nlohmann::json({m.ci95->lo, m.ci95->hi}) : nlohmann::json();
-  var["stderr"] = m.ci95 ? nlohmann::json(m.ci95->se) : nlohmann::json();
+  nlohmann::json var = {{"total", total}, {"per_component", Vec(cov.diagonal())},
+                        {"degenerate", degenerate}};
+  if (degenerate) {
+    var["ci95"] = {0.0, 0.0};
+    var["stderr"] = 0.0;
+  } else {
+    var["ci95"] = m.ci95 ? nlohmann::json({m.ci95->lo, m.ci95->hi}) : nlohmann::json();
+    var["stderr"] = m.ci95 ? nlohmann::json(m.ci95->se) : nlohmann::json();
+  }
   var["ci_method"] = "batch means over fixed blocks of replicates, Student t";
   var["exact_total"] = m.exact_total ? nlohmann::json(*m.exact_total) : nlohmann::json();
   if (!m.exact_total) var["exact_note"] = m.exact_note;
@@ -194,7 +234,7 @@ nlohmann::json CellJson(const EnvModel& env, const CellMeasurement& m) {
 nlohmann::json RunSweep(const SweepConfig& config, const SweepOptions& options) {
   const auto start = std::chrono::steady_clock::now();
   nlohmann::json report;
-  report["schema"] = "pgvar-report/1";
+  report["schema"] = kReportSchema;
   nlohmann::json meta = {{"version", PGVAR_VERSION},       {"git_commit", PGVAR_GIT_COMMIT},
                          {"compiler", PGVAR_COMPILER},     {"flags", PGVAR_FLAGS},
                          {"cpu", CpuModel()},              {"threads", options.threads},
@@ -239,6 +279,7 @@ nlohmann::json RunSweep(const SweepConfig& config, const SweepOptions& options) 
   report["meta"] = meta;
   report["cells"] = cells;
   report["skipped"] = skipped;
+  ApplyFamilyVerdicts(report, options.alpha);
   return report;
 }
 

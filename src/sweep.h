@@ -11,6 +11,7 @@
 #include "config.h"
 #include "env_model.h"
 #include "stats.h"
+#include "verdict.h"
 
 namespace pgvar {
 
@@ -23,7 +24,10 @@ struct CellMeasurement {
   GradientAccumulator stats{0, Eigen::VectorXd()};
   std::optional<Interval> ci95;
   std::optional<double> exact_total;  // tr(Cov) of the batch estimate from the oracle
+  std::optional<Eigen::MatrixXd> exact_covariance;  // the oracle's Cov of one batch estimate
   std::string exact_note;             // why exact_total is null
+  double rounding = 0;                // RoundingTolerance of one batch estimate
+  bool deterministic = false;         // IdenticallyZero: the estimate is 0 whatever the batch
   double seconds = 0, episodes = 0, steps = 0;  // of the group's shared rollouts
   int shared_by = 1;                            // cells that share those rollouts
   Eigen::MatrixXd samples;                      // kept replicate estimates, one per column
@@ -32,7 +36,13 @@ struct CellMeasurement {
   // truth's own (for a reference truth).
   Eigen::VectorXd Bias() const { return stats.Mean() - truth.gradient; }
   Eigen::VectorXd BiasStderr() const;
-  double MaxZ() const;
+  // max_k |bias_k| / stderr_k over the components whose standard error is above rounding
+  // (descriptive: the verdict is Test()); nullopt where no component has one.
+  std::optional<double> MaxZ() const;
+  // A variance at rounding level: the estimate did not vary beyond its own rounding.
+  bool Degenerate() const;
+  // The cell's joint bias test (verdict.h).
+  BiasTest Test() const;
 };
 
 // Measures every variant of `env` at batch size n over `replicates` batches.
@@ -48,6 +58,7 @@ nlohmann::json CellJson(const EnvModel& env, const CellMeasurement& m);
 
 struct SweepOptions {
   int threads = 1;
+  double alpha = 0.01;  // family-wise level of the bias verdicts (ApplyFamilyVerdicts)
   // Called after each group with (cells done, cells total).
   std::function<void(size_t, size_t)> progress;
 };
