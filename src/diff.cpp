@@ -38,9 +38,15 @@ double BiasZ(const nlohmann::json& a, const nlohmann::json& b) {
   for (size_t k = 0; k < va.size(); ++k) {
     const double d = Num(vb[k]) - Num(va[k]);
     const double se = std::hypot(Num(sa[k]), Num(sb[k]));
-    z = std::max(z, se > 0 ? std::abs(d) / se : (d == 0 ? 0.0 : INFINITY));
+    if (se > 0) z = std::max(z, std::abs(d) / se);  // no spread in either: not a z
   }
   return z;
+}
+
+// "flagged" or "ok", from bias.significant.
+std::string Verdict(const nlohmann::json& c) {
+  const nlohmann::json::json_pointer p("/bias/significant");
+  return c.contains(p) && c[p] == true ? "flagged" : "ok";
 }
 
 }  // namespace
@@ -51,8 +57,8 @@ DiffResult DiffReports(const nlohmann::json& a, const nlohmann::json& b, double 
   for (const auto& c : b.at("cells")) in_b[KeyOf(c)] = &c;
   DiffResult r;
   std::string& out = r.text;
-  out += fmt::format("| label | N | offset | variant | variance A | variance B | change | z | bias A | bias B | bias z | |\n");
-  out += "|---|---:|---:|---|---:|---:|---:|---:|---:|---:|---:|---|\n";
+  out += fmt::format("| label | N | offset | variant | variance A | variance B | change | z | bias A | bias B | bias z | verdict | |\n");
+  out += "|---|---:|---:|---|---:|---:|---:|---:|---:|---:|---:|---|---|\n";
   for (const auto& [key, ca] : in_a) {
     const auto it = in_b.find(key);
     if (it == in_b.end()) continue;
@@ -60,18 +66,22 @@ DiffResult DiffReports(const nlohmann::json& a, const nlohmann::json& b, double 
     ++r.matched;
     const double va = Num((*ca)["variance"]["total"]), vb = Num(cb["variance"]["total"]);
     const double zv = VarianceZ(*ca, cb), zb = BiasZ(*ca, cb);
-    const bool sig = std::abs(zv) > z_threshold || zb > z_threshold;
+    const std::string verdict_a = Verdict(*ca), verdict_b = Verdict(cb);
+    const bool sig = std::abs(zv) > z_threshold || verdict_a != verdict_b;
     r.significant += sig;
     const auto& [label, n, offset, column] = key;
-    out += fmt::format("| {} | {} | {:g} | {} | {:.4g} | {:.4g} | {:+.1f}% | {:+.2f} | {:.3g} | {:.3g} | {:.2f} | {} |\n",
-                       label, n, offset, column, va, vb, 100.0 * (vb - va) / va, zv,
-                       Num((*ca)["bias"]["norm"]), Num(cb["bias"]["norm"]), zb,
+    const std::string verdict =
+        verdict_a == verdict_b ? verdict_a : verdict_a + " → " + verdict_b;
+    const std::string change = va > 0 ? fmt::format("{:+.1f}%", 100.0 * (vb - va) / va) : "—";
+    out += fmt::format("| {} | {} | {:g} | {} | {:.4g} | {:.4g} | {} | {:+.2f} | {:.3g} | {:.3g} | {:.2f} | {} | {} |\n",
+                       label, n, offset, column, va, vb, change, zv,
+                       Num((*ca)["bias"]["norm"]), Num(cb["bias"]["norm"]), zb, verdict,
                        sig ? "**changed**" : "");
   }
   int only_a = 0, only_b = 0;
   for (const auto& [key, c] : in_a) only_a += !in_b.count(key);
   for (const auto& [key, c] : in_b) only_b += !in_a.count(key);
-  out += fmt::format("\n{} cells matched, {} changed significantly (|z| > {:g}); {} only in A, {} only in B.\n",
+  out += fmt::format("\n{} cells matched, {} changed significantly (variance |z| > {:g}, or a bias verdict that differs); {} only in A, {} only in B.\n",
                      r.matched, r.significant, z_threshold, only_a, only_b);
   return r;
 }

@@ -24,6 +24,8 @@ constexpr Metric kMetrics[] = {
     {"relative_variance", "/relative_variance", false},
     {"bias_norm", "/bias/norm", false},
     {"max_z", "/bias/max_z", false},
+    {"bias_p_value", "/bias/test/p_value", true},
+    {"detectable_bias", "/bias/detectable", false},
     {"mse", "/mse", false},
     {"cosine", "/cosine/mean", true},
     {"wrong_direction_fraction", "/cosine/wrong_direction_fraction", false},
@@ -36,9 +38,12 @@ double Get(const nlohmann::json& cell, const char* pointer) {
 }
 
 struct Entry {
-  double value;     // the metric
-  double variance;  // tr Cov, for the slope
-  bool biased;      // max_z > 4 (or undefined)
+  double value;       // the metric
+  double variance;    // tr Cov, for the slope
+  double variance_se; // its standard error, the slope's weight
+  bool degenerate;    // variance at rounding level: no slope point
+  bool biased;        // bias.significant: flagged by the report's family-wise test
+  bool inconclusive;  // the bias test could not test every direction (bias.test)
 };
 
 // One table: an env label at one reward offset.
@@ -53,28 +58,35 @@ struct Block {
     std::string best;
     double best_value = NAN;
     for (const auto& [col, e] : rows.at(n)) {
-      if (!std::isfinite(e.value) || e.biased) continue;
+      if (!std::isfinite(e.value) || e.biased || e.inconclusive) continue;
       if (best.empty() || (higher_is_better ? e.value > best_value : e.value < best_value))
         best = col, best_value = e.value;
     }
     return best;
   }
-  // Slope of log tr Cov against log N for a column.
+  // Slope of log tr Cov against log N for a column, weighted by each point's standard error,
+  // over the points that have one and are not degenerate.
   std::optional<Slope> VarianceSlope(const std::string& col) const {
-    std::vector<double> n, v;
+    std::vector<double> n, v, se;
     for (const auto& [size, entries] : rows) {
       const auto it = entries.find(col);
-      if (it == entries.end() || !(it->second.variance > 0)) continue;
+      if (it == entries.end()) continue;
+      const Entry& e = it->second;
+      if (e.degenerate || !(e.variance > 0) || !(e.variance_se > 0) || !std::isfinite(e.variance_se))
+        continue;
       n.push_back(size);
-      v.push_back(it->second.variance);
+      v.push_back(e.variance);
+      se.push_back(e.variance_se);
     }
-    return LogLogSlope(n, v);
+    return WeightedLogLogSlope(n, v, se);
   }
 };
 
 std::vector<Block> Collect(const nlohmann::json& report, const TableOptions& o, const Metric& metric) {
   std::vector<Block> blocks;
-  for (const nlohmann::json& c : report.at("cells")) {
+  const nlohmann::json& cells = report.at("cells");
+  for (size_t i = 0; i < cells.size(); ++i) {
+    const nlohmann::json& c = cells[i];
     const std::string label = c.at("label").get<std::string>();
     const double offset = c.at("reward_offset").get<double>();
     if ((o.env && *o.env != label) || (o.offset && *o.offset != offset)) continue;
@@ -83,9 +95,19 @@ std::vector<Block> Collect(const nlohmann::json& report, const TableOptions& o, 
     Block& b = it != blocks.end() ? *it : blocks.emplace_back(Block{label, offset, {}, {}});
     const std::string col = TableColumn(c);
     if (std::find(b.columns.begin(), b.columns.end(), col) == b.columns.end()) b.columns.push_back(col);
-    const double z = Get(c, "/bias/max_z");
-    b.rows[c.at("batch_size").get<int>()][col] = {Get(c, metric.pointer), Get(c, "/variance/total"),
-                                                  !(z <= 4.0)};
+    const nlohmann::json::json_pointer sig("/bias/significant");
+    if (!c.contains(sig) || !c[sig].is_boolean())
+      throw ConfigError(fmt::format("cells[{}].bias.significant", i), "expected true or false");
+    const bool inconclusive = !std::isfinite(Get(c, "/bias/test/p_value")) ||
+                              Get(c, "/bias/test/untested_directions") > 0;
+    const nlohmann::json::json_pointer degenerate("/variance/degenerate");
+    b.rows[c.at("batch_size").get<int>()][col] = {
+        .value = Get(c, metric.pointer),
+        .variance = Get(c, "/variance/total"),
+        .variance_se = Get(c, "/variance/stderr"),
+        .degenerate = c.contains(degenerate) && c[degenerate] == true,
+        .biased = c[sig].get<bool>(),
+        .inconclusive = inconclusive};
   }
   return blocks;
 }
@@ -109,6 +131,7 @@ std::string Markdown(const std::vector<Block>& blocks, const Metric& metric) {
         if (it != entries.end()) {
           text = Format(it->second.value);
           if (it->second.biased) text += " ⚠";
+          else if (it->second.inconclusive) text += " ?";
           if (col == best) text = "**" + text + "**";
         }
         out += " " + text + " |";
@@ -118,18 +141,20 @@ std::string Markdown(const std::vector<Block>& blocks, const Metric& metric) {
     out += "| slope |";
     for (const auto& col : b.columns) {
       const auto s = b.VarianceSlope(col);
-      out += s ? fmt::format(" {:.3f} ± {:.3f} |", s->slope, s->se) : " |";
+      out += s ? fmt::format(" {:.3f} ± {:.3f} ({}) |", s->slope, s->se, s->points) : " |";
     }
     out += "\n\n";
   }
-  out += "**bold**: best in the row among unbiased cells · ⚠: significant bias (max_z > 4) · "
-         "slope: log–log slope of total variance against N, ± its standard error "
-         "(−1 for independent episodes)\n";
+  out += "**bold**: best in the row among cells not flagged · ⚠: bias significant over the whole "
+         "report (bias.significant) · ?: bias test inconclusive in some direction · slope: "
+         "log–log slope of total variance against N, weighted by the standard errors, ± its "
+         "standard error (points used; −1 for independent episodes)\n";
   return out;
 }
 
 std::string Csv(const std::vector<Block>& blocks, const Metric& metric) {
-  std::string out = fmt::format("label,reward_offset,batch_size,variant,{},biased,best\n", metric.name);
+  std::string out =
+      fmt::format("label,reward_offset,batch_size,variant,{},biased,inconclusive,best\n", metric.name);
   for (const Block& b : blocks)
     for (const auto& [n, entries] : b.rows) {
       const std::string best = b.Best(n, metric.higher_is_better);
@@ -137,9 +162,10 @@ std::string Csv(const std::vector<Block>& blocks, const Metric& metric) {
         const auto it = entries.find(col);
         if (it == entries.end()) continue;
         const double v = it->second.value;
-        out += fmt::format("{},{:g},{},{},{},{},{}\n", b.label, b.offset, n, col,
+        out += fmt::format("{},{:g},{},{},{},{},{},{}\n", b.label, b.offset, n, col,
                            std::isfinite(v) ? fmt::format("{:.17g}", v) : "",
-                           it->second.biased ? 1 : 0, col == best ? 1 : 0);
+                           it->second.biased ? 1 : 0, it->second.inconclusive ? 1 : 0,
+                           col == best ? 1 : 0);
       }
     }
   return out;
@@ -153,19 +179,22 @@ std::string Json(const std::vector<Block>& blocks, const Metric& metric) {
                          {"variance_slope", nlohmann::json::array()}};
     for (const auto& [n, entries] : b.rows) {
       nlohmann::json row = {{"batch_size", n}, {"best", b.Best(n, metric.higher_is_better)},
-                            {"values", nlohmann::json::array()}, {"biased", nlohmann::json::array()}};
+                            {"values", nlohmann::json::array()}, {"biased", nlohmann::json::array()},
+                            {"inconclusive", nlohmann::json::array()}};
       for (const auto& col : b.columns) {
         const auto it = entries.find(col);
         const bool have = it != entries.end() && std::isfinite(it->second.value);
         row["values"].push_back(have ? nlohmann::json(it->second.value) : nlohmann::json());
         row["biased"].push_back(it != entries.end() && it->second.biased);
+        row["inconclusive"].push_back(it != entries.end() && it->second.inconclusive);
       }
       jb["rows"].push_back(row);
     }
     for (const auto& col : b.columns) {
       const auto s = b.VarianceSlope(col);
-      jb["variance_slope"].push_back(s ? nlohmann::json({{"slope", s->slope}, {"se", s->se}})
-                                       : nlohmann::json());
+      jb["variance_slope"].push_back(
+          s ? nlohmann::json({{"slope", s->slope}, {"se", s->se}, {"points", s->points}})
+            : nlohmann::json());
     }
     out.push_back(jb);
   }
@@ -183,8 +212,8 @@ std::string TableColumn(const nlohmann::json& cell) {
 }
 
 const char* TableMetrics() {
-  return "total_variance, relative_variance, bias_norm, max_z, mse, cosine, "
-         "wrong_direction_fraction, noise_scale";
+  return "total_variance, relative_variance, bias_norm, max_z, bias_p_value, detectable_bias, mse, "
+         "cosine, wrong_direction_fraction, noise_scale";
 }
 
 std::string RenderTable(const nlohmann::json& report, const TableOptions& o) {
