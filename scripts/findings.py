@@ -46,9 +46,22 @@ def bias_ratio(c):
     return sum(m * x for m, x in zip(c["mean_gradient"], g)) / g2
 
 
+def verdict(c):
+    """How the report's family-wise bias test judged the cell."""
+    b = c["bias"]
+    p = b["test"]["p_value"]
+    return "%s, p %s" % ("flagged" if b["significant"] else "not flagged", "—" if p is None else fmt(p))
+
+
+def pct(x):
+    return "%.2g%%" % (100 * x)
+
+
 def fmt(x):
     if x == 0 or not math.isfinite(x):
         return "%g" % x
+    if abs(x) < 1e-3:
+        return "%.1e" % x
     if abs(x) >= 1000:
         return "{:,.0f}".format(x)
     return "%.3g" % x
@@ -72,15 +85,15 @@ def main():
             c = r.find(label, n, 0, "batch_mean")
             if c:
                 say("**batch_mean is biased, bandit `%s`:** at N = %d its mean estimate is %s of ∇J "
-                    "along ∇J (theory (N−1)/N = %s; max_z %s)."
-                    % (label, n, fmt(bias_ratio(c)), fmt((n - 1) / n), fmt(c["bias"]["max_z"])))
+                    "along ∇J (theory (N−1)/N = %s; %s)."
+                    % (label, n, fmt(bias_ratio(c)), fmt((n - 1) / n), verdict(c)))
         c = r.find(label, 2, 0, "optimal_batch")
         if c:
-            say("**optimal_batch, bandit `%s`:** at N = 2 its mean estimate is %s of ∇J (max_z %s), "
-                "against %s for the oracle's b* (max_z %s)."
-                % (label, fmt(bias_ratio(c)), fmt(c["bias"]["max_z"]),
+            say("**optimal_batch, bandit `%s`:** at N = 2 its mean estimate is %s of ∇J (%s), "
+                "against %s for the oracle's b* (%s)."
+                % (label, fmt(bias_ratio(c)), verdict(c),
                    fmt(bias_ratio(r.find(label, 2, 0, "optimal"))),
-                   fmt(r.find(label, 2, 0, "optimal")["bias"]["max_z"])))
+                   verdict(r.find(label, 2, 0, "optimal"))))
 
     for label in r.labels("chain"):
         full, rtg = r.find(label, 16, 0, "none"), r.find(label, 16, 0, "none+rtg")
@@ -99,9 +112,8 @@ def main():
         d = r.find(label, 2, 0, "fitted_value+rtg")
         if c and d:
             say("**Fitting the baseline on the scored batch, chain `%s`:** at N = 2 the same-batch fit "
-                "gives %s of ∇J along ∇J (max_z %s); the fit on an independent batch gives %s (max_z %s)."
-                % (label, fmt(bias_ratio(c)), fmt(c["bias"]["max_z"]), fmt(bias_ratio(d)),
-                   fmt(d["bias"]["max_z"])))
+                "gives %s of ∇J along ∇J (%s); the fit on an independent batch gives %s (%s)."
+                % (label, fmt(bias_ratio(c)), verdict(c), fmt(bias_ratio(d)), verdict(d)))
         a, c = r.find(label, 64, 0, "none"), r.find(label, 64, 0, "value+rtg")
         if a and c:
             say("**Gradient noise scale, chain `%s`:** B = tr Cov₁/‖∇J‖² is %s episodes with no "
@@ -133,6 +145,23 @@ def main():
             "|z| is %s." % (len(z), sum(x <= 2 for x in z), 100.0 * sum(x <= 2 for x in z) / len(z),
                             sum(x <= 4 for x in z), fmt(max(z))))
     meta = r.report["meta"]
+    bt = meta["bias_test"]
+    known_biased = ("batch_mean", "optimal_batch", "fitted_value_same_batch")
+    flagged = [c for c in r.cells if c["bias"]["significant"]]
+    false = [c for c in flagged if c["baseline"] not in known_biased]
+    inconclusive = [c for c in r.cells if c["bias"]["test"]["p_value"] is None]
+    say("**Bias verdicts:** Holm's test over the %d tested cells at family-wise α = %g flags %d: "
+        "%d of them variants biased by construction (%s), %d of the unbiased ones. %d cells have no "
+        "p-value (inconclusive)."
+        % (bt["tests"], bt["alpha"], len(flagged), len(flagged) - len(false), ", ".join(known_biased),
+           len(false), len(inconclusive)))
+    for env in ("bandit", "chain", "cartpole"):
+        d = sorted(c["bias"]["detectable"] for c in r.cells
+                   if c["env"] == env and c["bias"]["detectable"] is not None and not c["bias"]["significant"])
+        if d:
+            say("**What \"not flagged\" means, %s:** at this report's R, a bias along ∇J is detected "
+                "with power 0.8 once it reaches %s of ‖∇J‖ in the median unflagged cell (%s to %s)."
+                % (env, pct(d[len(d) // 2]), pct(d[0]), pct(d[-1])))
     say("**The sweep itself:** %d cells (and %d skipped) in %.1f s on %d threads (%s)."
         % (len(r.cells), len(r.report["skipped"]), meta["seconds"], meta["threads"], meta["cpu"]))
     print("\n".join(lines))

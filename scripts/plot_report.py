@@ -1,5 +1,5 @@
 #!/usr/bin/python3
-"""Plots of a pgvar report (schema pgvar-report/1).
+"""Plots of a pgvar report (schema pgvar-report/2).
 
     scripts/plot_report.py REPORT [--out DIR]
 
@@ -50,7 +50,7 @@ def variance_vs_n(cells, label, offset, out):
             continue
         n = np.array([c["batch_size"] for c in cs])
         v = np.array([c["variance"]["total"] for c in cs])
-        biased = any(c["bias"]["max_z"] is None or c["bias"]["max_z"] > 4 for c in cs)
+        biased = any(c["bias"]["significant"] for c in cs)
         line, = ax.plot(n, v, marker="o", ms=3, label=name + (" (biased)" if biased else ""),
                         linestyle=":" if biased else "-")
         ci = [c["variance"]["ci95"] for c in cs]
@@ -126,7 +126,7 @@ def scatter(cells, label, out):
         here = [c for c in kept if c["batch_size"] == n and c["reward_offset"] == offset]
         none = [c for c in here if c["baseline"] == "none" and not c["reward_to_go"]]
         other = [c for c in here if c["baseline"] != "none" and not c["reward_to_go"]
-                 and c["bias"]["max_z"] is not None and c["bias"]["max_z"] <= 4]
+                 and not c["bias"]["significant"]]
         if none and other:
             panels.append((n, none[0], other[0]))
     if not panels:
@@ -170,8 +170,9 @@ def main():
     except (OSError, ValueError) as e:
         print("plot_report: error: %s: %s" % (args.report, e), file=sys.stderr)
         return 2
-    if report.get("schema") != "pgvar-report/1":
-        print("plot_report: error: %s: not a pgvar report" % args.report, file=sys.stderr)
+    if report.get("schema") != "pgvar-report/2":
+        print("plot_report: error: %s: schema: not a pgvar-report/2 report (re-run pgvar sweep)"
+              % args.report, file=sys.stderr)
         return 2
     os.makedirs(args.out, exist_ok=True)
     by_label = defaultdict(list)
