@@ -14,6 +14,7 @@
 
 #include "config.h"
 #include "diff.h"
+#include "exit_status.h"
 #include "fdcheck.h"
 #include "json_check.h"
 #include "report_io.h"
@@ -22,7 +23,7 @@
 
 namespace {
 
-constexpr int kBadInput = 2;
+using pgvar::kExitBadInput;
 
 std::string ReadText(const std::string& path) {
   std::ifstream in(path);
@@ -81,6 +82,8 @@ int FdCheck(const std::string& config_path, const std::string& out, pgvar::FdChe
 int main(int argc, char** argv) {
   CLI::App app{"pgvar: bias and variance of policy-gradient estimators, against the true gradient"};
   app.require_subcommand(1);
+  app.footer("Exit status: 0 success; 1 an internal error (or a failed check: fdcheck, "
+             "diff --fail-on-change); 2 bad input (config, flags, unreadable files), nothing written.");
 
   auto* sweep = app.add_subcommand("sweep", "Run a sweep and write its JSON report");
   std::string config_path, out = "pgvar-report.json";
@@ -141,9 +144,9 @@ int main(int argc, char** argv) {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
     const int code = app.exit(e);
-    return code == 0 ? 0 : kBadInput;
+    return code == 0 ? 0 : kExitBadInput;
   }
-  try {
+  return pgvar::RunReportingErrors([&] {
     if (*sweep) return Sweep(config_path, out, threads, seed);
     if (*fdcheck) return FdCheck(fd_config, fd_out, fdopt, fd_seed);
     if (*diff) {
@@ -156,11 +159,5 @@ int main(int argc, char** argv) {
     if (*offset_opt) topt.offset = offset;
     fmt::print("{}", pgvar::RenderTable(pgvar::ReadReport(report_path), topt));
     return 0;
-  } catch (const pgvar::ConfigError& e) {
-    fmt::print(stderr, "pgvar: error: {}\n", e.what());
-    return kBadInput;
-  } catch (const std::exception& e) {
-    fmt::print(stderr, "pgvar: error: {}\n", e.what());
-    return kBadInput;
-  }
+  });
 }

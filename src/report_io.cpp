@@ -29,10 +29,11 @@ std::string TempPathFor(const std::string& path) {
 
 void CheckWritable(const std::string& path) {
   namespace fs = std::filesystem;
-  if (fs::is_directory(path)) throw std::runtime_error(path + ": is a directory, not a file");
+  // An --out that cannot be written is bad input (ConfigError), not an internal error.
+  if (fs::is_directory(path)) throw ConfigError(path, "is a directory, not a file");
   const std::string tmp = TempPathFor(path);
   const int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_EXCL, 0644);
-  if (fd < 0) Fail(path, "cannot write here");
+  if (fd < 0) throw ConfigError(path, std::string("cannot write here: ") + std::strerror(errno));
   ::close(fd);
   ::unlink(tmp.c_str());
 }

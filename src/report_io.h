@@ -8,7 +8,7 @@
 namespace pgvar {
 
 // Fails early, before any work, if `path` cannot be written: creates and removes a temporary
-// file beside it. Throws std::runtime_error with the reason.
+// file beside it. Throws ConfigError (bad input: the path is the user's) with the reason.
 void CheckWritable(const std::string& path);
 
 // Writes `text` to `path` atomically: a temporary file in the same directory, flushed, then
