@@ -82,6 +82,18 @@ TEST_F(Cli, UnwritableOut) {
   EXPECT_EQ(o.status, 2);
   EXPECT_NE(o.err.find("cannot write here"), std::string::npos) << o.err;
 }
+TEST_F(Cli, ReportRecordsTheSeedActuallyUsed) {
+  const std::string config = Write("good.json", kGood);
+  const std::string a = (dir_ / "a.json").string(), b = (dir_ / "b.json").string();
+  ASSERT_EQ(Run("sweep " + config + " --out " + a).status, 0);
+  ASSERT_EQ(Run("sweep " + config + " --seed 11 --out " + b).status, 0);
+  const nlohmann::json ma = nlohmann::json::parse(Read(a))["meta"];
+  const nlohmann::json mb = nlohmann::json::parse(Read(b))["meta"];
+  EXPECT_EQ(ma["seed"], 3);
+  EXPECT_EQ(ma["config"]["seed"], 3);
+  EXPECT_EQ(mb["seed"], 11);
+  EXPECT_EQ(mb["config"]["seed"], 11) << "meta.config is the config that ran";
+}
 TEST_F(Cli, BadFlags) {
   EXPECT_EQ(Run("sweep --threads 0").status, 2);
   EXPECT_EQ(Run("frobnicate").status, 2);

@@ -22,7 +22,13 @@ struct SweepConfig {
   std::vector<bool> reward_to_go = {false};
   int64_t sample_estimates = 0;  // replicate estimates kept per cell, for scatter plots
   std::vector<std::unique_ptr<EnvModel>> envs;
-  nlohmann::json given;  // the config as given, for the report
+  nlohmann::json given;  // the config as given, for the report (with the seed actually used)
+
+  // Replaces the seed (--seed), in `given` too, so that a report records the config it ran.
+  void OverrideSeed(uint64_t s) {
+    seed = s;
+    given["seed"] = s;
+  }
 
   // An env object may override the grid's "replicates" and "baselines" for itself (so that an
   // env with no oracle can sit next to `optimal`, or a slow env use fewer replicates).

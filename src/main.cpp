@@ -40,7 +40,7 @@ int Sweep(const std::string& config_path, std::string out, int threads,
   const nlohmann::json j =
       pgvar::ParseJsonText(embedded ? pgvar::DefaultSweepConfig() : ReadText(config_path), source);
   pgvar::SweepConfig config = pgvar::ParseConfig(j);
-  if (seed) config.seed = static_cast<uint64_t>(*seed);
+  if (seed) config.OverrideSeed(static_cast<uint64_t>(*seed));
   pgvar::CheckWritable(out);  // before any work: an unwritable --out costs nothing
 
   pgvar::SweepOptions options;
@@ -66,7 +66,7 @@ int Sweep(const std::string& config_path, std::string out, int threads,
 int FdCheck(const std::string& config_path, const std::string& out, pgvar::FdCheckOptions o,
             std::optional<int64_t> seed) {
   pgvar::SweepConfig config = pgvar::ParseConfig(pgvar::ParseJsonText(ReadText(config_path), config_path));
-  if (seed) config.seed = static_cast<uint64_t>(*seed);
+  if (seed) config.OverrideSeed(static_cast<uint64_t>(*seed));
   if (!out.empty()) pgvar::CheckWritable(out);
   omp_set_num_threads(o.threads);
   const std::vector<pgvar::FdCheckEnv> envs = pgvar::RunFdCheck(config, o);
