@@ -82,6 +82,15 @@ TEST_F(Cli, UnwritableOut) {
   EXPECT_EQ(o.status, 2);
   EXPECT_NE(o.err.find("cannot write here"), std::string::npos) << o.err;
 }
+TEST_F(Cli, EverySkippedCellIsAConfigErrorBeforeAnythingIsWritten) {
+  const char* config = R"({"replicates": 2, "batch_sizes": [1], "baselines": ["loo", "time"],
+    "envs": [{"name": "bandit", "means": [0, 1]}]})";
+  ExpectRejected(config, "batch_sizes: every cell would be skipped");
+  const std::string report = (dir_ / "new.json").string();
+  const Outcome o = Run("sweep " + Write("skip.json", config) + " --out " + report);
+  EXPECT_EQ(o.status, 2) << o.err;
+  EXPECT_FALSE(fs::exists(report));
+}
 TEST_F(Cli, ReportRecordsTheSeedActuallyUsed) {
   const std::string config = Write("good.json", kGood);
   const std::string a = (dir_ / "a.json").string(), b = (dir_ / "b.json").string();

@@ -142,6 +142,18 @@ nlohmann::json ParseJsonText(const std::string& text, const std::string& source)
   return root;
 }
 
+void CheckSomeCellRuns(const SweepConfig& c) {
+  int largest = 0;
+  for (int n : c.batch_sizes) largest = std::max(largest, n);
+  for (size_t e = 0; e < c.envs.size(); ++e)
+    for (const Baseline& b : c.BaselinesOf(e))
+      if (largest >= MinBatchSize(b.kind)) return;
+  throw ConfigError("batch_sizes",
+                    fmt::format("every cell would be skipped: the largest batch size is {}, and every "
+                                "baseline of every env needs a larger batch",
+                                largest));
+}
+
 SweepConfig ParseConfig(const nlohmann::json& j) {
   CheckObject(j, "", {"seed", "replicates", "batch_sizes", "reward_offsets", "baselines",
                       "reward_to_go", "sample_estimates", "envs"});

@@ -55,6 +55,10 @@ struct SweepConfig {
 // Parses and checks a whole config; throws ConfigError naming the JSON path of the first problem.
 SweepConfig ParseConfig(const nlohmann::json& j);
 
+// Throws ConfigError unless some cell of the grid can run: a sweep whose every cell is skipped
+// (loo only, batch_sizes [1]) is rejected before any work, and before anything is written.
+void CheckSomeCellRuns(const SweepConfig& c);
+
 // Parses JSON text; malformed JSON becomes a ConfigError with the line and column.
 nlohmann::json ParseJsonText(const std::string& text, const std::string& source);
 

@@ -41,6 +41,7 @@ int Sweep(const std::string& config_path, std::string out, int threads,
       pgvar::ParseJsonText(embedded ? pgvar::DefaultSweepConfig() : ReadText(config_path), source);
   pgvar::SweepConfig config = pgvar::ParseConfig(j);
   if (seed) config.OverrideSeed(static_cast<uint64_t>(*seed));
+  pgvar::CheckSomeCellRuns(config);
   pgvar::CheckWritable(out);  // before any work: an unwritable --out costs nothing
 
   pgvar::SweepOptions options;

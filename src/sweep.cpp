@@ -192,6 +192,7 @@ nlohmann::json CellJson(const EnvModel& env, const CellMeasurement& m) {
 }
 
 nlohmann::json RunSweep(const SweepConfig& config, const SweepOptions& options) {
+  CheckSomeCellRuns(config);  // a report of skipped cells only would be no report
   const auto start = std::chrono::steady_clock::now();
   nlohmann::json report;
   report["schema"] = "pgvar-report/1";
