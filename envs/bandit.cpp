@@ -89,6 +89,7 @@ class BanditModel : public EnvModel {
   double Discount() const override { return 1.0; }
   const ExactOracle* Oracle() const override { return &oracle_; }
   int TabularStates() const override { return 1; }
+  RolloutSupport Support() const override { return kRolloutSupportOf<BanditEnv::Observation>; }
   Truth TruthAt(double offset) const override {
     return {"exact", oracle_.Objective(offset), std::nullopt, oracle_.Gradient(offset), std::nullopt};
   }

@@ -81,7 +81,12 @@ class CartpoleModel final : public EnvModel {
   int NumParams() const override { return static_cast<int>(spec_.params.size()); }
   int Horizon() const override { return spec_.max_steps; }
   double Discount() const override { return 1.0; }
-  bool SupportsFittedValue() const override { return true; }  // dense features, rollout.h
+  RolloutSupport Support() const override {
+    return WithPolicy(spec_.params, [](const auto&, const auto& make_env) {
+      using E = typename std::decay_t<decltype(make_env)>::result_type;
+      return kRolloutSupportOf<typename E::Observation>;
+    });
+  }
 
   // Every reward is 1 + c and an episode of T steps returns (1 + c) T, so J_c = (1 + c) E[T] and
   // grad J_c = (1 + c) grad E[T]: the reference at c = 0 scales exactly, standard errors with it.

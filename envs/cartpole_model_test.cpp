@@ -125,6 +125,7 @@ TEST(CartpoleModelConfig, ParamsHaveEveryDefaultFilledIn) {
   EXPECT_EQ(Env(kGaussian)->ParamNames().back(), "log_std");
   EXPECT_EQ(e->Oracle(), nullptr);
   EXPECT_TRUE(e->SupportsFittedValue());
+  EXPECT_FALSE(e->SupportsValue());
   EXPECT_TRUE(e->SupportsFiniteDiff());
 }
 
@@ -488,6 +489,19 @@ TEST(DenseValueFit, TheRolloutAllocatesNothingOnceWarm) {
   const long before = g_news.load();
   for (uint64_t r = 0; r < 20; ++r) rollout.Run(env, key, r, 16, scratch, sums);  // same lengths
   EXPECT_EQ(g_news.load() - before, 0);
+}
+
+// A vector observation has no value table: asking for the value channel is refused (it was a
+// silent zero), and the fitted baselines follow from DenseValueFeatures, not from a claim.
+TEST(DenseValueFit, TheRolloutRefusesAValueChannelItCannotCompute) {
+  const LinearSoftmaxPolicy policy;
+  BatchNeeds needs;
+  needs.value = true;
+  const ValueTable table{.states = 1, .v0 = {0.0}, .v1 = {0.0}};
+  EXPECT_THROW((BatchRollout<Cartpole, LinearSoftmaxPolicy>(policy, needs, &table, 1)),
+               std::logic_error);
+  static_assert(!kRolloutSupportOf<CartpoleObs>.state_tables);
+  static_assert(kRolloutSupportOf<CartpoleObs>.dense_fit);
 }
 
 // ---- Finite differences ----

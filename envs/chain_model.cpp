@@ -29,6 +29,7 @@ class ChainModel : public EnvModel {
   double Discount() const override { return def_.discount; }
   const ExactOracle* Oracle() const override { return &oracle_; }
   int TabularStates() const override { return def_.states; }
+  RolloutSupport Support() const override { return kRolloutSupportOf<ChainEnv::Observation>; }
   Truth TruthAt(double offset) const override {
     return {"exact", oracle_.Objective(offset), std::nullopt, oracle_.Gradient(offset), std::nullopt};
   }

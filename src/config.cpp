@@ -142,6 +142,27 @@ nlohmann::json ParseJsonText(const std::string& text, const std::string& source)
   return root;
 }
 
+void CheckBaselinesFor(const EnvModel& env, const std::vector<Baseline>& baselines,
+                       const std::string& baselines_path, const std::string& env_path) {
+  // A baseline the env cannot provide is an error, never a silent fallback.
+  for (size_t b = 0; b < baselines.size(); ++b) {
+    const BaselineKind k = baselines[b].kind;
+    const std::string at = Index(baselines_path, b);
+    if (NeedsOracle(k) && env.Oracle() == nullptr)
+      throw ConfigError(at, fmt::format("\"{}\" needs an exact oracle, which env \"{}\" ({}) does not have",
+                                        BaselineName(k), env.Label(), env_path));
+    if (k == BaselineKind::kValue && !env.SupportsValue())
+      throw ConfigError(at, fmt::format("\"value\" needs the oracle's V_t(s) tabulated by integer state, "
+                                        "which env \"{}\" ({}) does not have",
+                                        env.Label(), env_path));
+    if ((k == BaselineKind::kFittedValue || k == BaselineKind::kFittedValueSameBatch) &&
+        !env.SupportsFittedValue())
+      throw ConfigError(at, fmt::format("\"{}\" needs tabular states or dense value features, which env "
+                                        "\"{}\" ({}) does not have",
+                                        BaselineName(k), env.Label(), env_path));
+  }
+}
+
 void CheckSomeCellRuns(const SweepConfig& c) {
   int largest = 0;
   for (int n : c.batch_sizes) largest = std::max(largest, n);
@@ -214,20 +235,7 @@ SweepConfig ParseConfig(const nlohmann::json& j) {
     std::unique_ptr<EnvModel> env = MakeEnv(spec, path);
     if (!labels.insert(env->Label()).second)
       throw ConfigError(Join(path, "label"), "label \"" + env->Label() + "\" is used by another env");
-    // A baseline the env cannot provide is an error, never a silent fallback.
-    for (size_t b = 0; b < axes.baselines.size(); ++b) {
-      const BaselineKind k = axes.baselines[b].kind;
-      if (NeedsOracle(k) && env->Oracle() == nullptr)
-        throw ConfigError(Index(baselines_path, b),
-                          fmt::format("\"{}\" needs an exact oracle, which env \"{}\" ({}) does not have",
-                                      BaselineName(k), env->Label(), path));
-      if ((k == BaselineKind::kFittedValue || k == BaselineKind::kFittedValueSameBatch) &&
-          !env->SupportsFittedValue())
-        throw ConfigError(Index(baselines_path, b),
-                          fmt::format("\"{}\" needs tabular states or dense value features, which env "
-                                      "\"{}\" ({}) does not have",
-                                      BaselineName(k), env->Label(), path));
-    }
+    CheckBaselinesFor(*env, axes.baselines, baselines_path, path);
     c.envs.push_back(std::move(env));
     c.env_axes.push_back(std::move(axes));
   }

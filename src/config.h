@@ -55,6 +55,11 @@ struct SweepConfig {
 // Parses and checks a whole config; throws ConfigError naming the JSON path of the first problem.
 SweepConfig ParseConfig(const nlohmann::json& j);
 
+// Throws ConfigError (at the baseline's JSON path, under `baselines_path`) for the first baseline
+// that `env` (at `env_path`) cannot provide. ParseConfig calls it for every env.
+void CheckBaselinesFor(const EnvModel& env, const std::vector<Baseline>& baselines,
+                       const std::string& baselines_path, const std::string& env_path);
+
 // Throws ConfigError unless some cell of the grid can run: a sweep whose every cell is skipped
 // (loo only, batch_sizes [1]) is rejected before any work, and before anything is written.
 void CheckSomeCellRuns(const SweepConfig& c);

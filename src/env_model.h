@@ -40,12 +40,22 @@ class EnvModel {
   virtual double Discount() const = 0;
   // The exact oracle, or nullptr where there is none.
   virtual const ExactOracle* Oracle() const { return nullptr; }
-  // For tabular envs, the number of states (observations are 0 .. n-1), which the one-hot
-  // fitted value baselines need; 0 otherwise.
+  // For tabular envs, the number of states (observations are 0 .. n-1), which the value table
+  // and the one-hot fitted value baselines need; 0 otherwise.
   virtual int TabularStates() const { return 0; }
-  // Whether the fitted value baselines can run: tabular envs fit one-hot (state, t) features;
-  // envs with vector observations can fit the dense features of rollout.h (DenseValueFeatures).
-  virtual bool SupportsFittedValue() const { return TabularStates() > 0; }
+  // What the batch rollout of this env can compute: kRolloutSupportOf<Observation> (rollout.h)
+  // of the env type that Run() runs, so that the capability follows from the type.
+  virtual RolloutSupport Support() const = 0;
+  // Whether the value baseline can run: the oracle's V_t(s), tabulated by integer state.
+  bool SupportsValue() const {
+    return Oracle() != nullptr && Support().state_tables && TabularStates() > 0;
+  }
+  // Whether the fitted value baselines can run: one-hot (state, t) features for integer states,
+  // or the dense features of rollout.h (DenseValueFeatures) for vector observations.
+  bool SupportsFittedValue() const {
+    const RolloutSupport s = Support();
+    return (s.state_tables && TabularStates() > 0) || s.dense_fit;
+  }
   // The truth at reward offset c.
   virtual Truth TruthAt(double offset) const = 0;
   // Runs one group (see group.h).

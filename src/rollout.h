@@ -14,6 +14,7 @@
 #include <array>
 #include <cmath>
 #include <cstddef>
+#include <stdexcept>
 #include <type_traits>
 #include <vector>
 
@@ -131,6 +132,19 @@ struct DenseValueFeatures<std::array<double, K>> {
   }
 };
 
+// What the batch rollout can compute beyond the basic sums, from the observation type alone:
+// the value baseline and the one-hot fit index their tables by an integer state, and the dense
+// fit needs DenseValueFeatures. EnvModel::Support() reports it for the env its Run() runs, so
+// that the config rejects a baseline the rollout cannot compute, and BatchRollout refuses one,
+// rather than leave its channel at zero.
+struct RolloutSupport {
+  bool state_tables = false;  // integer observations 0 .. n-1: the value table, the one-hot fit
+  bool dense_fit = false;     // DenseValueFeatures: the dense fitted value
+};
+template <class Obs>
+inline constexpr RolloutSupport kRolloutSupportOf{
+    .state_tables = std::is_same_v<Obs, int>, .dense_fit = DenseValueFeatures<Obs>::kCount > 0};
+
 namespace detail {
 
 // Least squares over dense features, for both targets at once (y0 = w_t at offset 0 and its
@@ -237,11 +251,22 @@ class BatchRollout {
   using Obs = typename E::Observation;
   using Action = typename E::Action;
   static constexpr bool kTabular = TabularScore<P, Obs, Action>;
-  static constexpr bool kDenseFit = DenseValueFeatures<Obs>::kCount > 0;
+  static constexpr RolloutSupport kSupport = kRolloutSupportOf<Obs>;
 
+  // Throws std::logic_error for a need this observation type (or a missing table) cannot meet:
+  // the config rejects those first (ParseConfig), so reaching it is a bug.
   BatchRollout(const P& policy, BatchNeeds needs, const ValueTable* value, int fit_states,
                Purpose purpose = Purpose::kBatch)
-      : policy_(policy), needs_(needs), value_(value), fit_states_(fit_states), purpose_(purpose) {}
+      : policy_(policy), needs_(needs), value_(value), fit_states_(fit_states), purpose_(purpose) {
+    if (needs.value && !(kSupport.state_tables && value != nullptr))
+      throw std::logic_error(
+          "BatchRollout: the value baseline needs integer observations and a value table");
+    if ((needs.fitted || needs.fitted_same) &&
+        !(kSupport.dense_fit || (kSupport.state_tables && fit_states > 0)))
+      throw std::logic_error(
+          "BatchRollout: the fitted value baselines need integer observations with a state count "
+          "or DenseValueFeatures");
+  }
 
   void Run(E& env, StreamKey key, uint64_t replicate, int n, RolloutScratch<Obs, Action>& sc,
            BatchSums& out) const {
@@ -388,7 +413,7 @@ class BatchRollout {
         return std::pair{sc.m0[st.t], sc.m1[st.t]};
       });
     }
-    if constexpr (std::is_same_v<Obs, int>) {
+    if constexpr (kSupport.state_tables) {
       if (needs_.value) {
         const ValueTable& v = *value_;
         Channel(sc, out.value0, out.value1, [&](const auto& st) {
@@ -410,7 +435,7 @@ class BatchRollout {
           return std::pair{sc.fit.Fit0(cell), sc.fit.Fit1(cell)};
         });
       }
-    } else if constexpr (kDenseFit) {
+    } else if constexpr (kSupport.dense_fit) {
       using Features = DenseValueFeatures<Obs>;
       const double inv_horizon = 1.0 / env.MaxSteps();
       auto& fit = sc.dense;
