@@ -7,7 +7,9 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
+#include "chain_oracle.h"
 #include "env_model.h"
+#include "json_check.h"
 #include "sweep.h"
 
 namespace pgvar {
@@ -95,6 +97,16 @@ TEST(ChainSweep, ConfigErrorsNameThePath) {
   } catch (const std::exception& e) {
     EXPECT_STREQ(e.what(), "envs[0].logits: expected 3 rows, got 2");
   }
+}
+
+// Past the second-moment limits b* cannot be computed; the oracle says so, for the config to ask.
+TEST(ChainSweep, OracleSaysWhetherItCanComputeTheOptimalBaseline) {
+  std::string why;
+  EXPECT_TRUE(ChainOracle(ChainDef{}).HasOptimalBaseline(&why));
+  const ChainOracle big(ChainDef{.states = 80});
+  EXPECT_FALSE(big.HasOptimalBaseline(&why));
+  EXPECT_NE(why.find("exceeds the exact second-moment limits"), std::string::npos) << why;
+  EXPECT_THROW(big.OptimalBaseline(false, 0.0), std::length_error);
 }
 
 }  // namespace

@@ -31,6 +31,8 @@ class ChainOracle : public ExactOracle {
   // b* = E[S . Q] / E[|S|^2] at offset c (0 if E[|S|^2] = 0). Throws std::length_error past
   // the work limit (where EpisodeCovariance returns nullopt).
   double OptimalBaseline(bool reward_to_go, double offset) const override;
+  // Whether the problem is within the work limits of the second-moment program.
+  bool HasOptimalBaseline(std::string* why) const override { return WithinLimits(why); }
   // Exact Cov(g). nullopt with `why` when the problem exceeds the work limit (kMaxWork).
   std::optional<Eigen::MatrixXd> EpisodeCovariance(const EpisodeEstimator& e,
                                                    std::string* why) const override;

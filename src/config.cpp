@@ -155,6 +155,11 @@ void CheckBaselinesFor(const EnvModel& env, const std::vector<Baseline>& baselin
       throw ConfigError(at, fmt::format("\"value\" needs the oracle's V_t(s) tabulated by integer state, "
                                         "which env \"{}\" ({}) does not have",
                                         env.Label(), env_path));
+    std::string why;
+    if (k == BaselineKind::kOptimal && !env.Oracle()->HasOptimalBaseline(&why))
+      throw ConfigError(at, fmt::format("\"optimal\" needs the oracle's b*, which env \"{}\" ({}) "
+                                        "cannot compute: {}",
+                                        env.Label(), env_path, why));
     if ((k == BaselineKind::kFittedValue || k == BaselineKind::kFittedValueSameBatch) &&
         !env.SupportsFittedValue())
       throw ConfigError(at, fmt::format("\"{}\" needs tabular states or dense value features, which env "

@@ -39,7 +39,11 @@ class ExactOracle {
   // V_t(s) at offset c: E[sum_{k>=t} gamma^{k-t} (r_k + c) | s_t = s].
   virtual double StateValue(int t, int state, double offset) const = 0;
   // b* for the full return or reward-to-go estimator at offset c.
+  // REQUIRES: HasOptimalBaseline().
   virtual double OptimalBaseline(bool reward_to_go, double offset) const = 0;
+  // Whether OptimalBaseline can be computed (within the oracle's work limits); `why` says why
+  // not. The config asks, so that `optimal` past a limit is a config error, not a mid-sweep one.
+  virtual bool HasOptimalBaseline(std::string* /*why*/) const { return true; }
   // The exact covariance of the single-episode estimator g (so a batch of N independent
   // episodes has covariance Cov / N). nullopt, with `why` set, where no closed form is done.
   virtual std::optional<Eigen::MatrixXd> EpisodeCovariance(const EpisodeEstimator& e,
