@@ -65,6 +65,12 @@ std::unique_ptr<EnvModel> ParseChain(const nlohmann::json& j, const std::string&
   if (!(def.discount > 0 && def.discount <= 1))
     throw ConfigError(Join(path, "discount"), fmt::format("expected a number in (0, 1], got {}", def.discount));
   if (j.contains("logits")) def.logits = NumberMatrix(j["logits"], Join(path, "logits"), def.states, 2);
+  // Before the oracle allocates its tables (ChainOracle::kMaxTableCells).
+  if (static_cast<double>(def.states) * def.horizon > ChainOracle::kMaxTableCells)
+    throw ConfigError(Join(path, j.contains("horizon") ? "horizon" : "states"),
+                      fmt::format("states * horizon = {} * {} is past the chain's limit of {:g} (the "
+                                  "exact oracle's tables take 32 bytes per state and step)",
+                                  def.states, def.horizon, ChainOracle::kMaxTableCells));
   return std::make_unique<ChainModel>(std::move(def));
 }
 

@@ -99,6 +99,22 @@ TEST(ChainSweep, ConfigErrorsNameThePath) {
   }
 }
 
+// The oracle's tables grow with states * horizon: the limit is checked before anything is
+// allocated, at config time with the path (before: 3.2 GB for the largest chain accepted).
+TEST(ChainSweep, TablesPastTheLimitAreRejectedBeforeAllocating) {
+  try {
+    MakeEnv({{"name", "chain"}, {"states", 1000}, {"horizon", 100000}}, "envs[0]");
+    FAIL() << "accepted a chain whose oracle needs 3.2 GB";
+  } catch (const ConfigError& e) {
+    EXPECT_EQ(std::string(e.what()).rfind("envs[0].horizon: states * horizon = 1000 * 100000", 0), 0u)
+        << e.what();
+  }
+  EXPECT_THROW(MakeEnv({{"name", "chain"}, {"states", 1000}, {"horizon", 1001}}, "envs[0]"),
+               ConfigError);
+  EXPECT_NO_THROW(MakeEnv({{"name", "chain"}, {"states", 1000}, {"horizon", 1000}}, "envs[0]"));
+  EXPECT_THROW(ChainOracle(ChainDef{.states = 1000, .horizon = 1001}), std::length_error);
+}
+
 // Past the second-moment limits b* cannot be computed; the oracle says so, for the config to ask.
 TEST(ChainSweep, OracleSaysWhetherItCanComputeTheOptimalBaseline) {
   std::string why;

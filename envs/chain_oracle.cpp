@@ -24,6 +24,7 @@
 #include <cmath>
 #include <cstdio>
 #include <stdexcept>
+#include <string>
 #include <vector>
 
 #include "softmax.h"
@@ -43,6 +44,12 @@ void SetWhy(std::string* why, const std::string& text) {
 ChainOracle::ChainOracle(const ChainDef& def)
     : def_(def), n_(def.states), horizon_(def.horizon), gamma_(def.discount) {
   ValidateChainDef(def_);
+  if (static_cast<double>(n_) * horizon_ > kMaxTableCells) {
+    char text[160];
+    std::snprintf(text, sizeof text, "ChainOracle: states * horizon = %d * %d is past kMaxTableCells = %g",
+                  n_, horizon_, kMaxTableCells);
+    throw std::length_error(text);
+  }
   const TabularSoftmax policy(ChainLogits(def_));
   pi_.resize(n_, kChainActions);
   for (int s = 0; s < n_; ++s)

@@ -19,7 +19,8 @@ namespace pgvar {
 
 class ChainOracle : public ExactOracle {
  public:
-  // Validates `def` (ValidateChainDef) and precomputes d_t, V_t and Q_t at offset 0.
+  // Validates `def` (ValidateChainDef) and precomputes d_t, V_t and Q_t at offset 0. Throws
+  // std::length_error, before allocating, past kMaxTableCells.
   explicit ChainOracle(const ChainDef& def);
 
   // J(c) = E[R] at reward offset c.
@@ -51,6 +52,11 @@ class ChainOracle : public ExactOracle {
   // the default chain uses 1e4) and on states * NumParams()^2 (memory: ~3 such matrices x 2).
   static constexpr double kMaxWork = 5e7;
   static constexpr double kMaxMemory = 2e6;
+  // Limit on states * horizon, checked before anything is allocated: d_t, V_t and Q_t take
+  // 32 bytes per (state, step), 32 MB here (the largest chain the config allows, 1000 states
+  // and horizon 100000, would take 3.2 GB), and the sweep's value table and one-hot fits about
+  // as much again. The config (ParseChain) rejects a chain past it.
+  static constexpr double kMaxTableCells = 1e6;
 
  private:
   struct Moments {

@@ -92,6 +92,11 @@ TEST_F(Cli, OptimalPastTheOracleLimitIsAConfigError) {
     "envs": [{"name": "chain", "states": 80}]})",
                  "baselines[1]: \"optimal\" needs the oracle's b*");
 }
+TEST_F(Cli, ChainPastItsTableLimitIsAConfigError) {
+  // 1000 x 100000 would have the oracle allocate 3.2 GB while the config is parsed.
+  ExpectRejected(R"({"envs": [{"name": "chain", "states": 1000, "horizon": 100000}]})",
+                 "envs[0].horizon: states * horizon = 1000 * 100000 is past the chain's limit");
+}
 TEST_F(Cli, EverySkippedCellIsAConfigErrorBeforeAnythingIsWritten) {
   const char* config = R"({"replicates": 2, "batch_sizes": [1], "baselines": ["loo", "time"],
     "envs": [{"name": "bandit", "means": [0, 1]}]})";
