@@ -203,7 +203,8 @@ class CartpoleModel final : public EnvModel {
         for (unsigned char c : bytes) hash = (hash ^ c) * 0x100000001b3ULL;
       };
       for (uint64_t i = 0; i < 4; ++i) {
-        Stream rng({seed, Hash64("fingerprint")}, Purpose::kReference, ~uint64_t{0}, i);
+        // Replicate 2^32 - 1: the counter word this always was (it was ~0, truncated).
+        Stream rng({seed, Hash64("fingerprint")}, Purpose::kReference, Stream::kIndexLimit - 1, i);
         CartpoleObs obs = env.Reset(rng);
         mix(obs);
         for (int t = 0; t < std::min(env.MaxSteps(), 100); ++t) {

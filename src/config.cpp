@@ -6,9 +6,16 @@
 #include <fmt/format.h>
 
 #include "json_check.h"
+#include "rng.h"
 
 namespace pgvar {
 namespace {
+
+// Replicate and episode indices address 32-bit words of a stream's counter (rng.h).
+constexpr int64_t kMaxReplicates = 1'000'000'000;
+constexpr int64_t kMaxBatchSize = 1'000'000;
+static_assert(kMaxReplicates < static_cast<int64_t>(Stream::kIndexLimit) &&
+              kMaxBatchSize < static_cast<int64_t>(Stream::kIndexLimit));
 
 Baseline ParseBaseline(const nlohmann::json& j, const std::string& path) {
   std::string name;
@@ -187,7 +194,7 @@ SweepConfig ParseConfig(const nlohmann::json& j) {
   c.given = j;
   if (j.contains("seed")) c.seed = static_cast<uint64_t>(Integer(j["seed"], "seed", 0, INT64_MAX));
   if (j.contains("replicates"))
-    c.replicates = Integer(j["replicates"], "replicates", 2, 1'000'000'000);
+    c.replicates = Integer(j["replicates"], "replicates", 2, kMaxReplicates);
   if (j.contains("sample_estimates"))
     c.sample_estimates = Integer(j["sample_estimates"], "sample_estimates", 0, 100000);
   if (j.contains("batch_sizes")) {
@@ -196,7 +203,7 @@ SweepConfig ParseConfig(const nlohmann::json& j) {
       throw ConfigError("batch_sizes", "expected a non-empty array of positive integers");
     c.batch_sizes.clear();
     for (size_t i = 0; i < a.size(); ++i) {
-      const int n = static_cast<int>(Integer(a[i], Index("batch_sizes", i), 1, 1'000'000));
+      const int n = static_cast<int>(Integer(a[i], Index("batch_sizes", i), 1, kMaxBatchSize));
       if (std::find(c.batch_sizes.begin(), c.batch_sizes.end(), n) != c.batch_sizes.end())
         throw ConfigError(Index("batch_sizes", i), fmt::format("{} is listed twice", n));
       c.batch_sizes.push_back(n);
@@ -229,7 +236,7 @@ SweepConfig ParseConfig(const nlohmann::json& j) {
     }
     std::string baselines_path = "baselines";
     if (spec.is_object() && spec.contains("replicates")) {
-      axes.replicates = Integer(spec["replicates"], Join(path, "replicates"), 2, 1'000'000'000);
+      axes.replicates = Integer(spec["replicates"], Join(path, "replicates"), 2, kMaxReplicates);
       spec.erase("replicates");
     }
     if (spec.is_object() && spec.contains("baselines")) {

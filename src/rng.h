@@ -7,6 +7,8 @@
 #pragma once
 
 #include <cstdint>
+#include <stdexcept>
+#include <string>
 #include <string_view>
 
 #include <Random123/philox.h>
@@ -50,10 +52,16 @@ constexpr uint64_t Mix64(uint64_t x) {
 // Philox4x32-10: the key is a 64-bit mix of (seed, group); the 128-bit counter is (block,
 // episode, replicate, purpose). Its 32-bit multiplies vectorise, so after a first single block
 // (enough for a one-step episode) the stream refills eight blocks at a time in one SIMD loop.
-// REQUIRES: episode and replicate < 2^32.
+// Episode and replicate are 32-bit counter words: a larger index throws std::out_of_range
+// rather than wrap onto the stream of a smaller one (the config keeps below kIndexLimit).
 class Stream {
  public:
+  static constexpr uint64_t kIndexLimit = uint64_t{1} << 32;  // episode, replicate < this
+
   Stream(StreamKey key, Purpose purpose, uint64_t replicate, uint64_t episode) {
+    if (replicate >= kIndexLimit || episode >= kIndexLimit) [[unlikely]]
+      throw std::out_of_range("Stream: replicate " + std::to_string(replicate) + " or episode " +
+                              std::to_string(episode) + " does not fit the 32-bit counter");
     const uint64_t k = Mix64(Mix64(key.seed) ^ key.group);
     key_ = {{static_cast<uint32_t>(k), static_cast<uint32_t>(k >> 32)}};
     ctr_ = {{0, static_cast<uint32_t>(episode), static_cast<uint32_t>(replicate),
