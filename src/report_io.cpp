@@ -5,11 +5,14 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <random>
 #include <sstream>
 #include <stdexcept>
 
 #include <fcntl.h>
 #include <unistd.h>
+
+#include <fmt/format.h>
 
 #include "config.h"
 #include "json_check.h"
@@ -17,8 +20,27 @@
 namespace pgvar {
 namespace {
 
+// A name beside `path` that no other writer picks: host and PID alone can repeat on a shared
+// filesystem (two hosts, the same PID), so 64 random bits follow them. Opened with O_EXCL, so a
+// name that exists all the same is never reused, only redrawn.
 std::string TempPathFor(const std::string& path) {
-  return path + ".tmp." + std::to_string(::getpid());
+  char host[256] = "host";
+  if (::gethostname(host, sizeof host) != 0) std::strcpy(host, "host");
+  host[sizeof host - 1] = '\0';
+  std::random_device rd;
+  const uint64_t r = (static_cast<uint64_t>(rd()) << 32) ^ rd();
+  return fmt::format("{}.tmp.{}.{}.{:016x}", path, host, ::getpid(), r);
+}
+
+// Creates a new temporary file beside `path` (TempPathFor) and returns its descriptor, or -1 with
+// errno set; `tmp` receives its name.
+int CreateTemp(const std::string& path, std::string& tmp) {
+  for (int attempt = 0; attempt < 8; ++attempt) {
+    tmp = TempPathFor(path);
+    const int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_EXCL, 0644);
+    if (fd >= 0 || errno != EEXIST) return fd;
+  }
+  return -1;
 }
 
 [[noreturn]] void Fail(const std::string& path, const std::string& what) {
@@ -31,16 +53,16 @@ void CheckWritable(const std::string& path) {
   namespace fs = std::filesystem;
   // An --out that cannot be written is bad input (ConfigError), not an internal error.
   if (fs::is_directory(path)) throw ConfigError(path, "is a directory, not a file");
-  const std::string tmp = TempPathFor(path);
-  const int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_EXCL, 0644);
+  std::string tmp;
+  const int fd = CreateTemp(path, tmp);
   if (fd < 0) throw ConfigError(path, std::string("cannot write here: ") + std::strerror(errno));
   ::close(fd);
   ::unlink(tmp.c_str());
 }
 
 void WriteFileAtomically(const std::string& path, const std::string& text) {
-  const std::string tmp = TempPathFor(path);
-  const int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+  std::string tmp;
+  const int fd = CreateTemp(path, tmp);
   if (fd < 0) Fail(path, "cannot create a temporary file");
   size_t written = 0;
   while (written < text.size()) {
@@ -55,8 +77,14 @@ void WriteFileAtomically(const std::string& path, const std::string& text) {
     }
     written += static_cast<size_t>(w);
   }
-  if (::fsync(fd) != 0 || ::close(fd) != 0) {
+  // Close even when fsync fails, so that no descriptor leaks; report the first failure.
+  const bool synced = ::fsync(fd) == 0;
+  const int sync_errno = errno;
+  const bool closed = ::close(fd) == 0;
+  if (!synced || !closed) {
+    const int saved = synced ? errno : sync_errno;
     ::unlink(tmp.c_str());
+    errno = saved;
     Fail(path, "flush failed");
   }
   if (std::rename(tmp.c_str(), path.c_str()) != 0) {
