@@ -91,7 +91,8 @@ class BanditModel : public EnvModel {
   int TabularStates() const override { return 1; }
   RolloutSupport Support() const override { return kRolloutSupportOf<BanditEnv::Observation>; }
   Truth TruthAt(double offset) const override {
-    return {"exact", oracle_.Objective(offset), std::nullopt, oracle_.Gradient(offset), std::nullopt};
+    return {.source = "exact", .objective = oracle_.Objective(offset),
+            .gradient = oracle_.Gradient(offset)};
   }
   GroupResult Run(const GroupPlan& plan) const override {
     return RunGroup<BanditEnv>(plan, policy_, std::function<BanditEnv()>([this] {

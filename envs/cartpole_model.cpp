@@ -93,8 +93,9 @@ class CartpoleModel final : public EnvModel {
   Truth TruthAt(double offset) const override {
     const ReferenceEstimate& r = Reference();
     const double k = 1.0 + offset;
-    return {"reference", k * r.objective, std::abs(k) * r.objective_stderr, k * r.gradient,
-            Eigen::VectorXd(std::abs(k) * r.gradient_stderr)};
+    return {.source = "reference", .objective = k * r.objective,
+            .objective_stderr = std::abs(k) * r.objective_stderr, .gradient = k * r.gradient,
+            .gradient_stderr = Eigen::VectorXd(std::abs(k) * r.gradient_stderr)};
   }
 
   GroupResult Run(const GroupPlan& plan) const override {

@@ -31,7 +31,8 @@ class ChainModel : public EnvModel {
   int TabularStates() const override { return def_.states; }
   RolloutSupport Support() const override { return kRolloutSupportOf<ChainEnv::Observation>; }
   Truth TruthAt(double offset) const override {
-    return {"exact", oracle_.Objective(offset), std::nullopt, oracle_.Gradient(offset), std::nullopt};
+    return {.source = "exact", .objective = oracle_.Objective(offset),
+            .gradient = oracle_.Gradient(offset)};
   }
   GroupResult Run(const GroupPlan& plan) const override {
     return RunGroup<ChainEnv>(plan, policy_, std::function<ChainEnv()>([this] { return ChainEnv(def_); }));

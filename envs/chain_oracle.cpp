@@ -267,7 +267,7 @@ std::optional<ChainOracle::Moments> ChainOracle::RunMoments(bool reward_to_go, d
     std::swap(cur, next);
   }
 
-  Moments m{Eigen::VectorXd::Zero(P), gg, 0.0, 0.0};
+  Moments m{.mean = Eigen::VectorXd::Zero(P), .second = gg, .s_dot_g = 0.0, .s_norm2 = 0.0};
   for (const Acc& A : cur) {
     m.mean += A.g1;
     m.s_dot_g += A.gs.trace();

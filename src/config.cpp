@@ -83,7 +83,7 @@ class PathTrackingSax {
   bool start_object(size_t n) {
     std::string path = Here();
     Counted();
-    frames_.push_back({std::move(path), false, 0, ""});
+    frames_.push_back({.path = std::move(path), .array = false, .next = 0, .key = ""});
     return dom_.start_object(n);
   }
   bool key(std::string& k) {
@@ -97,7 +97,7 @@ class PathTrackingSax {
   bool start_array(size_t n) {
     std::string path = Here();
     Counted();
-    frames_.push_back({std::move(path), true, 0, ""});
+    frames_.push_back({.path = std::move(path), .array = true, .next = 0, .key = ""});
     return dom_.start_array(n);
   }
   bool end_array() {
@@ -224,7 +224,8 @@ SweepConfig ParseConfig(const nlohmann::json& j) {
     // The env's own "replicates" and "baselines" (SweepConfig::EnvAxes) are taken out before its
     // parser sees the object.
     nlohmann::json spec = envs[i];
-    SweepConfig::EnvAxes axes{c.replicates, c.baselines, c.sample_estimates, c.reward_to_go};
+    SweepConfig::EnvAxes axes{.replicates = c.replicates, .baselines = c.baselines,
+                               .sample_estimates = c.sample_estimates, .reward_to_go = c.reward_to_go};
     if (spec.is_object() && spec.contains("reward_to_go")) {
       axes.reward_to_go = ParseRewardToGo(spec["reward_to_go"], Join(path, "reward_to_go"));
       spec.erase("reward_to_go");

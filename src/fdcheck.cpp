@@ -49,7 +49,7 @@ FdCheckEnv CheckOne(const EnvModel& env, uint64_t seed, const FdCheckOptions& o)
   plan.batch_size = static_cast<int>(std::clamp<int64_t>(o.score_batch, 2, std::max<int64_t>(2, o.episodes)));
   plan.replicates = std::max<int64_t>(2, (o.episodes + plan.batch_size - 1) / plan.batch_size);
   plan.threads = o.threads;
-  plan.variants = {Variant{Baseline{BaselineKind::kTime}, true, 0.0}};
+  plan.variants = {Variant{.baseline = {BaselineKind::kTime}, .reward_to_go = true, .offset = 0.0}};
   plan.optimal_b = {0.0};
   plan.truths = {Eigen::VectorXd::Zero(dim)};
   plan.needs = NeedsOf(plan.variants);

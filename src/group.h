@@ -114,7 +114,8 @@ GroupResult RunGroup(const GroupPlan& plan, const P& policy, const std::function
   out.episodes = static_cast<double>(plan.replicates) * plan.batch_size;
   for (double s : block_steps) out.steps += s;
   for (int v = 0; v < nv; ++v) {
-    VariantResult vr{GradientAccumulator(dim, plan.truths[v]), {}, std::move(samples[v])};
+    VariantResult vr{.all = GradientAccumulator(dim, plan.truths[v]), .block_totals = {},
+                     .samples = std::move(samples[v])};
     for (int b = 0; b < blocks; ++b) {
       const GradientAccumulator& a = acc[static_cast<size_t>(b) * nv + v];
       vr.all.Merge(a);

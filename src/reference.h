@@ -84,7 +84,7 @@ ReferenceEstimate EstimateReference(const P& policy, const std::function<E()>& m
   BatchNeeds needs;
   needs.time = true;
   const BatchRollout<E, P> rollout(policy, needs, nullptr, 0, Purpose::kReference);
-  const Variant variant{Baseline{BaselineKind::kTime}, true, 0.0};
+  const Variant variant{.baseline = {BaselineKind::kTime}, .reward_to_go = true, .offset = 0.0};
 
   Eigen::MatrixXd g(dim, 0);   // column r: the estimate of replicate batch r
   std::vector<double> ret, steps;  // per replicate: mean return, env steps

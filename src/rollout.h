@@ -326,7 +326,7 @@ class BatchRollout {
           policy_.AddScore(obs, a, db, sc.yi);
         }
       }
-      if (needs_.Steps()) sc.steps.push_back({obs, a, t, rb, db});
+      if (needs_.Steps()) sc.steps.push_back({.obs = obs, .action = a, .t = t, .rb = rb, .db = db});
       const StepResult<Obs> step = env.Step(a, rng);
       rb += disc * step.reward;
       db += disc;
@@ -366,7 +366,8 @@ class BatchRollout {
       sc.yi.setZero();
     }
     if (needs_.Steps())
-      sc.episodes.push_back({begin, static_cast<int>(sc.steps.size()), rb, db});
+      sc.episodes.push_back(
+          {.begin = begin, .end = static_cast<int>(sc.steps.size()), .r = rb, .d = db});
   }
 
   // sum_{i,t} s_t beta_t for one per-step channel, beta given by beta(step) -> {b0, b1}.
@@ -513,7 +514,7 @@ class BatchRollout {
       visits.clear();
       for (int t = 0; t < horizon; ++t) {
         const Action a = policy_.Sample(obs, rng);
-        visits.push_back({t * fit_states_ + obs, rb, db});
+        visits.push_back({.cell = t * fit_states_ + obs, .rb = rb, .db = db});
         const StepResult<Obs> step = env.Step(a, rng);
         rb += disc * step.reward;
         db += disc;

@@ -121,7 +121,8 @@ std::vector<CellMeasurement> MeasureGroup(const EnvModel& env, int n, int64_t re
       m.exact_note = fmt::format("no closed form is implemented for the {} baseline",
                                  BaselineName(v.baseline.kind));
     } else {
-      const EpisodeEstimator e{v.reward_to_go, *ek, v.baseline.value, v.offset};
+      const EpisodeEstimator e{.reward_to_go = v.reward_to_go, .baseline = *ek,
+                               .constant = v.baseline.value, .offset = v.offset};
       std::string why;
       const std::optional<Eigen::MatrixXd> cov = oracle->EpisodeCovariance(e, &why);
       if (cov) m.exact_total = cov->trace() / n;  // episodes are independent: Cov_N = Cov_1 / N
@@ -224,7 +225,7 @@ nlohmann::json RunSweep(const SweepConfig& config, const SweepOptions& options) 
               ++done;
               continue;
             }
-            variants.push_back({b, rtg, c});
+            variants.push_back({.baseline = b, .reward_to_go = rtg, .offset = c});
           }
       if (!variants.empty()) {
         for (const CellMeasurement& m :
