@@ -81,15 +81,21 @@ class CartpoleModel final : public EnvModel {
   int NumParams() const override { return static_cast<int>(spec_.params.size()); }
   int Horizon() const override { return spec_.max_steps; }
   double Discount() const override { return 1.0; }
-  bool SupportsFittedValue() const override { return true; }  // dense features, rollout.h
+  RolloutSupport Support() const override {
+    return WithPolicy(spec_.params, [](const auto&, const auto& make_env) {
+      using E = typename std::decay_t<decltype(make_env)>::result_type;
+      return kRolloutSupportOf<typename E::Observation>;
+    });
+  }
 
   // Every reward is 1 + c and an episode of T steps returns (1 + c) T, so J_c = (1 + c) E[T] and
   // grad J_c = (1 + c) grad E[T]: the reference at c = 0 scales exactly, standard errors with it.
   Truth TruthAt(double offset) const override {
     const ReferenceEstimate& r = Reference();
     const double k = 1.0 + offset;
-    return {"reference", k * r.objective, std::abs(k) * r.objective_stderr, k * r.gradient,
-            Eigen::VectorXd(std::abs(k) * r.gradient_stderr)};
+    return {.source = "reference", .objective = k * r.objective,
+            .objective_stderr = std::abs(k) * r.objective_stderr, .gradient = k * r.gradient,
+            .gradient_stderr = Eigen::VectorXd(std::abs(k) * r.gradient_stderr)};
   }
 
   GroupResult Run(const GroupPlan& plan) const override {
@@ -198,7 +204,8 @@ class CartpoleModel final : public EnvModel {
         for (unsigned char c : bytes) hash = (hash ^ c) * 0x100000001b3ULL;
       };
       for (uint64_t i = 0; i < 4; ++i) {
-        Stream rng({seed, Hash64("fingerprint")}, Purpose::kReference, ~uint64_t{0}, i);
+        // Replicate 2^32 - 1: the counter word this always was (it was ~0, truncated).
+        Stream rng({seed, Hash64("fingerprint")}, Purpose::kReference, Stream::kIndexLimit - 1, i);
         CartpoleObs obs = env.Reset(rng);
         mix(obs);
         for (int t = 0; t < std::min(env.MaxSteps(), 100); ++t) {

@@ -29,8 +29,10 @@ class ChainModel : public EnvModel {
   double Discount() const override { return def_.discount; }
   const ExactOracle* Oracle() const override { return &oracle_; }
   int TabularStates() const override { return def_.states; }
+  RolloutSupport Support() const override { return kRolloutSupportOf<ChainEnv::Observation>; }
   Truth TruthAt(double offset) const override {
-    return {"exact", oracle_.Objective(offset), std::nullopt, oracle_.Gradient(offset), std::nullopt};
+    return {.source = "exact", .objective = oracle_.Objective(offset),
+            .gradient = oracle_.Gradient(offset)};
   }
   GroupResult Run(const GroupPlan& plan) const override {
     return RunGroup<ChainEnv>(plan, policy_, std::function<ChainEnv()>([this] { return ChainEnv(def_); }));
@@ -64,6 +66,12 @@ std::unique_ptr<EnvModel> ParseChain(const nlohmann::json& j, const std::string&
   if (!(def.discount > 0 && def.discount <= 1))
     throw ConfigError(Join(path, "discount"), fmt::format("expected a number in (0, 1], got {}", def.discount));
   if (j.contains("logits")) def.logits = NumberMatrix(j["logits"], Join(path, "logits"), def.states, 2);
+  // Before the oracle allocates its tables (ChainOracle::kMaxTableCells).
+  if (static_cast<double>(def.states) * def.horizon > ChainOracle::kMaxTableCells)
+    throw ConfigError(Join(path, j.contains("horizon") ? "horizon" : "states"),
+                      fmt::format("states * horizon = {} * {} is past the chain's limit of {:g} (the "
+                                  "exact oracle's tables take 32 bytes per state and step)",
+                                  def.states, def.horizon, ChainOracle::kMaxTableCells));
   return std::make_unique<ChainModel>(std::move(def));
 }
 

@@ -24,6 +24,7 @@
 #include <cmath>
 #include <cstdio>
 #include <stdexcept>
+#include <string>
 #include <vector>
 
 #include "softmax.h"
@@ -43,6 +44,12 @@ void SetWhy(std::string* why, const std::string& text) {
 ChainOracle::ChainOracle(const ChainDef& def)
     : def_(def), n_(def.states), horizon_(def.horizon), gamma_(def.discount) {
   ValidateChainDef(def_);
+  if (static_cast<double>(n_) * horizon_ > kMaxTableCells) {
+    char text[160];
+    std::snprintf(text, sizeof text, "ChainOracle: states * horizon = %d * %d is past kMaxTableCells = %g",
+                  n_, horizon_, kMaxTableCells);
+    throw std::length_error(text);
+  }
   const TabularSoftmax policy(ChainLogits(def_));
   pi_.resize(n_, kChainActions);
   for (int s = 0; s < n_; ++s)
@@ -260,7 +267,7 @@ std::optional<ChainOracle::Moments> ChainOracle::RunMoments(bool reward_to_go, d
     std::swap(cur, next);
   }
 
-  Moments m{Eigen::VectorXd::Zero(P), gg, 0.0, 0.0};
+  Moments m{.mean = Eigen::VectorXd::Zero(P), .second = gg, .s_dot_g = 0.0, .s_norm2 = 0.0};
   for (const Acc& A : cur) {
     m.mean += A.g1;
     m.s_dot_g += A.gs.trace();

@@ -82,6 +82,42 @@ TEST_F(Cli, UnwritableOut) {
   EXPECT_EQ(o.status, 2);
   EXPECT_NE(o.err.find("cannot write here"), std::string::npos) << o.err;
 }
+TEST_F(Cli, OptimalPastTheOracleLimitIsAConfigError) {
+  // 80 states: states * (2 states)^2 = 2.05e6 is past the second-moment program's memory limit,
+  // so b* cannot be computed; this used to pass validation and fail mid-sweep.
+  ExpectRejected(R"({"replicates": 2, "batch_sizes": [1],
+    "envs": [{"name": "chain", "states": 80, "baselines": ["none", "optimal"]}]})",
+                 "envs[0].baselines[1]: \"optimal\" needs the oracle's b*");
+  ExpectRejected(R"({"replicates": 2, "batch_sizes": [1], "baselines": ["value", "optimal"],
+    "envs": [{"name": "chain", "states": 80}]})",
+                 "baselines[1]: \"optimal\" needs the oracle's b*");
+}
+TEST_F(Cli, ChainPastItsTableLimitIsAConfigError) {
+  // 1000 x 100000 would have the oracle allocate 3.2 GB while the config is parsed.
+  ExpectRejected(R"({"envs": [{"name": "chain", "states": 1000, "horizon": 100000}]})",
+                 "envs[0].horizon: states * horizon = 1000 * 100000 is past the chain's limit");
+}
+TEST_F(Cli, EverySkippedCellIsAConfigErrorBeforeAnythingIsWritten) {
+  const char* config = R"({"replicates": 2, "batch_sizes": [1], "baselines": ["loo", "time"],
+    "envs": [{"name": "bandit", "means": [0, 1]}]})";
+  ExpectRejected(config, "batch_sizes: every cell would be skipped");
+  const std::string report = (dir_ / "new.json").string();
+  const Outcome o = Run("sweep " + Write("skip.json", config) + " --out " + report);
+  EXPECT_EQ(o.status, 2) << o.err;
+  EXPECT_FALSE(fs::exists(report));
+}
+TEST_F(Cli, ReportRecordsTheSeedActuallyUsed) {
+  const std::string config = Write("good.json", kGood);
+  const std::string a = (dir_ / "a.json").string(), b = (dir_ / "b.json").string();
+  ASSERT_EQ(Run("sweep " + config + " --out " + a).status, 0);
+  ASSERT_EQ(Run("sweep " + config + " --seed 11 --out " + b).status, 0);
+  const nlohmann::json ma = nlohmann::json::parse(Read(a))["meta"];
+  const nlohmann::json mb = nlohmann::json::parse(Read(b))["meta"];
+  EXPECT_EQ(ma["seed"], 3);
+  EXPECT_EQ(ma["config"]["seed"], 3);
+  EXPECT_EQ(mb["seed"], 11);
+  EXPECT_EQ(mb["config"]["seed"], 11) << "meta.config is the config that ran";
+}
 TEST_F(Cli, BadFlags) {
   EXPECT_EQ(Run("sweep --threads 0").status, 2);
   EXPECT_EQ(Run("frobnicate").status, 2);

@@ -6,9 +6,16 @@
 #include <fmt/format.h>
 
 #include "json_check.h"
+#include "rng.h"
 
 namespace pgvar {
 namespace {
+
+// Replicate and episode indices address 32-bit words of a stream's counter (rng.h).
+constexpr int64_t kMaxReplicates = 1'000'000'000;
+constexpr int64_t kMaxBatchSize = 1'000'000;
+static_assert(kMaxReplicates < static_cast<int64_t>(Stream::kIndexLimit) &&
+              kMaxBatchSize < static_cast<int64_t>(Stream::kIndexLimit));
 
 Baseline ParseBaseline(const nlohmann::json& j, const std::string& path) {
   std::string name;
@@ -76,7 +83,7 @@ class PathTrackingSax {
   bool start_object(size_t n) {
     std::string path = Here();
     Counted();
-    frames_.push_back({std::move(path), false, 0, ""});
+    frames_.push_back({.path = std::move(path), .array = false, .next = 0, .key = ""});
     return dom_.start_object(n);
   }
   bool key(std::string& k) {
@@ -90,7 +97,7 @@ class PathTrackingSax {
   bool start_array(size_t n) {
     std::string path = Here();
     Counted();
-    frames_.push_back({std::move(path), true, 0, ""});
+    frames_.push_back({.path = std::move(path), .array = true, .next = 0, .key = ""});
     return dom_.start_array(n);
   }
   bool end_array() {
@@ -142,6 +149,44 @@ nlohmann::json ParseJsonText(const std::string& text, const std::string& source)
   return root;
 }
 
+void CheckBaselinesFor(const EnvModel& env, const std::vector<Baseline>& baselines,
+                       const std::string& baselines_path, const std::string& env_path) {
+  // A baseline the env cannot provide is an error, never a silent fallback.
+  for (size_t b = 0; b < baselines.size(); ++b) {
+    const BaselineKind k = baselines[b].kind;
+    const std::string at = Index(baselines_path, b);
+    if (NeedsOracle(k) && env.Oracle() == nullptr)
+      throw ConfigError(at, fmt::format("\"{}\" needs an exact oracle, which env \"{}\" ({}) does not have",
+                                        BaselineName(k), env.Label(), env_path));
+    if (k == BaselineKind::kValue && !env.SupportsValue())
+      throw ConfigError(at, fmt::format("\"value\" needs the oracle's V_t(s) tabulated by integer state, "
+                                        "which env \"{}\" ({}) does not have",
+                                        env.Label(), env_path));
+    std::string why;
+    if (k == BaselineKind::kOptimal && !env.Oracle()->HasOptimalBaseline(&why))
+      throw ConfigError(at, fmt::format("\"optimal\" needs the oracle's b*, which env \"{}\" ({}) "
+                                        "cannot compute: {}",
+                                        env.Label(), env_path, why));
+    if ((k == BaselineKind::kFittedValue || k == BaselineKind::kFittedValueSameBatch) &&
+        !env.SupportsFittedValue())
+      throw ConfigError(at, fmt::format("\"{}\" needs tabular states or dense value features, which env "
+                                        "\"{}\" ({}) does not have",
+                                        BaselineName(k), env.Label(), env_path));
+  }
+}
+
+void CheckSomeCellRuns(const SweepConfig& c) {
+  int largest = 0;
+  for (int n : c.batch_sizes) largest = std::max(largest, n);
+  for (size_t e = 0; e < c.envs.size(); ++e)
+    for (const Baseline& b : c.BaselinesOf(e))
+      if (largest >= MinBatchSize(b.kind)) return;
+  throw ConfigError("batch_sizes",
+                    fmt::format("every cell would be skipped: the largest batch size is {}, and every "
+                                "baseline of every env needs a larger batch",
+                                largest));
+}
+
 SweepConfig ParseConfig(const nlohmann::json& j) {
   CheckObject(j, "", {"seed", "replicates", "batch_sizes", "reward_offsets", "baselines",
                       "reward_to_go", "sample_estimates", "envs"});
@@ -149,7 +194,7 @@ SweepConfig ParseConfig(const nlohmann::json& j) {
   c.given = j;
   if (j.contains("seed")) c.seed = static_cast<uint64_t>(Integer(j["seed"], "seed", 0, INT64_MAX));
   if (j.contains("replicates"))
-    c.replicates = Integer(j["replicates"], "replicates", 2, 1'000'000'000);
+    c.replicates = Integer(j["replicates"], "replicates", 2, kMaxReplicates);
   if (j.contains("sample_estimates"))
     c.sample_estimates = Integer(j["sample_estimates"], "sample_estimates", 0, 100000);
   if (j.contains("batch_sizes")) {
@@ -158,7 +203,7 @@ SweepConfig ParseConfig(const nlohmann::json& j) {
       throw ConfigError("batch_sizes", "expected a non-empty array of positive integers");
     c.batch_sizes.clear();
     for (size_t i = 0; i < a.size(); ++i) {
-      const int n = static_cast<int>(Integer(a[i], Index("batch_sizes", i), 1, 1'000'000));
+      const int n = static_cast<int>(Integer(a[i], Index("batch_sizes", i), 1, kMaxBatchSize));
       if (std::find(c.batch_sizes.begin(), c.batch_sizes.end(), n) != c.batch_sizes.end())
         throw ConfigError(Index("batch_sizes", i), fmt::format("{} is listed twice", n));
       c.batch_sizes.push_back(n);
@@ -179,7 +224,8 @@ SweepConfig ParseConfig(const nlohmann::json& j) {
     // The env's own "replicates" and "baselines" (SweepConfig::EnvAxes) are taken out before its
     // parser sees the object.
     nlohmann::json spec = envs[i];
-    SweepConfig::EnvAxes axes{c.replicates, c.baselines, c.sample_estimates, c.reward_to_go};
+    SweepConfig::EnvAxes axes{.replicates = c.replicates, .baselines = c.baselines,
+                               .sample_estimates = c.sample_estimates, .reward_to_go = c.reward_to_go};
     if (spec.is_object() && spec.contains("reward_to_go")) {
       axes.reward_to_go = ParseRewardToGo(spec["reward_to_go"], Join(path, "reward_to_go"));
       spec.erase("reward_to_go");
@@ -191,7 +237,7 @@ SweepConfig ParseConfig(const nlohmann::json& j) {
     }
     std::string baselines_path = "baselines";
     if (spec.is_object() && spec.contains("replicates")) {
-      axes.replicates = Integer(spec["replicates"], Join(path, "replicates"), 2, 1'000'000'000);
+      axes.replicates = Integer(spec["replicates"], Join(path, "replicates"), 2, kMaxReplicates);
       spec.erase("replicates");
     }
     if (spec.is_object() && spec.contains("baselines")) {
@@ -202,20 +248,7 @@ SweepConfig ParseConfig(const nlohmann::json& j) {
     std::unique_ptr<EnvModel> env = MakeEnv(spec, path);
     if (!labels.insert(env->Label()).second)
       throw ConfigError(Join(path, "label"), "label \"" + env->Label() + "\" is used by another env");
-    // A baseline the env cannot provide is an error, never a silent fallback.
-    for (size_t b = 0; b < axes.baselines.size(); ++b) {
-      const BaselineKind k = axes.baselines[b].kind;
-      if (NeedsOracle(k) && env->Oracle() == nullptr)
-        throw ConfigError(Index(baselines_path, b),
-                          fmt::format("\"{}\" needs an exact oracle, which env \"{}\" ({}) does not have",
-                                      BaselineName(k), env->Label(), path));
-      if ((k == BaselineKind::kFittedValue || k == BaselineKind::kFittedValueSameBatch) &&
-          !env->SupportsFittedValue())
-        throw ConfigError(Index(baselines_path, b),
-                          fmt::format("\"{}\" needs tabular states or dense value features, which env "
-                                      "\"{}\" ({}) does not have",
-                                      BaselineName(k), env->Label(), path));
-    }
+    CheckBaselinesFor(*env, axes.baselines, baselines_path, path);
     c.envs.push_back(std::move(env));
     c.env_axes.push_back(std::move(axes));
   }

@@ -22,7 +22,13 @@ struct SweepConfig {
   std::vector<bool> reward_to_go = {false};
   int64_t sample_estimates = 0;  // replicate estimates kept per cell, for scatter plots
   std::vector<std::unique_ptr<EnvModel>> envs;
-  nlohmann::json given;  // the config as given, for the report
+  nlohmann::json given;  // the config as given, for the report (with the seed actually used)
+
+  // Replaces the seed (--seed), in `given` too, so that a report records the config it ran.
+  void OverrideSeed(uint64_t s) {
+    seed = s;
+    given["seed"] = s;
+  }
 
   // An env object may override the grid's "replicates" and "baselines" for itself (so that an
   // env with no oracle can sit next to `optimal`, or a slow env use fewer replicates).
@@ -48,6 +54,15 @@ struct SweepConfig {
 
 // Parses and checks a whole config; throws ConfigError naming the JSON path of the first problem.
 SweepConfig ParseConfig(const nlohmann::json& j);
+
+// Throws ConfigError (at the baseline's JSON path, under `baselines_path`) for the first baseline
+// that `env` (at `env_path`) cannot provide. ParseConfig calls it for every env.
+void CheckBaselinesFor(const EnvModel& env, const std::vector<Baseline>& baselines,
+                       const std::string& baselines_path, const std::string& env_path);
+
+// Throws ConfigError unless some cell of the grid can run: a sweep whose every cell is skipped
+// (loo only, batch_sizes [1]) is rejected before any work, and before anything is written.
+void CheckSomeCellRuns(const SweepConfig& c);
 
 // Parses JSON text; malformed JSON becomes a ConfigError with the line and column.
 nlohmann::json ParseJsonText(const std::string& text, const std::string& source);

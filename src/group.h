@@ -143,7 +143,8 @@ GroupResult RunGroup(const GroupPlan& plan, const P& policy, const std::function
     out.raw_rtg.Add(block_rtg[b], 1.0 / static_cast<double>(plan.replicates));
   }
   for (int v = 0; v < nv; ++v) {
-    VariantResult vr{GradientAccumulator(dim, plan.truths[v]), {}, std::move(samples[v])};
+    VariantResult vr{.all = GradientAccumulator(dim, plan.truths[v]), .block_totals = {},
+                     .samples = std::move(samples[v])};
     for (int b = 0; b < blocks; ++b) {
       const GradientAccumulator& a = acc[static_cast<size_t>(b) * nv + v];
       vr.all.Merge(a);

@@ -14,6 +14,7 @@
 
 #include "config.h"
 #include "diff.h"
+#include "exit_status.h"
 #include "fdcheck.h"
 #include "json_check.h"
 #include "report_io.h"
@@ -22,7 +23,7 @@
 
 namespace {
 
-constexpr int kBadInput = 2;
+using pgvar::kExitBadInput;
 
 std::string ReadText(const std::string& path) {
   std::ifstream in(path);
@@ -39,7 +40,8 @@ int Sweep(const std::string& config_path, std::string out, int threads,
   const nlohmann::json j =
       pgvar::ParseJsonText(embedded ? pgvar::DefaultSweepConfig() : ReadText(config_path), source);
   pgvar::SweepConfig config = pgvar::ParseConfig(j);
-  if (seed) config.seed = static_cast<uint64_t>(*seed);
+  if (seed) config.OverrideSeed(static_cast<uint64_t>(*seed));
+  pgvar::CheckSomeCellRuns(config);
   pgvar::CheckWritable(out);  // before any work: an unwritable --out costs nothing
 
   pgvar::SweepOptions options;
@@ -66,7 +68,7 @@ int Sweep(const std::string& config_path, std::string out, int threads,
 int FdCheck(const std::string& config_path, const std::string& out, pgvar::FdCheckOptions o,
             std::optional<int64_t> seed) {
   pgvar::SweepConfig config = pgvar::ParseConfig(pgvar::ParseJsonText(ReadText(config_path), config_path));
-  if (seed) config.seed = static_cast<uint64_t>(*seed);
+  if (seed) config.OverrideSeed(static_cast<uint64_t>(*seed));
   if (!out.empty()) pgvar::CheckWritable(out);
   omp_set_num_threads(o.threads);
   const std::vector<pgvar::FdCheckEnv> envs = pgvar::RunFdCheck(config, o);
@@ -82,6 +84,8 @@ int FdCheck(const std::string& config_path, const std::string& out, pgvar::FdChe
 int main(int argc, char** argv) {
   CLI::App app{"pgvar: bias and variance of policy-gradient estimators, against the true gradient"};
   app.require_subcommand(1);
+  app.footer("Exit status: 0 success; 1 an internal error (or a failed check: fdcheck, "
+             "diff --fail-on-change); 2 bad input (config, flags, unreadable files), nothing written.");
 
   auto* sweep = app.add_subcommand("sweep", "Run a sweep and write its JSON report");
   std::string config_path, out = "pgvar-report.json";
@@ -147,9 +151,9 @@ int main(int argc, char** argv) {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
     const int code = app.exit(e);
-    return code == 0 ? 0 : kBadInput;
+    return code == 0 ? 0 : kExitBadInput;
   }
-  try {
+  return pgvar::RunReportingErrors([&] {
     if (*sweep) return Sweep(config_path, out, threads, seed, alpha);
     if (*fdcheck) return FdCheck(fd_config, fd_out, fdopt, fd_seed);
     if (*diff) {
@@ -162,11 +166,5 @@ int main(int argc, char** argv) {
     if (*offset_opt) topt.offset = offset;
     fmt::print("{}", pgvar::RenderTable(pgvar::ReadReport(report_path), topt));
     return 0;
-  } catch (const pgvar::ConfigError& e) {
-    fmt::print(stderr, "pgvar: error: {}\n", e.what());
-    return kBadInput;
-  } catch (const std::exception& e) {
-    fmt::print(stderr, "pgvar: error: {}\n", e.what());
-    return kBadInput;
-  }
+  });
 }
