@@ -12,6 +12,7 @@
 #include "rollout.h"
 #include "softmax.h"
 #include "sweep.h"
+#include "tabular_groups.h"
 
 namespace pgvar::bench {
 namespace {

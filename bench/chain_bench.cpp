@@ -7,6 +7,7 @@
 #include "chain.h"
 #include "rollout.h"
 #include "softmax.h"
+#include "tabular_groups.h"
 
 namespace pgvar::bench {
 namespace {

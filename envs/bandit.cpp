@@ -5,6 +5,7 @@
 #include <fmt/format.h>
 
 #include "env_model.h"
+#include "tabular_groups.h"
 #include "json_check.h"
 
 namespace pgvar {

@@ -4,6 +4,7 @@
 #include "chain.h"
 #include "chain_oracle.h"
 #include "env_model.h"
+#include "tabular_groups.h"
 #include "json_check.h"
 #include "softmax.h"
 

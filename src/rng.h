@@ -7,8 +7,6 @@
 #pragma once
 
 #include <cstdint>
-#include <stdexcept>
-#include <string>
 #include <string_view>
 
 #include <Random123/philox.h>
@@ -54,14 +52,18 @@ constexpr uint64_t Mix64(uint64_t x) {
 // (enough for a one-step episode) the stream refills eight blocks at a time in one SIMD loop.
 // Episode and replicate are 32-bit counter words: a larger index throws std::out_of_range
 // rather than wrap onto the stream of a smaller one (the config keeps below kIndexLimit).
+// Throws std::out_of_range for a stream index past the 32-bit counter (Stream).
+[[noreturn, gnu::cold, gnu::noinline]] void ThrowIndexOutOfRange(uint64_t replicate, uint64_t episode);
+
 class Stream {
  public:
   static constexpr uint64_t kIndexLimit = uint64_t{1} << 32;  // episode, replicate < this
 
   Stream(StreamKey key, Purpose purpose, uint64_t replicate, uint64_t episode) {
+    // The throw is out of line: a stream is made per episode in the hot loop, and an inlined
+    // string-building throw there cost the bandit 60% of its speed (code size and inlining).
     if (replicate >= kIndexLimit || episode >= kIndexLimit) [[unlikely]]
-      throw std::out_of_range("Stream: replicate " + std::to_string(replicate) + " or episode " +
-                              std::to_string(episode) + " does not fit the 32-bit counter");
+      ThrowIndexOutOfRange(replicate, episode);
     const uint64_t k = Mix64(Mix64(key.seed) ^ key.group);
     key_ = {{static_cast<uint32_t>(k), static_cast<uint32_t>(k >> 32)}};
     ctr_ = {{0, static_cast<uint32_t>(episode), static_cast<uint32_t>(replicate),

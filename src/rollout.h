@@ -268,8 +268,11 @@ class BatchRollout {
           "or DenseValueFeatures");
   }
 
-  void Run(E& env, StreamKey key, uint64_t replicate, int n, RolloutScratch<Obs, Action>& sc,
-           BatchSums& out) const {
+  // Never inlined: inlined into RunGroup's OpenMP region, GCC's choices there depended on the
+  // translation unit that instantiated it, and the sweep (envs/*.cpp) ran the bandit at half the
+  // speed of the benchmark (bench/*.cpp), which had its own instantiation.
+  [[gnu::noinline]] void Run(E& env, StreamKey key, uint64_t replicate, int n,
+                             RolloutScratch<Obs, Action>& sc, BatchSums& out) const {
     const int p = policy_.NumParams();
     out.Resize(p);
     Prepare(sc, p);
