@@ -34,7 +34,13 @@ file(GLOB PGVAR_CORE_SOURCES CONFIGURE_DEPENDS src/*.cpp envs/*.cpp)
 list(FILTER PGVAR_CORE_SOURCES EXCLUDE REGEX "_test\\.cpp$|/main\\.cpp$")
 add_library(pgvar_core STATIC ${PGVAR_CORE_SOURCES})
 add_library(pgvar::core ALIAS pgvar_core)
-target_include_directories(pgvar_core PUBLIC src envs ${RANDOM123_INCLUDE_DIR})
+# The report schema (src/report_schema.json) compiled in: one description for the writer and the
+# readers, with no file to find at run time. Re-configured when the .json changes.
+set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS src/report_schema.json)
+file(READ ${CMAKE_SOURCE_DIR}/src/report_schema.json PGVAR_REPORT_SCHEMA_TEXT)
+configure_file(src/report_schema_text.h.in ${CMAKE_BINARY_DIR}/generated/report_schema_text.h @ONLY)
+target_include_directories(pgvar_core PUBLIC src envs ${RANDOM123_INCLUDE_DIR}
+                           ${CMAKE_BINARY_DIR}/generated)
 target_link_libraries(pgvar_core PUBLIC Eigen3::Eigen Boost::headers box2d::box2d fmt::fmt
                       nlohmann_json::nlohmann_json OpenMP::OpenMP_CXX)
 target_compile_options(pgvar_core PUBLIC -Wall -Wextra)

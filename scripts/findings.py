@@ -4,11 +4,13 @@
     scripts/findings.py results/sweep-default.json
 
 Prints Markdown bullets. scripts/check-docs checks that README.md holds exactly this text.
-Only the standard library is used.
+Only the standard library is used; the report is checked against its schema first
+(scripts/report_schema.py).
 """
-import json
 import math
 import sys
+
+from report_schema import load_report
 
 
 def column(cell):
@@ -17,8 +19,7 @@ def column(cell):
 
 class Report:
     def __init__(self, path):
-        with open(path) as f:
-            self.report = json.load(f)
+        self.report = load_report(path, "findings.py")
         self.cells = self.report["cells"]
 
     def find(self, label, n, offset, variant):

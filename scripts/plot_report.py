@@ -14,7 +14,6 @@ Writes, per env label:
 Runs on Debian's python3 with python3-matplotlib (scripts/run installs it).
 """
 import argparse
-import json
 import os
 import sys
 from collections import defaultdict
@@ -24,6 +23,8 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+
+from report_schema import load_report  # noqa: E402
 
 
 def column(cell):
@@ -164,16 +165,7 @@ def main():
     parser.add_argument("report")
     parser.add_argument("--out", default="results/plots")
     args = parser.parse_args()
-    try:
-        with open(args.report) as f:
-            report = json.load(f)
-    except (OSError, ValueError) as e:
-        print("plot_report: error: %s: %s" % (args.report, e), file=sys.stderr)
-        return 2
-    if report.get("schema") != "pgvar-report/2":
-        print("plot_report: error: %s: schema: not a pgvar-report/2 report (re-run pgvar sweep)"
-              % args.report, file=sys.stderr)
-        return 2
+    report = load_report(args.report, "plot_report")  # exits 2, one message, on a bad report
     os.makedirs(args.out, exist_ok=True)
     by_label = defaultdict(list)
     for c in report["cells"]:

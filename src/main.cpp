@@ -5,6 +5,7 @@
 #include <fstream>
 #include <iostream>
 #include <sstream>
+#include <stdexcept>
 
 #include <unistd.h>
 
@@ -18,6 +19,7 @@
 #include "fdcheck.h"
 #include "json_check.h"
 #include "report_io.h"
+#include "report_schema.h"
 #include "sweep.h"
 #include "table.h"
 
@@ -58,6 +60,11 @@ int Sweep(const std::string& config_path, std::string out, int threads,
     };
   }
   const nlohmann::json report = pgvar::RunSweep(config, options);
+  try {
+    pgvar::ValidateReport(report);  // the writer keeps to the schema its readers check
+  } catch (const pgvar::ConfigError& e) {
+    throw std::logic_error(std::string("the report does not match its own schema: ") + e.what());
+  }
   pgvar::WriteFileAtomically(out, pgvar::ReportText(report));
   fmt::print("{}", pgvar::RenderTable(report, {}));
   fmt::print(stderr, "wrote {} ({} cells, {} skipped, {:.1f} s)\n", out, report["cells"].size(),

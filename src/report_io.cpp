@@ -16,6 +16,7 @@
 
 #include "config.h"
 #include "json_check.h"
+#include "report_schema.h"
 
 namespace pgvar {
 namespace {
@@ -118,19 +119,18 @@ nlohmann::json ReadReport(const std::string& path) {
   std::stringstream ss;
   ss << in.rdbuf();
   nlohmann::json j = ParseJsonText(ss.str(), path);
+  const std::string at = path + ": schema";
   if (!j.is_object() || !j.contains("schema") || !j["schema"].is_string())
-    throw ConfigError(Join(path, "schema"), std::string("not a pgvar report (expected \"schema\": \"") +
-                                                kReportSchema + "\")");
+    throw ConfigError(at, std::string("not a pgvar report (expected \"schema\": \"") + kReportSchema +
+                              "\")");
   const std::string schema = j["schema"].get<std::string>();
   if (schema == "pgvar-report/1")
-    throw ConfigError(Join(path, "schema"),
-                      "pgvar-report/1 predates the calibrated bias verdicts; re-run `pgvar sweep` "
-                      "to get a pgvar-report/2 report");
+    throw ConfigError(at, "pgvar-report/1 predates the calibrated bias verdicts; re-run `pgvar sweep` "
+                          "to get a pgvar-report/2 report");
   if (schema != kReportSchema)
-    throw ConfigError(Join(path, "schema"), "\"" + schema + "\" is not a schema this pgvar reads (it reads \"" +
-                                                kReportSchema + "\"); a newer pgvar wrote it?");
-  if (!j.contains("cells") || !j["cells"].is_array())
-    throw ConfigError(Join(path, "cells"), "expected an array of cells");
+    throw ConfigError(at, "\"" + schema + "\" is not a schema this pgvar reads (it reads \"" +
+                              kReportSchema + "\"); a newer pgvar wrote it?");
+  ValidateReport(j, path);  // every field table and diff read, with its type
   return j;
 }
 
