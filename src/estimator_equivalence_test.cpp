@@ -15,15 +15,14 @@
 // through normal equations. fitted_value's independent batch is replayed from its own streams
 // (key, kFitBatch, replicate, episode).
 //
+// Each variant's production estimate is taken twice, from a rollout gathering every need and from
+// one gathering only the variant's own (NeedsOf({v}), a group of that variant alone), and, for the
+// chain and the bandit, a third time through the sweep itself (MeasureGroup's kept estimates).
+//
 // Tolerance: |naive - production| <= kRelTol * max(1, scale) per component, scale the summed
 // magnitude of the terms, (1/N) sum_{i,t} |s_t|_inf (|u_t| + |b_t|). The worst ratio seen is
 // printed, the dense fits (whose coefficients carry the conditioning of their normal equations)
 // apart from the closed forms.
-#include <fmt/format.h>
-#include <gtest/gtest.h>
-
-#include <Eigen/Core>
-#include <Eigen/QR>
 #include <algorithm>
 #include <array>
 #include <cmath>
@@ -36,16 +35,24 @@
 #include <utility>
 #include <vector>
 
+#include <Eigen/Core>
+#include <Eigen/QR>
+#include <fmt/format.h>
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
 #include "bandit.h"
 #include "baseline.h"
 #include "cartpole.h"
 #include "chain.h"
 #include "chain_oracle.h"
+#include "env_model.h"
 #include "estimator.h"
 #include "group.h"
 #include "linear_policy.h"
 #include "rollout.h"
 #include "softmax.h"
+#include "sweep.h"
 #include "tabular_groups.h"
 
 namespace pgvar {
@@ -334,7 +341,7 @@ void ExpectSameEpisodes(const std::vector<Ep>& batch, double gamma, const BatchS
   EXPECT_LE((sums.a_r - a_r).lpNorm<Eigen::Infinity>(), vec_tol);
   EXPECT_LE((sums.x - x).lpNorm<Eigen::Infinity>(), vec_tol);
   EXPECT_LE((sums.y - y).lpNorm<Eigen::Infinity>(), kRelTol * steps * steps);
-  if (sums.nn != 0) EXPECT_NEAR(sums.nn, nn, kRelTol * std::max(1.0, nn));
+  EXPECT_NEAR(sums.nn, nn, kRelTol * std::max(1.0, nn));  // every need is gathered
 }
 
 // What an env offers the test.
@@ -542,6 +549,79 @@ TEST(EstimatorEquivalence, CartpoleGaussian) {
   const Coverage cov = CheckEquivalence<CartpoleContinuous>(
       CartpoleCase("cartpole_gaussian"), [] { return CartpoleContinuous(); }, policy);
   EXPECT_GT(cov.compared, 0);
+}
+
+// The sweep's own path, MeasureGroup (its stream key, its value table, the needs and b* it gives
+// each variant, RunGroup on two threads), against the naive estimates of the same batches: the
+// kept replicate estimates are the production numbers. `model` and (def, oracle, policy) describe
+// the same env.
+template <class E>
+void CheckSweepPath(const EnvModel& model, const std::function<E()>& make_env,
+                    const TabularSoftmax& policy, const ExactOracle& oracle) {
+  std::vector<Variant> variants;
+  for (BaselineKind kind : AllBaselines())
+    for (bool rtg : {false, true})
+      for (double offset : kOffsets)
+        variants.push_back(
+            {.baseline = {.kind = kind,
+                          .value = kind == BaselineKind::kConstant ? kConstantBaseline : 0.0},
+             .reward_to_go = rtg,
+             .offset = offset});
+  E env = make_env();
+  const uint64_t seed = 99;
+  const int64_t replicates = 3;
+  for (int n : {2, 5}) {
+    const std::vector<CellMeasurement> cells =
+        MeasureGroup(model, n, replicates, seed, 2, variants, replicates);
+    ASSERT_EQ(cells.size(), variants.size());
+    // The sweep's key (sweep.cpp, MeasureGroup): the trajectories depend on the env spec and N.
+    const StreamKey key{seed,
+                        Hash64(fmt::format("{}|{}|N={}", model.Name(), model.Params().dump(), n))};
+    for (int64_t r = 0; r < replicates; ++r) {
+      const auto batch = Replay(env, policy, key, Purpose::kBatch, r, n);
+      const auto fit = Replay(env, policy, key, Purpose::kFitBatch, r, n);
+      for (size_t k = 0; k < variants.size(); ++k) {
+        const Variant& v = variants[k];
+        const double b_star = v.baseline.kind == BaselineKind::kOptimal
+                                  ? oracle.OptimalBaseline(v.reward_to_go, v.offset)
+                                  : 0.0;
+        const Naive naive =
+            NaiveEstimate(batch, fit, v, env.Discount(), env.MaxSteps(), b_star, &oracle);
+        ASSERT_EQ(cells[k].samples.cols(), replicates);
+        const double diff = (cells[k].samples.col(r) - naive.g).lpNorm<Eigen::Infinity>();
+        EXPECT_LE(diff, kRelTol * std::max(naive.scale, 1.0))
+            << model.Name() << " N=" << n << " replicate=" << r << " " << BaselineLabel(v.baseline)
+            << (v.reward_to_go ? " reward-to-go" : " full") << " c=" << v.offset;
+        g_worst_exact = std::max(g_worst_exact, diff / std::max(naive.scale, 1.0));
+      }
+    }
+  }
+}
+
+TEST(EstimatorEquivalence, SweepPathOnTheChain) {
+  const ChainDef def = DiscountedChain();
+  nlohmann::json logits = nlohmann::json::array();
+  for (int s = 0; s < def.states; ++s) logits.push_back({def.logits(s, 0), def.logits(s, 1)});
+  const nlohmann::json spec = {{"name", "chain"},        {"states", def.states},
+                               {"slip", def.slip},       {"step_reward", def.step_reward},
+                               {"large", def.large},     {"small", def.small},
+                               {"horizon", def.horizon}, {"discount", def.discount},
+                               {"logits", logits}};
+  const std::unique_ptr<EnvModel> model = MakeEnv(spec, "env");
+  CheckSweepPath<ChainEnv>(
+      *model, [&] { return ChainEnv(def); }, TabularSoftmax(ChainLogits(def)), ChainOracle(def));
+}
+
+TEST(EstimatorEquivalence, SweepPathOnTheBandit) {
+  const BanditDef def = GaussianBandit();
+  const nlohmann::json spec = {{"name", "bandit"},
+                               {"means", def.means},
+                               {"stddev", def.stddev},
+                               {"rewards", "gaussian"},
+                               {"logits", def.logits}};
+  const std::unique_ptr<EnvModel> model = MakeEnv(spec, "env");
+  CheckSweepPath<BanditEnv>(
+      *model, [&] { return BanditEnv(def); }, BanditPolicy(def), BanditOracle(def));
 }
 
 // The comparison has teeth: a deliberately wrong naive formula does not pass it.
