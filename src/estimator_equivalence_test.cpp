@@ -44,6 +44,7 @@
 #include "bandit.h"
 #include "baseline.h"
 #include "cartpole.h"
+#include "cartpole_analytic.h"
 #include "chain.h"
 #include "chain_oracle.h"
 #include "env_model.h"
@@ -60,13 +61,15 @@ namespace {
 
 constexpr double kRelTol = 1e-10;
 constexpr double kConstantBaseline = 3.5;
-const std::vector<double> kOffsets = {0.0, 10.0, 100.0};
+// -1 zeroes every cart-pole reward (each is 1).
+const std::vector<double> kOffsets = {0.0, 10.0, 100.0, -1.0};
 const std::vector<int> kBatchSizes = {1, 2, 5};
 const std::vector<uint64_t> kReplicates = {0, 1, 17};
 
 // The largest |naive - production| / scale seen by this binary, per tolerance class.
 double g_worst_exact = 0.0;
 double g_worst_dense = 0.0;
+double g_worst_abs = 0.0;  // the largest |naive - production| itself
 
 // One stored episode.
 template <class Obs, class Action>
@@ -432,14 +435,16 @@ Coverage CheckEquivalence(const EnvCase& c, const std::function<E()>& make_env, 
         double& worst = dense ? g_worst_dense : g_worst_exact;
         worst = std::max(
             {worst, diff / std::max(naive.scale, 1.0), own_diff / std::max(naive.scale, 1.0)});
+        g_worst_abs = std::max({g_worst_abs, diff, own_diff});
         ++cov.compared;
       }
     }
   std::printf(
       "[ %s ] %d variant estimates compared on %d episodes (%d ended early, %d truncated); "
-      "worst |naive - production| / scale so far: %.3g (closed forms), %.3g (dense fits)\n",
+      "worst |naive - production| / scale so far: %.3g (closed forms), %.3g (dense fits); "
+      "largest |naive - production| %.3g\n",
       c.name.c_str(), cov.compared, cov.ended_early + cov.truncated, cov.ended_early, cov.truncated,
-      g_worst_exact, g_worst_dense);
+      g_worst_exact, g_worst_dense, g_worst_abs);
   return cov;
 }
 
@@ -489,7 +494,9 @@ TEST(EstimatorEquivalence, DefaultChainEveryVariant) {
   const TabularSoftmax policy(ChainLogits(def));
   const Coverage cov = CheckEquivalence<ChainEnv>(
       TabularCase("chain", oracle, def.states), [&] { return ChainEnv(def); }, policy);
-  EXPECT_EQ(cov.compared, 3 * 3 * 2 * (10 * 3 - 2 * 1));  // offsets x N x rtg x (N=1: no loo, time)
+  // replicates x offsets x weightings x (10 baselines x 3 batch sizes - loo and time at N = 1)
+  EXPECT_EQ(cov.compared,
+            static_cast<int>(kReplicates.size() * kOffsets.size()) * 2 * (10 * 3 - 2));
 }
 
 TEST(EstimatorEquivalence, DiscountedChainWithLogitsEveryVariant) {
@@ -593,6 +600,7 @@ void CheckSweepPath(const EnvModel& model, const std::function<E()>& make_env,
             << model.Name() << " N=" << n << " replicate=" << r << " " << BaselineLabel(v.baseline)
             << (v.reward_to_go ? " reward-to-go" : " full") << " c=" << v.offset;
         g_worst_exact = std::max(g_worst_exact, diff / std::max(naive.scale, 1.0));
+        g_worst_abs = std::max(g_worst_abs, diff);
       }
     }
   }
@@ -622,6 +630,14 @@ TEST(EstimatorEquivalence, SweepPathOnTheBandit) {
   const std::unique_ptr<EnvModel> model = MakeEnv(spec, "env");
   CheckSweepPath<BanditEnv>(
       *model, [&] { return BanditEnv(def); }, BanditPolicy(def), BanditOracle(def));
+}
+
+TEST(EstimatorEquivalence, CartpoleAnalyticSoftmax) {
+  LinearSoftmaxPolicy::Weights w;
+  w << -0.2, 0.1, 0.4, 0.2, -0.1, 0.3, -0.1, -0.6, 0.1, 0.05;
+  const Coverage cov = CheckEquivalence<CartpoleAnalytic>(
+      CartpoleCase("cartpole_analytic"), [] { return CartpoleAnalytic(); }, LinearSoftmaxPolicy(w));
+  EXPECT_GT(cov.compared, 0);
 }
 
 // The comparison has teeth: a deliberately wrong naive formula does not pass it.
