@@ -6,6 +6,7 @@ required, properties, items, enum). Standard library only.
     report = load_report(path)   # prints one message and exits 2 on any problem
 """
 import json
+import math
 import os
 import sys
 
@@ -43,8 +44,8 @@ def _has_type(v, t):
         return v is None
     if t == "integer":
         return isinstance(v, int) and not isinstance(v, bool)
-    if t == "number":
-        return isinstance(v, (int, float)) and not isinstance(v, bool)
+    if t == "number":  # JSON has no NaN or infinity; Python's parser lets them through
+        return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
     return False
 
 

@@ -49,6 +49,20 @@ std::string Verdict(const nlohmann::json& c) {
   return c.contains(p) && c[p] == true ? "flagged" : "ok";
 }
 
+// Whether a verdict that differs is a change of the cell, not of the family: each report decides
+// bias.significant over its own cells (Holm), so a cell with the same p-value can be flagged in a
+// small report and not in a large one. A flip counts only when the unflagged side is clearly
+// unbiased, p > alpha even before any correction.
+bool VerdictChanged(const nlohmann::json& a, const nlohmann::json& ra, const nlohmann::json& b,
+                    const nlohmann::json& rb) {
+  if (Verdict(a) == Verdict(b)) return false;
+  const nlohmann::json& ok = Verdict(a) == "ok" ? a : b;
+  const nlohmann::json& report = Verdict(a) == "ok" ? ra : rb;
+  const double p = Num(ok["bias"]["test"]["p_value"]);
+  const double alpha = Num(report["meta"]["bias_test"]["alpha"]);
+  return p > alpha;
+}
+
 }  // namespace
 
 DiffResult DiffReports(const nlohmann::json& a, const nlohmann::json& b, double z_threshold) {
@@ -67,7 +81,7 @@ DiffResult DiffReports(const nlohmann::json& a, const nlohmann::json& b, double 
     const double va = Num((*ca)["variance"]["total"]), vb = Num(cb["variance"]["total"]);
     const double zv = VarianceZ(*ca, cb), zb = BiasZ(*ca, cb);
     const std::string verdict_a = Verdict(*ca), verdict_b = Verdict(cb);
-    const bool sig = std::abs(zv) > z_threshold || verdict_a != verdict_b;
+    const bool sig = std::abs(zv) > z_threshold || VerdictChanged(*ca, a, cb, b);
     r.significant += sig;
     const auto& [label, n, offset, column] = key;
     const std::string verdict =

@@ -153,8 +153,12 @@ std::vector<CellMeasurement> MeasureGroup(const EnvModel& env, int n, int64_t re
     }
     const RawScale& raw = v.reward_to_go ? run.raw_rtg : run.raw_full;
     const double c = v.offset;
-    const double scale = std::sqrt(std::max(0.0, raw.uu + 2 * c * raw.uv + c * c * raw.vv)) / n;
-    m.rounding = RoundingTolerance(n, env.Horizon(), scale, m.truth.gradient.norm());
+    const double raw_scale = std::sqrt(std::max(0.0, raw.uu + 2 * c * raw.uv + c * c * raw.vv)) / n;
+    const double r = static_cast<double>(m.stats.Count());
+    const double estimate_scale =  // sqrt(E |g|^2): a large constant baseline shows here
+        std::sqrt(m.stats.Mean().squaredNorm() + (r > 1 ? m.stats.TotalVariance() * (r - 1) / r : 0.0));
+    m.rounding = RoundingTolerance(n, env.Horizon(), env.NumParams(), raw_scale + estimate_scale,
+                                   m.truth.gradient.norm());
     m.deterministic = IdenticallyZero(v.baseline.kind, n, !v.reward_to_go || env.Horizon() == 1,
                                       v.reward_to_go, env.TabularStates() > 0);
     m.seconds = run.seconds;

@@ -17,6 +17,7 @@ struct Metric {
   const char* name;
   const char* pointer;  // JSON pointer into a cell
   bool higher_is_better;
+  bool ranks = true;    // whether a row's best cell means anything (not for a p-value)
 };
 
 constexpr Metric kMetrics[] = {
@@ -24,7 +25,7 @@ constexpr Metric kMetrics[] = {
     {"relative_variance", "/relative_variance", false},
     {"bias_norm", "/bias/norm", false},
     {"max_z", "/bias/max_z", false},
-    {"bias_p_value", "/bias/test/p_value", true},
+    {"bias_p_value", "/bias/test/p_value", true, false},
     {"detectable_bias", "/bias/detectable", false},
     {"mse", "/mse", false},
     {"cosine", "/cosine/mean", true},
@@ -123,7 +124,7 @@ std::string Markdown(const std::vector<Block>& blocks, const Metric& metric) {
     for (size_t k = 0; k < b.columns.size(); ++k) out += "---:|";
     out += "\n";
     for (const auto& [n, entries] : b.rows) {
-      const std::string best = b.Best(n, metric.higher_is_better);
+      const std::string best = (metric.ranks ? b.Best(n, metric.higher_is_better) : std::string());
       out += fmt::format("| {} |", n);
       for (const auto& col : b.columns) {
         const auto it = entries.find(col);
@@ -157,7 +158,7 @@ std::string Csv(const std::vector<Block>& blocks, const Metric& metric) {
       fmt::format("label,reward_offset,batch_size,variant,{},biased,inconclusive,best\n", metric.name);
   for (const Block& b : blocks)
     for (const auto& [n, entries] : b.rows) {
-      const std::string best = b.Best(n, metric.higher_is_better);
+      const std::string best = (metric.ranks ? b.Best(n, metric.higher_is_better) : std::string());
       for (const auto& col : b.columns) {
         const auto it = entries.find(col);
         if (it == entries.end()) continue;
@@ -178,7 +179,7 @@ std::string Json(const std::vector<Block>& blocks, const Metric& metric) {
                          {"columns", b.columns}, {"rows", nlohmann::json::array()},
                          {"variance_slope", nlohmann::json::array()}};
     for (const auto& [n, entries] : b.rows) {
-      nlohmann::json row = {{"batch_size", n}, {"best", b.Best(n, metric.higher_is_better)},
+      nlohmann::json row = {{"batch_size", n}, {"best", (metric.ranks ? b.Best(n, metric.higher_is_better) : std::string())},
                             {"values", nlohmann::json::array()}, {"biased", nlohmann::json::array()},
                             {"inconclusive", nlohmann::json::array()}};
       for (const auto& col : b.columns) {

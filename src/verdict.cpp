@@ -4,6 +4,8 @@
 #include <cmath>
 #include <limits>
 #include <numeric>
+#include <stdexcept>
+#include <vector>
 
 #include <Eigen/Eigenvalues>
 #include <boost/math/distributions/fisher_f.hpp>
@@ -22,17 +24,30 @@ double NullCutoff(const Eigen::VectorXd& eigenvalues, double rounding, int64_t r
                   64.0 * eigenvalues.size() * kEps * lmax);
 }
 
-// Whether the oracle's covariance of one batch estimate is null along u (unit vector).
-bool ExactlyNullAlong(const Eigen::MatrixXd& exact, const Eigen::VectorXd& u, double rounding) {
-  Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> es(exact, Eigen::EigenvaluesOnly);
-  const double cut = NullCutoff(es.eigenvalues(), rounding, 1);
-  return u.dot(exact * u) <= cut;
+// Whether some direction of the null space `vn` (columns: orthonormal directions in which the
+// estimates had no spread) carries a bias the oracle's exact covariance cannot explain: the
+// exact covariance restricted to the null space is diagonalised, and a direction w is a
+// structural zero with a certain bias when |w . b| > delta + 6 sqrt(w^T Sigma w / R). A direction
+// the estimator can vary in, however rarely (an arm of probability 1e-15), has its exact variance
+// there, so its missing spread stays a sampling zero; the sum-to-zero direction of a softmax has
+// none. Diagonalising inside the null space keeps a structural direction from hiding behind an
+// unvisited state.
+bool StructuralBiasWithin(const Eigen::MatrixXd& vn, const Eigen::VectorXd& bias,
+                          const Eigen::MatrixXd& exact, double rounding, int64_t replicates) {
+  const Eigen::MatrixXd e = vn.transpose() * exact * vn;
+  Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> es(e);
+  const Eigen::VectorXd beta = es.eigenvectors().transpose() * (vn.transpose() * bias);
+  for (int k = 0; k < beta.size(); ++k) {
+    const double sd = std::sqrt(std::abs(es.eigenvalues()[k]) / static_cast<double>(replicates));
+    if (std::abs(beta[k]) > rounding + 6.0 * sd) return true;
+  }
+  return false;
 }
 
 }  // namespace
 
-double RoundingTolerance(int batch_size, int horizon, double scale, double truth_norm) {
-  const double terms = static_cast<double>(batch_size) * std::max(1, horizon);
+double RoundingTolerance(int batch_size, int horizon, int params, double scale, double truth_norm) {
+  const double terms = static_cast<double>(batch_size) * std::max(1, horizon) + params + 1;
   return 4.0 * terms * kEps * (scale + truth_norm);
 }
 
@@ -63,7 +78,7 @@ BiasTest TestBias(const BiasTestInput& in) {
                                            : Eigen::VectorXd::Zero(p);
   const Eigen::VectorXd u_coords = v.transpose() * u;
   double t2 = 0.0, info = 0.0, null_bias2 = 0.0;
-  Eigen::VectorXd null_bias = Eigen::VectorXd::Zero(p);
+  std::vector<int> null_dirs;
   int rank = 0;
   for (int k = 0; k < p; ++k) {
     if (lambda[k] > cut) {
@@ -72,14 +87,17 @@ BiasTest TestBias(const BiasTestInput& in) {
       info += u_coords[k] * u_coords[k] / lambda[k];
     } else {
       null_bias2 += coords[k] * coords[k];
-      null_bias += coords[k] * v.col(k);
+      null_dirs.push_back(k);
     }
   }
   const bool null_biased = std::sqrt(null_bias2) > in.rounding;
   if (null_biased) {
-    const Eigen::VectorXd dir = null_bias / null_bias.norm();
+    Eigen::MatrixXd vn(p, static_cast<int>(null_dirs.size()));
+    for (size_t j = 0; j < null_dirs.size(); ++j) vn.col(static_cast<int>(j)) = v.col(null_dirs[j]);
     const bool structural =
-        in.deterministic || (in.exact_covariance && ExactlyNullAlong(*in.exact_covariance, dir, in.rounding));
+        in.deterministic ||
+        (in.exact_covariance &&
+         StructuralBiasWithin(vn, in.bias, *in.exact_covariance, in.rounding, in.replicates));
     if (structural) {
       // The estimator cannot vary along `dir`, yet its mean misses the truth there: a
       // deterministic bias, certain from any number of replicates.
@@ -135,21 +153,31 @@ nlohmann::json BiasTestJson(const BiasTest& t) {
 std::optional<double> DetectableBias(int df, int df2, double information, double truth_norm,
                                      double level, double power) {
   if (df <= 0 || df2 <= 0 || !(information > 0) || !(truth_norm > 0)) return std::nullopt;
-  const boost::math::fisher_f_distribution<double> central(df, df2);
-  const double crit = boost::math::quantile(boost::math::complement(central, level));
-  auto power_at = [&](double nc) {
-    const boost::math::non_central_f_distribution<double> d(df, df2, nc);
-    return boost::math::cdf(boost::math::complement(d, crit));
-  };
-  double lo = 0.0, hi = 1.0;
-  while (power_at(hi) < power && hi < 1e12) hi *= 2.0;
-  for (int i = 0; i < 60; ++i) {
-    const double mid = 0.5 * (lo + hi);
-    (power_at(mid) < power ? lo : hi) = mid;
-  }
+  // Boost's noncentral F gives up past a noncentrality of about 2^31 (tiny df2 at a tiny level):
+  // a bias that needs more than kMaxNoncentrality is reported as not reachable (nullopt).
+  constexpr double kMaxNoncentrality = 1e9;
+  try {
+    const boost::math::fisher_f_distribution<double> central(df, df2);
+    const double crit = boost::math::quantile(boost::math::complement(central, level));
+    auto power_at = [&](double nc) {
+      const boost::math::non_central_f_distribution<double> d(df, df2, nc);
+      return boost::math::cdf(boost::math::complement(d, crit));
+    };
+    double lo = 0.0, hi = 1.0;
+    while (power_at(hi) < power) {
+      if (hi >= kMaxNoncentrality) return std::nullopt;
+      hi *= 2.0;
+    }
+    for (int i = 0; i < 60; ++i) {
+      const double mid = 0.5 * (lo + hi);
+      (power_at(mid) < power ? lo : hi) = mid;
+    }
   // Under a bias b, (R - d) / (d (R - 1)) T^2 is noncentral F(d, R - d) with noncentrality
   // R b^T Sigma^-1 b = b^T C^-1 b, which for b = delta u is delta^2 * information.
-  return std::sqrt(hi / information) / truth_norm;
+    return std::sqrt(hi / information) / truth_norm;
+  } catch (const std::exception&) {  // Boost's evaluation_error or overflow_error
+    return std::nullopt;
+  }
 }
 
 std::vector<bool> HolmReject(const std::vector<double>& p, double alpha) {

@@ -52,11 +52,13 @@ inline constexpr const char* kInconclusive = "inconclusive";
 inline constexpr const char* kTooFewReplicates = "inconclusive_too_few_replicates";
 
 // The rounding level of one batch estimate: Higham's bound for a recursive sum of M terms is
-// (M - 1) eps sum |terms|; with M = N * H products per component (N episodes of at most H steps)
-// and sum |terms| taken as the root-mean-square size of the unbaselined estimate plus the truth's
-// norm, delta = 4 M eps (scale + |truth|). The factor 4 covers the baseline's own sum, the
-// subtraction and the division by N.
-double RoundingTolerance(int batch_size, int horizon, double scale, double truth_norm);
+// (M - 1) eps sum |terms|. Each score component carries the rounding of its policy's
+// normalisation (about p terms) and each component of the estimate sums N * H products (N
+// episodes of at most H steps), so M = N H + p + 1; `scale` is the size of what is summed: the
+// root-mean-square sizes of the unbaselined estimate and of the estimate itself (the baseline's
+// term is their difference, so no larger than their sum). delta = 4 M eps (scale + |truth|); the
+// factor 4 covers the baseline's own sum, the subtraction and the division by N.
+double RoundingTolerance(int batch_size, int horizon, int params, double scale, double truth_norm);
 
 // The joint test of one cell (see README.md, "Bias verdicts"):
 //   - the covariance of the mean, C = Cov / R (plus diag(stderr^2) of a reference truth), is
@@ -64,7 +66,8 @@ double RoundingTolerance(int batch_size, int horizon, double scale, double truth
 //     max(delta^2 / R, 64 p eps lambda_max);
 //   - on the support, Hotelling's T^2 = b^T C^+ b, with F = T^2 (R - d) / (d (R - 1)) ~ F(d, R - d);
 //   - a bias in the null space above delta is a structural zero (p = 0) when the estimator is
-//     deterministic or the oracle's exact covariance is null there too; otherwise it is a sampling
+//     deterministic, or when the oracle's exact covariance, diagonalised within the null space,
+//     cannot explain it (|w.b| > delta + 6 sqrt(w^T Sigma w / R)); otherwise it is a sampling
 //     zero, counted as untested, and the p-value is that of the support alone.
 BiasTest TestBias(const BiasTestInput& in);
 

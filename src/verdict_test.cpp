@@ -47,7 +47,7 @@ BiasTestInput Input(const Sample& s, const Eigen::VectorXd& truth, int r) {
   in.covariance = s.cov;
   in.replicates = r;
   in.truth = truth;
-  in.rounding = RoundingTolerance(1, 1, std::sqrt(s.cov.trace() + s.mean.squaredNorm()), truth.norm());
+  in.rounding = RoundingTolerance(1, 1, static_cast<int>(truth.size()), std::sqrt(s.cov.trace() + s.mean.squaredNorm()), truth.norm());
   return in;
 }
 
@@ -161,6 +161,33 @@ TEST(WeightedLogLogSlope, RecoversAPowerLawAndIgnoresNothingItIsGiven) {
   v[0] = 30.0, se[0] = 1e6;
   EXPECT_NEAR(WeightedLogLogSlope(n, v, se)->slope, -1.0, 1e-6);
   EXPECT_FALSE(WeightedLogLogSlope({1, 2}, {1, 0.5}, {0.1, 0.1}));
+}
+
+// Found in review: each of these unbiased cells was once flagged with p = 0.
+TEST(Verdicts, UnbiasedCellsAtTheEdgesAreNotFlagged) {
+  // A large constant baseline: the softmax's score sums to zero only to rounding, and that
+  // rounding, times b, is the same in every replicate. A rare arm (probability 5e-15): its
+  // direction has exact variance, just no spread in R replicates.
+  SweepConfig config = ParseConfig(ParseJsonText(R"({"seed": 4, "replicates": 400,
+    "batch_sizes": [1, 4, 16], "reward_offsets": [0, 10],
+    "baselines": ["none", {"name": "constant", "value": 100}, {"name": "constant", "value": -100}],
+    "envs": [{"name": "bandit", "means": [0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9]},
+             {"name": "bandit", "label": "rare", "means": [0, 1, 2], "logits": [0, 0, -33]}]})",
+                                                 "test"));
+  SweepOptions o;
+  o.threads = 2;
+  const nlohmann::json report = RunSweep(config, o);
+  for (const nlohmann::json& c : report["cells"]) {
+    EXPECT_FALSE(c["bias"]["significant"].get<bool>()) << c["label"] << " " << c["baseline"] << " "
+                                                       << c["batch_size"] << " " << c["bias"]["test"].dump();
+    EXPECT_NE(c["bias"]["test"]["method"], kStructuralBias);
+  }
+}
+
+TEST(DetectableBias, PastWhatBoostCanEvaluateIsNotReachable) {
+  // df2 = 1 at a tiny level needs a noncentrality past 2^31, where Boost throws.
+  EXPECT_FALSE(DetectableBias(5, 1, 1e-6, 1.0, 1e-9).has_value());
+  EXPECT_FALSE(DetectableBias(3, 1, 1.0, 1.0, 1e-7).has_value());
 }
 
 // Through the sweep: a degenerate cell reports variance 0, no huge z, and enters no slope.
