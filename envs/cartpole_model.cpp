@@ -95,7 +95,8 @@ class CartpoleModel final : public EnvModel {
     const double k = 1.0 + offset;
     return {.source = "reference", .objective = k * r.objective,
             .objective_stderr = std::abs(k) * r.objective_stderr, .gradient = k * r.gradient,
-            .gradient_stderr = Eigen::VectorXd(std::abs(k) * r.gradient_stderr)};
+            .gradient_stderr = Eigen::VectorXd(std::abs(k) * r.gradient_stderr),
+            .gradient_covariance = Eigen::MatrixXd(k * k * r.gradient_covariance)};
   }
 
   GroupResult Run(const GroupPlan& plan) const override {

@@ -25,6 +25,7 @@ struct Truth {
   std::optional<double> objective_stderr;
   Eigen::VectorXd gradient;
   std::optional<Eigen::VectorXd> gradient_stderr;  // per component, for a reference
+  std::optional<Eigen::MatrixXd> gradient_covariance;  // all of the reference's error
 };
 
 class EnvModel {

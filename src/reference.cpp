@@ -42,8 +42,11 @@ nlohmann::json ReferenceSettings::ToJson() const {
 // Doubles are written by nlohmann's shortest round-trip form, so a loaded reference is
 // bit-identical to the computed one.
 nlohmann::json ReferenceToJson(const ReferenceEstimate& r) {
+  nlohmann::json cov = nlohmann::json::array();
+  for (int i = 0; i < r.gradient_covariance.rows(); ++i) cov.push_back(Vec(Eigen::VectorXd(r.gradient_covariance.row(i).transpose())));
   return {{"gradient", Vec(r.gradient)},
           {"stderr", Vec(r.gradient_stderr)},
+          {"covariance", cov},
           {"objective", r.objective},
           {"objective_stderr", r.objective_stderr},
           {"batch_size", r.batch_size},
@@ -62,6 +65,15 @@ std::optional<ReferenceEstimate> ReferenceFromJson(const nlohmann::json& j) {
     if (!g || !se || g->size() != se->size() || g->size() == 0) return std::nullopt;
     r.gradient = *g;
     r.gradient_stderr = *se;
+    // A cache from before the covariance was kept has none: recomputed, like any stale file.
+    const nlohmann::json& cov = j.at("covariance");
+    if (!cov.is_array() || cov.size() != static_cast<size_t>(g->size())) return std::nullopt;
+    r.gradient_covariance.resize(g->size(), g->size());
+    for (int i = 0; i < g->size(); ++i) {
+      const auto row = VecFrom(cov[i]);
+      if (!row || row->size() != g->size()) return std::nullopt;
+      r.gradient_covariance.row(i) = row->transpose();
+    }
     r.objective = j.at("objective").get<double>();
     r.objective_stderr = j.at("objective_stderr").get<double>();
     r.batch_size = j.at("batch_size").get<int>();

@@ -42,6 +42,9 @@ struct ReferenceSettings {
 
 struct ReferenceEstimate {
   Eigen::VectorXd gradient, gradient_stderr;  // grad E[R] at offset 0, and its standard error
+  // The covariance of `gradient` (its stderr squared on the diagonal): a softmax's score ties
+  // components together (the cart-pole's come in +- pairs), so the bias test needs all of it.
+  Eigen::MatrixXd gradient_covariance;
   double objective = 0, objective_stderr = 0; // E[R] at offset 0
   int batch_size = 0;
   int64_t replicates = 0, episodes = 0;
@@ -114,8 +117,9 @@ ReferenceEstimate EstimateReference(const P& policy, const std::function<E()>& m
     }
     const double R = static_cast<double>(target);
     out.gradient = g.rowwise().sum() / R;
-    out.gradient_stderr =
-        ((g.colwise() - out.gradient).rowwise().squaredNorm() / (R - 1) / R).cwiseSqrt();
+    const Eigen::MatrixXd centred = g.colwise() - out.gradient;
+    out.gradient_covariance = centred * centred.transpose() / (R - 1) / R;
+    out.gradient_stderr = out.gradient_covariance.diagonal().cwiseSqrt();
     double mean = 0, ss = 0;
     for (double x : ret) mean += x;
     mean /= R;

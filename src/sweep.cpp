@@ -86,6 +86,7 @@ BiasTest CellMeasurement::Test() const {
                                : stats.Covariance();
   in.replicates = stats.Count();
   in.truth_stderr = truth.gradient_stderr;
+  in.truth_covariance = truth.gradient_covariance;
   in.exact_covariance = exact_covariance;
   in.truth = truth.gradient;
   in.rounding = rounding;

@@ -66,7 +66,8 @@ BiasTest TestBias(const BiasTestInput& in) {
   }
   const double r = static_cast<double>(in.replicates);
   Eigen::MatrixXd c = in.covariance / r;
-  if (in.truth_stderr) c.diagonal() += in.truth_stderr->cwiseAbs2();
+  if (in.truth_covariance) c += *in.truth_covariance;
+  else if (in.truth_stderr) c.diagonal() += in.truth_stderr->cwiseAbs2();
   Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> es(c);
   const Eigen::VectorXd& lambda = es.eigenvalues();
   const Eigen::MatrixXd& v = es.eigenvectors();

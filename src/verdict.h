@@ -20,6 +20,7 @@ struct BiasTestInput {
   Eigen::MatrixXd covariance;   // sample covariance of one batch estimate
   int64_t replicates = 0;       // R, the number of batch estimates behind the mean
   std::optional<Eigen::VectorXd> truth_stderr;      // a reference truth's own error
+  std::optional<Eigen::MatrixXd> truth_covariance;  // all of it, when known (else diag(stderr^2))
   std::optional<Eigen::MatrixXd> exact_covariance;  // the oracle's covariance of one batch estimate
   Eigen::VectorXd truth;        // the gradient; its direction is the one `detectable` is along
   // The rounding level of one estimate (RoundingTolerance): spread or bias below it is noise.
