@@ -12,6 +12,7 @@
 #include "bench_common.h"
 #include "cartpole.h"
 #include "cartpole_analytic.h"
+#include "cartpole_groups.h"
 #include "linear_policy.h"
 #include "rollout.h"
 

@@ -11,6 +11,7 @@
 
 #include "cartpole.h"
 #include "cartpole_analytic.h"
+#include "cartpole_groups.h"
 #include "env_model.h"
 #include "json_check.h"
 #include "linear_policy.h"
