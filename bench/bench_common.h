@@ -14,6 +14,8 @@
 //                         OpenMP, timed as wall time. The full matrix: rtg (0 = full return,
 //                         1 = reward-to-go) x baseline (0 = none, 1 = loo; loo needs N >= 2)
 //                         x batch (1, 64, 1024) x threads (1, 2).
+//   Sweep                 the whole `pgvar sweep` path, config text to in-memory report, on one
+//                         small cell per env (bench/sweep_bench.cpp), threads (1, 2).
 // Rates: items_per_second = env steps/s (SetItemsProcessed), samples_per_second = episodes/s
 // (one episode is one sample of the single-episode gradient estimator).
 #pragma once
@@ -118,6 +120,7 @@ inline void GroupBody(benchmark::State& state, const std::string& what, int64_t 
 void RegisterBanditBenchmarks(const Options& o);
 void RegisterChainBenchmarks(const Options& o);
 void RegisterCartpoleBenchmarks(const Options& o);
+void RegisterSweepBenchmarks(const Options& o);
 
 // Layer 3, one thread: BatchRollout::Run of batches of n episodes on `env`, with streams
 // keyed by `tag`. Returns the env steps done, after reporting the rates.
