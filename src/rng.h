@@ -45,6 +45,9 @@ constexpr uint64_t Mix64(uint64_t x) {
   return x ^ (x >> 31);
 }
 
+// Throws std::out_of_range for a stream index past the 32-bit counter (Stream's constructor).
+[[noreturn, gnu::cold, gnu::noinline]] void ThrowIndexOutOfRange(uint64_t replicate, uint64_t episode);
+
 // One random stream. Not copyable, so a stream cannot be repeated by accident.
 //
 // Philox4x32-10: the key is a 64-bit mix of (seed, group); the 128-bit counter is (block,
@@ -52,9 +55,6 @@ constexpr uint64_t Mix64(uint64_t x) {
 // (enough for a one-step episode) the stream refills eight blocks at a time in one SIMD loop.
 // Episode and replicate are 32-bit counter words: a larger index throws std::out_of_range
 // rather than wrap onto the stream of a smaller one (the config keeps below kIndexLimit).
-// Throws std::out_of_range for a stream index past the 32-bit counter (Stream).
-[[noreturn, gnu::cold, gnu::noinline]] void ThrowIndexOutOfRange(uint64_t replicate, uint64_t episode);
-
 class Stream {
  public:
   static constexpr uint64_t kIndexLimit = uint64_t{1} << 32;  // episode, replicate < this
