@@ -33,7 +33,9 @@ class BanditEnv {
       : means_(def.means), stddev_(def.stddev), bernoulli_(def.rewards == BanditRewards::kBernoulli) {}
 
   int Reset(Stream&) { return 0; }
-  StepResult<int> Step(int arm, Stream& rng) {
+  // Not inlined: inlined, its Gaussian draw (the ziggurat and its rare tail) made the caller's
+  // loop slower (BM_BanditEnvStep 10.1 -> 14.9 ns), and a call per step costs less than that.
+  [[gnu::noinline]] StepResult<int> Step(int arm, Stream& rng) {
     const double r = bernoulli_ ? (rng.Uniform() <= means_[arm] ? 1.0 : 0.0)
                                 : means_[arm] + stddev_[arm] * rng.Normal();
     return {0, r, true};
