@@ -365,6 +365,20 @@ std::vector<BaselineKind> AllBaselines() {
           BaselineKind::kFittedValue, BaselineKind::kFittedValueSameBatch};
 }
 
+// Every variant of these baselines: both weightings, every offset of kOffsets.
+std::vector<Variant> EveryVariant(const std::vector<BaselineKind>& kinds) {
+  std::vector<Variant> variants;
+  for (BaselineKind kind : kinds)
+    for (bool rtg : {false, true})
+      for (double offset : kOffsets)
+        variants.push_back(
+            {.baseline = {.kind = kind,
+                          .value = kind == BaselineKind::kConstant ? kConstantBaseline : 0.0},
+             .reward_to_go = rtg,
+             .offset = offset});
+  return variants;
+}
+
 // What a CheckEquivalence run covered.
 struct Coverage {
   int compared = 0;     // variant estimates compared (each twice: all needs, own needs)
@@ -386,15 +400,7 @@ Coverage CheckEquivalence(const EnvCase& c, const std::function<E()>& make_env, 
   if (c.oracle != nullptr && std::is_same_v<Obs, int>)
     table = MakeValueTable(*c.oracle, c.fit_states, horizon, gamma);
   const ValueTable* value = table ? &*table : nullptr;
-  std::vector<Variant> variants;
-  for (BaselineKind kind : c.baselines)
-    for (bool rtg : {false, true})
-      for (double offset : kOffsets)
-        variants.push_back(
-            {.baseline = {.kind = kind,
-                          .value = kind == BaselineKind::kConstant ? kConstantBaseline : 0.0},
-             .reward_to_go = rtg,
-             .offset = offset});
+  const std::vector<Variant> variants = EveryVariant(c.baselines);
   const BatchRollout<E, P> all(policy, NeedsOf(variants), value, c.fit_states);
 
   Coverage cov;
@@ -565,15 +571,7 @@ TEST(EstimatorEquivalence, CartpoleGaussian) {
 template <class E>
 void CheckSweepPath(const EnvModel& model, const std::function<E()>& make_env,
                     const TabularSoftmax& policy, const ExactOracle& oracle) {
-  std::vector<Variant> variants;
-  for (BaselineKind kind : AllBaselines())
-    for (bool rtg : {false, true})
-      for (double offset : kOffsets)
-        variants.push_back(
-            {.baseline = {.kind = kind,
-                          .value = kind == BaselineKind::kConstant ? kConstantBaseline : 0.0},
-             .reward_to_go = rtg,
-             .offset = offset});
+  const std::vector<Variant> variants = EveryVariant(AllBaselines());
   E env = make_env();
   const uint64_t seed = 99;
   const int64_t replicates = 3;
