@@ -3,6 +3,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <limits>
 #include <sstream>
 
 #include <fmt/format.h>
@@ -23,6 +24,20 @@ std::optional<Eigen::VectorXd> VecFrom(const nlohmann::json& j) {
     if (!j[i].is_number()) return std::nullopt;
     v[i] = j[i].get<double>();
   }
+  return v;
+}
+
+// A JSON integer in [lo, hi]. get<int>() on 1e20 would be undefined behaviour (a float cast out
+// of range, which UBSan reports), and on 2.5 a silent truncation.
+std::optional<int64_t> IntegerIn(const nlohmann::json& j, int64_t lo, int64_t hi) {
+  if (j.is_number_unsigned()) {
+    const uint64_t u = j.get<uint64_t>();
+    if (u > static_cast<uint64_t>(hi)) return std::nullopt;
+    return static_cast<int64_t>(u) >= lo ? std::optional<int64_t>(static_cast<int64_t>(u)) : std::nullopt;
+  }
+  if (!j.is_number_integer()) return std::nullopt;
+  const int64_t v = j.get<int64_t>();
+  if (v < lo || v > hi) return std::nullopt;
   return v;
 }
 
@@ -76,9 +91,13 @@ std::optional<ReferenceEstimate> ReferenceFromJson(const nlohmann::json& j) {
     }
     r.objective = j.at("objective").get<double>();
     r.objective_stderr = j.at("objective_stderr").get<double>();
-    r.batch_size = j.at("batch_size").get<int>();
-    r.replicates = j.at("replicates").get<int64_t>();
-    r.episodes = j.at("episodes").get<int64_t>();
+    const auto batch = IntegerIn(j.at("batch_size"), 1, std::numeric_limits<int>::max());
+    const auto replicates = IntegerIn(j.at("replicates"), 1, std::numeric_limits<int64_t>::max());
+    const auto episodes = IntegerIn(j.at("episodes"), 1, std::numeric_limits<int64_t>::max());
+    if (!batch || !replicates || !episodes) return std::nullopt;
+    r.batch_size = static_cast<int>(*batch);
+    r.replicates = *replicates;
+    r.episodes = *episodes;
     r.steps = j.at("steps").get<double>();
     r.converged = j.at("converged").get<bool>();
     r.seconds = 0;
@@ -106,11 +125,16 @@ std::optional<ReferenceEstimate> LoadReference(const nlohmann::json& key) {
   if (!in) return std::nullopt;
   std::stringstream ss;
   ss << in.rdbuf();
-  const nlohmann::json j = nlohmann::json::parse(ss.str(), nullptr, /*allow_exceptions=*/false);
+  return ParseCachedReference(ss.str(), key);
+}
+
+std::optional<ReferenceEstimate> ParseCachedReference(const std::string& text,
+                                                      const nlohmann::json& key) {
+  const nlohmann::json j = nlohmann::json::parse(text, nullptr, /*allow_exceptions=*/false);
   // A file that is not exactly this reference (corrupt, another schema, a hash collision) is
   // ignored and will be overwritten.
-  if (!j.is_object() || j.value("schema", "") != kSchema || !j.contains("key") || j["key"] != key ||
-      !j.contains("reference"))
+  if (!j.is_object() || !j.contains("schema") || j["schema"] != kSchema || !j.contains("key") ||
+      j["key"] != key || !j.contains("reference"))
     return std::nullopt;
   return ReferenceFromJson(j["reference"]);
 }

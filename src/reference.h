@@ -66,6 +66,9 @@ std::string ReferenceCacheDir();
 std::string ReferenceCachePath(const nlohmann::json& key);
 // The cached reference of `key`, if a file exists, parses, and records exactly this key.
 std::optional<ReferenceEstimate> LoadReference(const nlohmann::json& key);
+// The same for the text of a cache file: nullopt unless it is a well-formed reference of `key`.
+std::optional<ReferenceEstimate> ParseCachedReference(const std::string& text,
+                                                      const nlohmann::json& key);
 // Writes the reference atomically (creating the directory). A failure is reported on stderr and
 // otherwise ignored: the cache only saves time. Returns the path written, or "".
 std::string StoreReference(const nlohmann::json& key, const ReferenceEstimate& r);

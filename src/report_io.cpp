@@ -118,8 +118,12 @@ nlohmann::json ReadReport(const std::string& path) {
   if (!in) throw ConfigError(path, std::string("cannot read: ") + std::strerror(errno));
   std::stringstream ss;
   ss << in.rdbuf();
-  nlohmann::json j = ParseJsonText(ss.str(), path);
-  const std::string at = path + ": schema";
+  return ParseReportText(ss.str(), path);
+}
+
+nlohmann::json ParseReportText(const std::string& text, const std::string& source) {
+  nlohmann::json j = ParseJsonText(text, source);
+  const std::string at = source + ": schema";
   if (!j.is_object() || !j.contains("schema") || !j["schema"].is_string())
     throw ConfigError(at, std::string("not a pgvar report (expected \"schema\": \"") + kReportSchema +
                               "\")");
@@ -130,7 +134,7 @@ nlohmann::json ReadReport(const std::string& path) {
   if (schema != kReportSchema)
     throw ConfigError(at, "\"" + schema + "\" is not a schema this pgvar reads (it reads \"" +
                               kReportSchema + "\"); a newer pgvar wrote it?");
-  ValidateReport(j, path);  // every field table and diff read, with its type
+  ValidateReport(j, source);  // every field table and diff read, with its type
   return j;
 }
 

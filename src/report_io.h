@@ -26,5 +26,7 @@ std::string ReportText(const nlohmann::json& report);
 
 // Reads a report; throws ConfigError (with the file as the path) if it is not one.
 nlohmann::json ReadReport(const std::string& path);
+// The same for report text read from `source` (a file name, for messages).
+nlohmann::json ParseReportText(const std::string& text, const std::string& source);
 
 }  // namespace pgvar
