@@ -4,12 +4,30 @@ project(pgvar VERSION 0.1.0 LANGUAGES CXX)
 option(PGVAR_BUILD_TESTS "Build the unit tests" ON)
 option(PGVAR_BUILD_BENCH "Build pgvar_bench" ON)
 option(PGVAR_NATIVE "Optimise for this machine's CPU (-march=native)" ON)
+# Hardening builds (CMakePresets.json: asan, tsan). PGVAR_SANITIZE is passed to -fsanitize= for
+# every target, e.g. "address,undefined" or "thread". PGVAR_FUZZ adds the libFuzzer targets
+# (src/fuzz/), which need clang.
+set(PGVAR_SANITIZE "" CACHE STRING "Sanitizers for every target (-fsanitize=...), empty for none")
+option(PGVAR_FUZZ "Build the libFuzzer targets in src/fuzz (clang only)" OFF)
 
 set(CMAKE_CXX_STANDARD 20)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
 set(CMAKE_CXX_EXTENSIONS OFF)
 if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
   set(CMAKE_BUILD_TYPE Release)
+endif()
+
+if(PGVAR_SANITIZE)
+  add_compile_options(-fsanitize=${PGVAR_SANITIZE} -fno-omit-frame-pointer -fno-sanitize-recover=all)
+  add_link_options(-fsanitize=${PGVAR_SANITIZE})
+endif()
+if(PGVAR_FUZZ)
+  if(NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
+    message(FATAL_ERROR "PGVAR_FUZZ needs clang (libFuzzer): configure with -DCMAKE_CXX_COMPILER=clang++")
+  endif()
+  # Coverage feedback for the fuzzer from everything the targets call; libFuzzer's main is
+  # linked into the fuzz targets only.
+  add_compile_options(-fsanitize=fuzzer-no-link)
 endif()
 
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
@@ -83,4 +101,24 @@ if(PGVAR_BUILD_BENCH)
   file(GLOB PGVAR_BENCH_SOURCES CONFIGURE_DEPENDS bench/*.cpp)
   add_executable(pgvar_bench ${PGVAR_BENCH_SOURCES})
   target_link_libraries(pgvar_bench PRIVATE pgvar::core benchmark::benchmark)
+endif()
+
+if(PGVAR_FUZZ)
+  # One libFuzzer binary per src/fuzz/*_fuzz.cpp; scripts/fuzz runs them over their seed corpora
+  # (src/fuzz/corpus/<name>/) and keeps what once crashed as regression inputs.
+  file(GLOB PGVAR_FUZZ_SOURCES CONFIGURE_DEPENDS src/fuzz/*_fuzz.cpp)
+  foreach(source ${PGVAR_FUZZ_SOURCES})
+    get_filename_component(name ${source} NAME_WE)
+    add_executable(${name} ${source})
+    target_link_libraries(${name} PRIVATE pgvar::core)
+    target_link_options(${name} PRIVATE -fsanitize=fuzzer)
+    # Every seed and every input that once crashed, run once: a fixed regression test in ctest.
+    if(PGVAR_BUILD_TESTS)
+      set(inputs ${CMAKE_SOURCE_DIR}/src/fuzz/corpus/${name})
+      if(EXISTS ${CMAKE_SOURCE_DIR}/src/fuzz/regressions/${name})
+        list(APPEND inputs ${CMAKE_SOURCE_DIR}/src/fuzz/regressions/${name})
+      endif()
+      add_test(NAME ${name}_inputs COMMAND ${name} -runs=0 ${inputs})
+    endif()
+  endforeach()
 endif()

@@ -34,6 +34,14 @@ void* operator new(std::size_t size) {
 }
 void operator delete(void* p) noexcept { std::free(p); }
 void operator delete(void* p, std::size_t) noexcept { std::free(p); }
+// The nothrow pair too (std::stable_sort's buffer): the standard's default nothrow new calls the
+// replaced one above, but a sanitizer's runtime brings its own, whose memory then reached the
+// std::free above (ASan: alloc-dealloc-mismatch), and whose allocations went uncounted.
+void* operator new(std::size_t size, const std::nothrow_t&) noexcept {
+  g_news.fetch_add(1, std::memory_order_relaxed);
+  return std::malloc(size == 0 ? 1 : size);
+}
+void operator delete(void* p, const std::nothrow_t&) noexcept { std::free(p); }
 #pragma GCC diagnostic pop
 
 void* b2Alloc_Default(int32 size) {

@@ -48,7 +48,8 @@ int64_t Integer(const nlohmann::json& j, const std::string& path, int64_t lo, in
                                    j.get<double>() == std::floor(j.get<double>())))
     throw ConfigError(path, "expected an integer, got " + (j.is_number() ? j.dump() : Describe(j)));
   const double x = j.get<double>();
-  if (x < static_cast<double>(lo) || x > static_cast<double>(hi))
+  // hi = INT64_MAX rounds up to 2^63 as a double; 2^63 itself would not convert back.
+  if (x < static_cast<double>(lo) || x > static_cast<double>(hi) || x >= 0x1p63)
     throw ConfigError(path, fmt::format("expected an integer in [{}, {}], got {}", lo, hi, j.dump()));
   return j.is_number_unsigned() ? static_cast<int64_t>(j.get<uint64_t>()) : j.get<int64_t>();
 }
