@@ -1,8 +1,7 @@
 // Verdicts on a cell's bias: a joint test of the mean bias vector per cell, multiplicity control
 // over every cell of a report, and the smallest bias a cell could have detected.
 //
-// README.md ("Bias verdicts") explains the choices; the numbers behind them are in
-// src/verdict_audit_test.cpp.
+// src/VERDICT_NOTES.md explains the choices and quotes the audit (src/verdict_audit_test.cpp).
 #pragma once
 
 #include <cstdint>
@@ -61,7 +60,7 @@ inline constexpr const char* kTooFewReplicates = "inconclusive_too_few_replicate
 // factor 4 covers the baseline's own sum, the subtraction and the division by N.
 double RoundingTolerance(int batch_size, int horizon, int params, double scale, double truth_norm);
 
-// The joint test of one cell (see README.md, "Bias verdicts"):
+// The joint test of one cell (see src/VERDICT_NOTES.md):
 //   - the covariance of the mean, C = Cov / R (plus diag(stderr^2) of a reference truth), is
 //     split by an eigen-decomposition into its support and its null space, with the cutoff
 //     max(delta^2 / R, 64 p eps lambda_max);

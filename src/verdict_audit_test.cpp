@@ -1,4 +1,4 @@
-// The audit of the verdicts, over 200 independent sweeps each (README.md, "Bias verdicts"):
+// The audit of the verdicts, over 200 independent sweeps each (src/VERDICT_NOTES.md):
 //   - coverage of the variance's 95% interval against the oracle's exact total, heavy tails
 //     (the chain at offset 100) included;
 //   - calibration of the per-cell bias test: P(p < 0.05) for unbiased cells, one cell at a time,
