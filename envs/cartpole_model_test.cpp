@@ -19,6 +19,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include "allocation_counter.h"
 #include "binary_test_fixture.h"
 #include "cartpole.h"
 #include "config.h"
@@ -33,26 +34,8 @@
 
 // ---- Allocation counter for the hot-loop test ----
 namespace {
-std::atomic<long> g_news{0};
+using pgvar_test::g_news;
 }  // namespace
-#pragma GCC diagnostic push
-#pragma GCC diagnostic ignored "-Wmismatched-new-delete"
-void* operator new(std::size_t size) {
-  g_news.fetch_add(1, std::memory_order_relaxed);
-  if (void* p = std::malloc(size == 0 ? 1 : size)) return p;
-  throw std::bad_alloc();
-}
-void operator delete(void* p) noexcept { std::free(p); }
-void operator delete(void* p, std::size_t) noexcept { std::free(p); }
-// The nothrow pair too (std::stable_sort's buffer): the standard's default nothrow new calls the
-// replaced one above, but a sanitizer's runtime brings its own, whose memory then reached the
-// std::free above (ASan: alloc-dealloc-mismatch), and whose allocations went uncounted.
-void* operator new(std::size_t size, const std::nothrow_t&) noexcept {
-  g_news.fetch_add(1, std::memory_order_relaxed);
-  return std::malloc(size == 0 ? 1 : size);
-}
-void operator delete(void* p, const std::nothrow_t&) noexcept { std::free(p); }
-#pragma GCC diagnostic pop
 
 namespace pgvar {
 namespace {
@@ -485,6 +468,7 @@ TEST(DenseValueFit, FitsATargetInTheFreeFeaturesExactly) {
 }
 
 TEST(DenseValueFit, TheRolloutAllocatesNothingOnceWarm) {
+  if (!pgvar_test::kCountsAllocations) GTEST_SKIP() << "no allocation counter under ThreadSanitizer";
   const LinearSoftmaxPolicy policy;
   Cartpole env;
   BatchNeeds needs;

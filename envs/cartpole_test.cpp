@@ -14,6 +14,7 @@
 #include <box2d/box2d.h>
 #include <gtest/gtest.h>
 
+#include "allocation_counter.h"
 #include "cartpole_analytic.h"
 #include "linear_policy.h"
 
@@ -21,28 +22,9 @@
 // Every C++ allocation of this test binary, and every Box2D allocation (libbox2d calls
 // b2Alloc_Default through its PLT, so this definition takes the place of the library's).
 namespace {
-std::atomic<long> g_news{0};
+using pgvar_test::g_news;
 std::atomic<long> g_b2_allocs{0};
 }  // namespace
-
-#pragma GCC diagnostic push
-#pragma GCC diagnostic ignored "-Wmismatched-new-delete"
-void* operator new(std::size_t size) {
-  g_news.fetch_add(1, std::memory_order_relaxed);
-  if (void* p = std::malloc(size == 0 ? 1 : size)) return p;
-  throw std::bad_alloc();
-}
-void operator delete(void* p) noexcept { std::free(p); }
-void operator delete(void* p, std::size_t) noexcept { std::free(p); }
-// The nothrow pair too (std::stable_sort's buffer): the standard's default nothrow new calls the
-// replaced one above, but a sanitizer's runtime brings its own, whose memory then reached the
-// std::free above (ASan: alloc-dealloc-mismatch), and whose allocations went uncounted.
-void* operator new(std::size_t size, const std::nothrow_t&) noexcept {
-  g_news.fetch_add(1, std::memory_order_relaxed);
-  return std::malloc(size == 0 ? 1 : size);
-}
-void operator delete(void* p, const std::nothrow_t&) noexcept { std::free(p); }
-#pragma GCC diagnostic pop
 
 void* b2Alloc_Default(int32 size) {
   g_b2_allocs.fetch_add(1, std::memory_order_relaxed);
@@ -166,6 +148,7 @@ TEST(Cartpole, BodiesHaveTheClassicMassesAndInertia) {
 }
 
 TEST(Cartpole, BodiesAndJointsAreNotRecreatedAndNothingIsAllocatedPerEpisode) {
+  if (!pgvar_test::kCountsAllocations) GTEST_SKIP() << "no allocation counter under ThreadSanitizer";
   Cartpole env;
   const Box2DCartpole& p = env.physics();
   EXPECT_EQ(p.BodiesCreated(), 3);
