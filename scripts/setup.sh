@@ -8,6 +8,10 @@ PGVAR_BUILD=${PGVAR_BUILD:-$PGVAR_ROOT/build}
 PGVAR_PACKAGES=(cmake g++ make git libeigen3-dev libbox2d-dev libfmt-dev nlohmann-json3-dev
   libcli11-dev librandom123-dev libboost-dev libgtest-dev libbenchmark-dev libbenchmark-tools)
 
+# The hardening builds (CMakePresets.json asan and tsan): clang with its sanitizer and libFuzzer
+# runtimes, and LLVM's OpenMP runtime with its ThreadSanitizer tool (libarcher).
+PGVAR_CLANG_PACKAGES=(clang libclang-rt-14-dev libomp-dev)
+
 pgvar_install_missing() {
   local missing=() p
   for p in "${PGVAR_PACKAGES[@]}" "$@"; do
@@ -21,7 +25,15 @@ pgvar_install_missing() {
   DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y -qq --no-install-recommends "${missing[@]}"
 }
 
+# Arguments go to the build step (--target pgvar pgvar_bench).
 pgvar_build() {
-  cmake -S "$PGVAR_ROOT" -B "$PGVAR_BUILD" -DCMAKE_BUILD_TYPE=Release "$@" >/dev/null
-  cmake --build "$PGVAR_BUILD" -j "$(nproc)"
+  cmake -S "$PGVAR_ROOT" -B "$PGVAR_BUILD" -DCMAKE_BUILD_TYPE=Release >/dev/null
+  cmake --build "$PGVAR_BUILD" -j "$(nproc)" "$@"
+}
+
+# Configure and build a preset of CMakePresets.json (asan, tsan) into its own directory.
+pgvar_build_preset() {
+  local preset=$1
+  shift
+  (cd "$PGVAR_ROOT" && cmake --preset "$preset" >/dev/null && cmake --build --preset "$preset" -j "$(nproc)" "$@")
 }
