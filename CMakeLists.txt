@@ -65,8 +65,11 @@ target_compile_options(pgvar_core PUBLIC -Wall -Wextra)
 if(PGVAR_NATIVE)
   target_compile_options(pgvar_core PUBLIC -march=native)
 endif()
+# Only the two files that write build facts into reports see them: a new commit then recompiles
+# those two, not the whole core (and ccache keeps the rest across commits).
+set_source_files_properties(src/sweep.cpp src/fdcheck.cpp PROPERTIES COMPILE_DEFINITIONS
+  "PGVAR_VERSION=\"${PROJECT_VERSION}\";PGVAR_GIT_COMMIT=\"${PGVAR_GIT_COMMIT}\"")
 target_compile_definitions(pgvar_core PRIVATE
-  PGVAR_VERSION="${PROJECT_VERSION}" PGVAR_GIT_COMMIT="${PGVAR_GIT_COMMIT}"
   PGVAR_COMPILER="${CMAKE_CXX_COMPILER_ID} ${CMAKE_CXX_COMPILER_VERSION}"
   PGVAR_FLAGS="${CMAKE_CXX_FLAGS} ${CMAKE_CXX_FLAGS_${_pgvar_bt}}$<$<BOOL:${PGVAR_NATIVE}>: -march=native>")
 
@@ -77,6 +80,12 @@ if(PGVAR_BUILD_TESTS)
   enable_testing()
   find_package(GTest REQUIRED)
   include(GoogleTest)
+  # Seconds per test; the statistical audits run several times slower under a sanitizer.
+  if(PGVAR_SANITIZE)
+    set(PGVAR_TEST_TIMEOUT 1800)
+  else()
+    set(PGVAR_TEST_TIMEOUT 600)
+  endif()
   # One test binary per *_test.cpp, named after the file.
   function(pgvar_add_test source)
     get_filename_component(name ${source} NAME_WE)
@@ -85,7 +94,7 @@ if(PGVAR_BUILD_TESTS)
     target_compile_definitions(${name} PRIVATE PGVAR_BINARY="$<TARGET_FILE:pgvar>"
                                PGVAR_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
     add_dependencies(${name} pgvar)
-    gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
+    gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT ${PGVAR_TEST_TIMEOUT})
   endfunction()
   file(GLOB PGVAR_TEST_SOURCES CONFIGURE_DEPENDS src/*_test.cpp envs/*_test.cpp)
   foreach(source ${PGVAR_TEST_SOURCES})
