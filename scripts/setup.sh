@@ -4,9 +4,11 @@
 PGVAR_ROOT=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 PGVAR_BUILD=${PGVAR_BUILD:-$PGVAR_ROOT/build}
 
-# Debian packages the build and the tools need.
+# Debian packages the build and the tools need (python3-numpy and -scipy: the detector test;
+# ccache: the builds of scripts/bench-history).
 PGVAR_PACKAGES=(cmake g++ make git libeigen3-dev libbox2d-dev libfmt-dev nlohmann-json3-dev
-  libcli11-dev librandom123-dev libboost-dev libgtest-dev libbenchmark-dev libbenchmark-tools)
+  libcli11-dev librandom123-dev libboost-dev libgtest-dev libbenchmark-dev libbenchmark-tools
+  python3-numpy python3-scipy ccache)
 
 pgvar_install_missing() {
   local missing=() p
