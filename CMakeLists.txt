@@ -76,6 +76,11 @@ if(PGVAR_BUILD_TESTS)
   # The committed reference study: its tables and README findings regenerate identically.
   add_test(NAME docs_match_committed_report
            COMMAND bash ${CMAKE_SOURCE_DIR}/scripts/check-docs $<TARGET_FILE:pgvar>)
+  # scripts/bench-history's change-point detector on synthetic histories: detection and
+  # false-alarm rates against their bounds (Debian's python3 with numpy and scipy).
+  add_test(NAME bench_history_detector
+           COMMAND /usr/bin/python3 ${CMAKE_SOURCE_DIR}/scripts/bench_history_test.py)
+  set_tests_properties(bench_history_detector PROPERTIES TIMEOUT 120)
 endif()
 
 if(PGVAR_BUILD_BENCH)
