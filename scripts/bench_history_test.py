@@ -1,8 +1,9 @@
 #!/usr/bin/python3
 """The change-point detector of scripts/bench-history on synthetic histories with known steps.
 
-Each case draws SEEDS histories of N = 50 commits, log-normal noise of SIGMA = 1% a commit (the
-noise of a commit's ratio to the reference measured here is 0.3-1%: results/bench/README.md),
+Each case draws SEEDS histories of N = 50 commits, log-normal noise of SIGMA = 1% a commit (a
+quiet machine; on this shared 2-CPU VM under other builds a commit's ratio scatters by 1-5%, see
+results/bench/README.md, and one case runs pure noise at 3%),
 injects the steps, and runs the detector exactly as `bench-history detect` does (the history
 records go through detect()). A rate is asserted against its bound with binomial slack: a
 detector whose true rate equals the bound passes with probability 0.999, so the test fails
@@ -21,6 +22,9 @@ Where the bounds come from (the detector's arithmetic, not this test's results):
 - A 3% step (< threshold) is listed but must not fail: its fitted size exceeds 5% only if the
   segment medians err by 2% = 4.5 standard errors of the level change with >= 10 commits
   after (se = 1.25 sigma sqrt(1/40 + 1/10) = 0.44 sigma): bound 1%.
+- The newest commit alone, one run: provisional by rule (no exit 1; `run` measures it again).
+  Merged runs keep the minimum, so a hiccup measured again at the usual level vanishes (bound
+  1%), and a real +25% step measured twice is fitted with m = 1 (m_min = 0.7): bound 95%.
 - Instruction counts: noise 0.01%, step 3% > 2% threshold: any step of 300 sigma is fitted
   with m = 1 (the newest commit alone): bound 99% detection; no false alarm on noise (1%).
 Run: /usr/bin/python3 scripts/bench_history_test.py  (ctest: bench_history_detector).
@@ -56,18 +60,23 @@ def history(levels, sigma, rng, metric="ratio", name="BM_Synthetic"):
         if metric == "ir":
             v = round(v * 1e9)
         recs.append(dict(commit=f"{i:040x}", position=i, commit_date=f"2026-01-01T00:00:{i:02d}",
-                         run_date="x", machine=dict(id="synthetic"), reference=dict(hash="r"),
-                         benchmarks={name: {metric: v}}))
+                         run_date="x", runs=1, machine=dict(id="synthetic"), reference=dict(hash="r"),
+                         benchmarks={name: {"ratio_min" if metric == "ratio" else metric: v}}))
     return recs
 
 
-def run_case(levels_fn, sigma=SIGMA, metric="ratio"):
-    """Over SEEDS histories: (alarms, list of (injected steps, detected steps))."""
+def run_case(levels_fn, sigma=SIGMA, metric="ratio", second_run=None):
+    """Over SEEDS histories: (alarms, list of (injected steps, detected steps)). second_run:
+    the newest commit is measured again, at level second_run(levels)[-1]."""
     alarms, found = 0, []
     for seed in range(SEEDS):
         rng = np.random.default_rng(seed)
         levels, injected = levels_fn(rng)
         recs = history(levels, sigma, rng, metric)
+        if second_run is not None:
+            again = history(second_run(levels), sigma, rng, metric)[-1]
+            again["run_date"] = "y"
+            recs.append(again)
         regs, analyses = bh.detect(recs, out=io.StringIO(), quiet=True)
         alarms += bool(regs)
         a, = analyses.values()
@@ -103,6 +112,10 @@ def main():
     alarms, found = run_case(lambda rng: (np.zeros(N), []))
     ok &= at_most(alarms, 0.01, "false alarms (exit 1)")
     ok &= at_most(sum(bool(st) for _, st, _ in found), 0.05, "histories with any step listed")
+
+    print("pure noise, sigma = 3% (a busy machine; the alarm's z >= 3 holds it back):")
+    alarms, _ = run_case(lambda rng: (np.zeros(N), []), sigma=0.03)
+    ok &= at_most(alarms, 0.01, "false alarms (exit 1)")
 
     print("a +10% step at a random commit k in [10, 45] (>= 5 commits after it):")
     def step10(rng):
@@ -168,6 +181,22 @@ def main():
             hits = sum(located(inj[0], st, d / 2, 2 * d) for inj, st, _ in found)
             ok &= (at_least(hits, 0.90, "step listed") if expect == "above"
                    else at_most(hits, 0.10, "step listed (below the limit)"))
+
+    # One measurement of the newest commit cannot tell a slower commit from a slower minute of
+    # the machine: alone it is provisional (run measures it again), and counts on two runs.
+    print("a machine hiccup: the newest commit measured once, +25%:")
+    def hiccup(rng):
+        lv = np.zeros(N)
+        lv[-1] = math.log(1.25)
+        return lv, [N - 1]
+    alarms, found = run_case(hiccup)
+    ok &= at_most(alarms, 0.01, "regression (exit 1) on one run")
+    print("the same, measured again (a second run, at the usual level: the minimum is kept):")
+    alarms, _ = run_case(hiccup, second_run=lambda lv: np.zeros(N))
+    ok &= at_most(alarms, 0.01, "regression (exit 1)")
+    print("a real +25% step at the newest commit, measured in two runs:")
+    alarms, _ = run_case(hiccup, second_run=lambda lv: lv)
+    ok &= at_least(alarms, 0.95, "regression (exit 1)")
 
     print("instruction counts (noise 0.01%): a +3% step at k in [10, 49] (m >= 1):")
     def ir_step(rng):
