@@ -22,7 +22,8 @@ Where the bounds come from (the detector's arithmetic, not this test's results):
 - A 3% step (< threshold) is listed but must not fail: its fitted size exceeds 5% only if the
   segment medians err by 2% = 4.5 standard errors of the level change with >= 10 commits
   after (se = 1.25 sigma sqrt(1/40 + 1/10) = 0.44 sigma): bound 1%.
-- The newest commit alone, one run: provisional by rule (no exit 1; `run` measures it again).
+- The newest commit alone, one run: provisional by rule (exit 1 marked so; `run` measures it
+  again); a +25% single point is fitted (m_min = 0.7 < 1): bound 95%.
   Merged runs keep the minimum, so a hiccup measured again at the usual level vanishes (bound
   1%), and a real +25% step measured twice is fitted with m = 1 (m_min = 0.7): bound 95%.
 - Instruction counts: noise 0.01%, step 3% > 2% threshold: any step of 300 sigma is fitted
@@ -49,6 +50,8 @@ _loader.exec_module(bh)
 
 N = 50
 SIGMA = 0.01
+PROVISIONAL = []  # per history of the last case: the provisional slowdowns detect() listed
+CONFIRMED = []  # and the confirmed ones
 SEEDS = int(os.environ.get("BENCH_HISTORY_TEST_SEEDS", "150"))
 
 
@@ -69,6 +72,8 @@ def run_case(levels_fn, sigma=SIGMA, metric="ratio", second_run=None):
     """Over SEEDS histories: (alarms, list of (injected steps, detected steps)). second_run:
     the newest commit is measured again, at level second_run(levels)[-1]."""
     alarms, found = 0, []
+    PROVISIONAL.clear()
+    CONFIRMED.clear()
     for seed in range(SEEDS):
         rng = np.random.default_rng(seed)
         levels, injected = levels_fn(rng)
@@ -78,7 +83,9 @@ def run_case(levels_fn, sigma=SIGMA, metric="ratio", second_run=None):
             again["run_date"] = "y"
             recs.append(again)
         regs, analyses = bh.detect(recs, out=io.StringIO(), quiet=True)
-        alarms += bool(regs)
+        alarms += bool(regs) or bool(bh.detect.provisional)  # what exits 1
+        PROVISIONAL.append(list(bh.detect.provisional))
+        CONFIRMED.append(list(regs))
         a, = analyses.values()
         found.append((injected, [(st["index"], st["size"]) for st in a["steps"]], regs))
     return alarms, found
@@ -128,7 +135,7 @@ def main():
                    "step listed within 1 commit, size 5-16%")
     ok &= at_least(sum(located(inj[0], st, 0.05, 0.16, tol=0) for inj, st, _ in found), 0.90,
                    "step listed at exactly the injected commit")
-    ok &= at_least(alarms, 0.95, "regression (exit 1)")
+    ok &= at_least(sum(bool(c) for c in CONFIRMED), 0.95, "regression (exit 1), confirmed")
     ok &= at_least(sum(any(c["index"] == inj[0] for n, m, a in regs for c in a["regression"]["culprits"])
                        for inj, _, regs in found), 0.90, "the culprit named is the injected commit")
 
@@ -190,13 +197,14 @@ def main():
         lv[-1] = math.log(1.25)
         return lv, [N - 1]
     alarms, found = run_case(hiccup)
-    ok &= at_most(alarms, 0.01, "regression (exit 1) on one run")
+    ok &= at_most(sum(bool(c) for c in CONFIRMED), 0.01, "confirmed regression on one run")
+    ok &= at_least(sum(bool(p) for p in PROVISIONAL), 0.95, "provisional (exit 1, `run` measures it again)")
     print("the same, measured again (a second run, at the usual level: the minimum is kept):")
     alarms, _ = run_case(hiccup, second_run=lambda lv: np.zeros(N))
     ok &= at_most(alarms, 0.01, "regression (exit 1)")
     print("a real +25% step at the newest commit, measured in two runs:")
     alarms, _ = run_case(hiccup, second_run=lambda lv: lv)
-    ok &= at_least(alarms, 0.95, "regression (exit 1)")
+    ok &= at_least(sum(bool(c) for c in CONFIRMED), 0.95, "regression (exit 1), confirmed")
 
     print("instruction counts (noise 0.01%): a +3% step at k in [10, 49] (m >= 1):")
     def ir_step(rng):
