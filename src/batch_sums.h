@@ -25,10 +25,15 @@ struct BatchNeeds {
   bool Steps() const { return time || value || fitted || fitted_same; }
 };
 
-// gamma^t V_t(s) at offset 0 (v0) and its offset coefficient (v1), indexed t * states + s.
+// The value baseline beta_t = gamma^t V_t(s) at offset 0 (v0) and its offset coefficient (v1),
+// in one of two forms:
+//   tabulated by integer state (states > 0): v0, v1 indexed t * states + s;
+//   quadratic in a vector state (states == 0, `quadratic` holds one matrix per step):
+//     gamma^t V_t(x) = x' quadratic[t] x + v0[t] + c v1[t], indexed by t alone.
 struct ValueTable {
   int states = 0;
   std::vector<double> v0, v1;
+  std::vector<Eigen::MatrixXd> quadratic;
 };
 
 // Sums over the N episodes of one batch. Vectors have the policy's NumParams() entries.

@@ -159,8 +159,8 @@ void CheckBaselinesFor(const EnvModel& env, const std::vector<Baseline>& baselin
       throw ConfigError(at, fmt::format("\"{}\" needs an exact oracle, which env \"{}\" ({}) does not have",
                                         BaselineName(k), env.Label(), env_path));
     if (k == BaselineKind::kValue && !env.SupportsValue())
-      throw ConfigError(at, fmt::format("\"value\" needs the oracle's V_t(s) tabulated by integer state, "
-                                        "which env \"{}\" ({}) does not have",
+      throw ConfigError(at, fmt::format("\"value\" needs the oracle's V_t(s) (tabulated by integer state, "
+                                        "or quadratic in a vector state), which env \"{}\" ({}) does not have",
                                         env.Label(), env_path));
     std::string why;
     if (k == BaselineKind::kOptimal && !env.Oracle()->HasOptimalBaseline(&why))

@@ -47,9 +47,26 @@ class EnvModel {
   // What the batch rollout of this env can compute: kRolloutSupportOf<Observation> (rollout.h)
   // of the env type that Run() runs, so that the capability follows from the type.
   virtual RolloutSupport Support() const = 0;
-  // Whether the value baseline can run: the oracle's V_t(s), tabulated by integer state.
-  bool SupportsValue() const {
+  // Whether the value baseline can run: by default, the oracle's V_t(s) tabulated by integer
+  // state; an env with vector states whose oracle knows V_t(x) overrides it (and ValueBaseline).
+  virtual bool SupportsValue() const {
     return Oracle() != nullptr && Support().state_tables && TabularStates() > 0;
+  }
+  // The value baseline's table (batch_sums.h): by default gamma^t V_t(s) and its offset
+  // coefficient, tabulated from Oracle()->StateValue by (t, s).
+  // REQUIRES: SupportsValue().
+  virtual ValueTable ValueBaseline() const {
+    ValueTable v;
+    v.states = TabularStates();
+    const ExactOracle& o = *Oracle();
+    double disc = 1.0;
+    for (int t = 0; t < Horizon(); ++t, disc *= Discount())
+      for (int s = 0; s < v.states; ++s) {
+        const double v0 = o.StateValue(t, s, 0.0);
+        v.v0.push_back(disc * v0);
+        v.v1.push_back(disc * (o.StateValue(t, s, 1.0) - v0));
+      }
+    return v;
   }
   // Whether the fitted value baselines can run: one-hot (state, t) features for integer states,
   // or the dense features of rollout.h (DenseValueFeatures) for vector observations.

@@ -80,9 +80,12 @@ class BatchRollout {
   BatchRollout(const P& policy, BatchNeeds needs, const ValueTable* value, int fit_states,
                Purpose purpose = Purpose::kBatch)
       : policy_(policy), needs_(needs), value_(value), fit_states_(fit_states), purpose_(purpose) {
-    if (needs.value && !(kSupport.state_tables && value != nullptr))
+    if (needs.value && !(value != nullptr &&
+                         ((kSupport.state_tables && value->states > 0) ||
+                          (kSupport.vector_value && value->states == 0 && !value->quadratic.empty()))))
       throw std::logic_error(
-          "BatchRollout: the value baseline needs integer observations and a value table");
+          "BatchRollout: the value baseline needs integer observations and a value table, or vector "
+          "observations and a quadratic one");
     if ((needs.fitted || needs.fitted_same) &&
         !(kSupport.dense_fit || (kSupport.state_tables && fit_states > 0)))
       throw std::logic_error(
@@ -261,27 +264,50 @@ class BatchRollout {
           return std::pair{sc.fit.Fit0(cell), sc.fit.Fit1(cell)};
         });
       }
-    } else if constexpr (kSupport.dense_fit) {
-      using Features = DenseValueFeatures<Obs>;
-      const double inv_horizon = 1.0 / env.MaxSteps();
-      auto& fit = sc.dense;
-      auto fitted = [&](const auto& st) {
-        Features::Compute(st.obs, st.t, inv_horizon, fit.phi);
-        return std::pair{fit.Fit0(fit.phi), fit.Fit1(fit.phi)};
-      };
-      if (needs_.fitted_same) {
-        fit.Clear();
-        for_each_step([&](const detail::EpisodeRecord& ep, const auto& st) {
+    } else {
+      if constexpr (kSupport.vector_value) {
+        if (needs_.value) {
+          const ValueTable& v = *value_;
+          Channel(sc, out.value0, out.value1, [&](const auto& st) {
+            const Eigen::MatrixXd& q = v.quadratic[st.t];
+            double x_qx = 0.0;
+            for (Eigen::Index i = 0; i < q.rows(); ++i) {
+              double row = 0.0;
+              for (Eigen::Index j = 0; j < q.cols(); ++j) row += q(i, j) * st.obs[j];
+              x_qx += st.obs[i] * row;
+            }
+            return std::pair{x_qx + v.v0[st.t], v.v1[st.t]};
+          });
+        }
+      }
+      if constexpr (kSupport.dense_fit) PerStepDenseFits(env, key, replicate, n, sc, out);
+    }
+  }
+
+  // The dense fitted value channels (vector observations with DenseValueFeatures).
+  void PerStepDenseFits(E& env, StreamKey key, uint64_t replicate, int n,
+                        RolloutScratch<Obs, Action>& sc, BatchSums& out) const {
+    using Features = DenseValueFeatures<Obs>;
+    const double inv_horizon = 1.0 / env.MaxSteps();
+    auto& fit = sc.dense;
+    auto fitted = [&](const auto& st) {
+      Features::Compute(st.obs, st.t, inv_horizon, fit.phi);
+      return std::pair{fit.Fit0(fit.phi), fit.Fit1(fit.phi)};
+    };
+    if (needs_.fitted_same) {
+      fit.Clear();
+      for (const auto& ep : sc.episodes)
+        for (int k = ep.begin; k < ep.end; ++k) {
+          const auto& st = sc.steps[k];
           Features::Compute(st.obs, st.t, inv_horizon, fit.phi);
           fit.Add(fit.phi, ep.r - st.rb, ep.d - st.db);
-        });
-        fit.Solve();
-        Channel(sc, out.fitsb0, out.fitsb1, fitted);
-      }
-      if (needs_.fitted) {
-        DenseFitOnIndependentBatch(env, key, replicate, n, sc);
-        Channel(sc, out.fit0, out.fit1, fitted);
-      }
+        }
+      fit.Solve();
+      Channel(sc, out.fitsb0, out.fitsb1, fitted);
+    }
+    if (needs_.fitted) {
+      DenseFitOnIndependentBatch(env, key, replicate, n, sc);
+      Channel(sc, out.fit0, out.fit1, fitted);
     }
   }
 

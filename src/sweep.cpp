@@ -23,21 +23,6 @@ std::optional<ExactBaseline> ExactKind(BaselineKind k) {
   }
 }
 
-// gamma^t V_t(s) and its offset coefficient, for the value baseline.
-ValueTable MakeValueTable(const EnvModel& env) {
-  ValueTable v;
-  v.states = env.TabularStates();
-  const ExactOracle& o = *env.Oracle();
-  double disc = 1.0;
-  for (int t = 0; t < env.Horizon(); ++t, disc *= env.Discount())
-    for (int s = 0; s < v.states; ++s) {
-      const double v0 = o.StateValue(t, s, 0.0);
-      v.v0.push_back(disc * v0);
-      v.v1.push_back(disc * (o.StateValue(t, s, 1.0) - v0));
-    }
-  return v;
-}
-
 std::string CpuModel() {
   std::ifstream in("/proc/cpuinfo");
   std::string line;
@@ -119,7 +104,7 @@ std::vector<CellMeasurement> MeasureGroup(const EnvModel& env, int n, int64_t re
   }
   ValueTable value;
   if (plan.needs.value) {
-    value = MakeValueTable(env);
+    value = env.ValueBaseline();
     plan.value = &value;
   }
   GroupResult run = env.Run(plan);

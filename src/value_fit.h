@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <array>
+#include <concepts>
 #include <cstddef>
 #include <type_traits>
 #include <vector>
@@ -65,18 +66,49 @@ struct DenseValueFeatures<std::array<double, K>> {
   }
 };
 
+// The same features for a fixed-size Eigen vector observation (the lqr's states, lqr_env.h).
+template <int K, int Options>
+  requires(K > 0)
+struct DenseValueFeatures<Eigen::Matrix<double, K, 1, Options, K, 1>> {
+  static constexpr int kCount = 3 + K + K * (K + 1) / 2;
+  static constexpr int kFree = 3;
+  using Vector = Eigen::Matrix<double, kCount, 1>;
+  static void Compute(const Eigen::Matrix<double, K, 1, Options, K, 1>& s, int t, double inv_horizon,
+                      Vector& phi) {
+    const double tau = t * inv_horizon;
+    phi[0] = 1.0;
+    phi[1] = tau;
+    phi[2] = tau * tau;
+    int k = 3;
+    for (int i = 0; i < K; ++i) phi[k++] = s[i];
+    for (int i = 0; i < K; ++i)
+      for (int j = i; j < K; ++j) phi[k++] = s[i] * s[j];
+  }
+};
+
+// An observation that is a vector of numbers (std::array<double, K>, an Eigen vector): what the
+// quadratic value table (batch_sums.h, ValueTable::quadratic) is evaluated on.
+template <class Obs>
+concept VectorObservation = !std::is_arithmetic_v<Obs> && requires(const Obs& o) {
+  { o[0] } -> std::convertible_to<double>;
+  { o.size() } -> std::convertible_to<std::ptrdiff_t>;
+};
+
 // What the batch rollout can compute beyond the basic sums, from the observation type alone:
-// the value baseline and the one-hot fit index their tables by an integer state, and the dense
-// fit needs DenseValueFeatures. EnvModel::Support() reports it for the env its Run() runs, so
+// the value baseline and the one-hot fit index their tables by an integer state, the value
+// baseline of a vector state is a quadratic form in it, and the dense fit needs
+// DenseValueFeatures. EnvModel::Support() reports it for the env its Run() runs, so
 // that the config rejects a baseline the rollout cannot compute, and BatchRollout refuses one,
 // rather than leave its channel at zero.
 struct RolloutSupport {
   bool state_tables = false;  // integer observations 0 .. n-1: the value table, the one-hot fit
   bool dense_fit = false;     // DenseValueFeatures: the dense fitted value
+  bool vector_value = false;  // VectorObservation: the value baseline quadratic in the state
 };
 template <class Obs>
-inline constexpr RolloutSupport kRolloutSupportOf{
-    .state_tables = std::is_same_v<Obs, int>, .dense_fit = DenseValueFeatures<Obs>::kCount > 0};
+inline constexpr RolloutSupport kRolloutSupportOf{.state_tables = std::is_same_v<Obs, int>,
+                                                  .dense_fit = DenseValueFeatures<Obs>::kCount > 0,
+                                                  .vector_value = VectorObservation<Obs>};
 
 namespace detail {
 
