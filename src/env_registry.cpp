@@ -11,6 +11,7 @@ std::unique_ptr<EnvModel> ParseBandit(const nlohmann::json& j, const std::string
 std::unique_ptr<EnvModel> ParseChain(const nlohmann::json& j, const std::string& path);
 std::unique_ptr<EnvModel> ParseCartpole(const nlohmann::json& j, const std::string& path);
 std::unique_ptr<EnvModel> ParseCartpoleAnalytic(const nlohmann::json& j, const std::string& path);
+std::unique_ptr<EnvModel> ParseLqr(const nlohmann::json& j, const std::string& path);
 
 namespace {
 
@@ -20,6 +21,7 @@ constexpr std::pair<const char*, Parser> kEnvs[] = {
     {"chain", &ParseChain},
     {"cartpole", &ParseCartpole},
     {"cartpole_analytic", &ParseCartpoleAnalytic},
+    {"lqr", &ParseLqr},
 };
 
 }  // namespace

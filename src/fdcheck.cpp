@@ -102,7 +102,7 @@ std::vector<FdCheckEnv> RunFdCheck(const SweepConfig& config, const FdCheckOptio
     if (!config.envs[e]->SupportsFiniteDiff())
       throw ConfigError(Index("envs", e),
                         fmt::format("env \"{}\" ({}) cannot rerun its episodes at perturbed parameters, "
-                                    "so fdcheck does not support it (supported: cartpole, cartpole_analytic)",
+                                    "so fdcheck does not support it (supported: cartpole, cartpole_analytic, lqr)",
                                     config.envs[e]->Label(), config.envs[e]->Name()));
   std::vector<FdCheckEnv> out;
   for (const auto& env : config.envs) out.push_back(CheckOne(*env, config.seed, o));
@@ -138,8 +138,10 @@ nlohmann::json FdCheckJson(const std::vector<FdCheckEnv>& envs, const FdCheckOpt
 std::string FdCheckText(const std::vector<FdCheckEnv>& envs, const FdCheckOptions& o) {
   std::string s;
   for (const FdCheckEnv& e : envs) {
-    s += fmt::format("## {} ({}, {} policy): J = {:.4g} ± {:.2g}\n", e.label, e.name,
-                     e.params.value("policy", std::string("?")), e.objective, e.objective_stderr);
+    const std::string policy =
+        e.params.contains("policy") ? fmt::format(", {} policy", e.params["policy"].get<std::string>()) : "";
+    s += fmt::format("## {} ({}{}): J = {:.4g} ± {:.2g}\n", e.label, e.name, policy, e.objective,
+                     e.objective_stderr);
     s += fmt::format("finite differences: eps = {:g}, {} episodes per side (common random numbers); "
                      "score function: reward-to-go + time baseline, {} episodes; {:.1f} s\n\n",
                      o.eps, e.fd_episodes, e.score_episodes, e.seconds);
