@@ -11,6 +11,7 @@
 
 #include <optional>
 #include <string>
+#include <vector>
 
 #include <Eigen/Core>
 
@@ -49,7 +50,16 @@ class LqrOracle : public ExactOracle {
 
  private:
   LqrDef def_;
-  // (the implementation's state)
+  int n_ = 0, m_ = 0, horizon_ = 0;
+  double gamma_ = 1.0, sigma_ = 1.0;
+  Eigen::MatrixXd F_;      // A - B K
+  Eigen::MatrixXd noise_;  // sigma^2 B B' + W, the covariance of x_{t+1} given x_t
+  std::vector<Eigen::MatrixXd> P_;  // horizon + 1 value matrices
+  std::vector<Eigen::MatrixXd> N_;  // horizon: weight of x_{t+1}'s cost seen from step t
+  std::vector<double> v0_;          // horizon + 1 value constants at offset 0
+  std::vector<Eigen::MatrixXd> M_;  // horizon + 1 second moments E[x_t x_t']
+  std::vector<double> tail_;        // tail_[k] = sum_{j<k} discount^j
+  Eigen::VectorXd grad_;
 };
 
 }  // namespace pgvar
