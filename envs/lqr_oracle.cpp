@@ -12,11 +12,18 @@
 //   dJ/dlog_std = -2 sigma^2 sum_t discount^t (tr R + tr(B'N_t B)).
 #include "lqr_oracle.h"
 
+#include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <cstdio>
+#include <functional>
+#include <map>
 #include <stdexcept>
 #include <string>
+#include <utility>
 #include <vector>
+
+#include <Eigen/Eigenvalues>
 
 namespace pgvar {
 namespace {
@@ -106,25 +113,582 @@ double LqrOracle::ValueConstant(int t, double offset) const {
   return v0_[t] + offset * tail_[horizon_ - t];
 }
 
-bool LqrOracle::HasOptimalBaseline(std::string* why) const {
-  SetWhy(why, "lqr: the exact second moments are not implemented yet");
+// ---------------------------------------------------------------------------------------------
+// Second moments. The Gaussian vector is y = (xi, 1) with xi ~ N(0, I): xi stacks the factors of
+// x_0 (x_0 = x0_mean + L_0 xi_0) and, per step, eps_t and the factor of w_t (w_t = L_W omega_t),
+// with L L' = the covariance from an eigen-decomposition that keeps only positive eigenvalues
+// (so singular x0_cov or W simply contribute fewer coordinates). Then y has mean mu = e_last and
+// covariance J = diag(I, 0), every x_t and a_t is a linear form in y, every reward and every
+// u_t - b_t a quadratic form y'Y_t y, and every score is low rank:
+//   d log pi / d K_ij = -(1/sigma) (e_{eps_t,i}' y)(x_{t,j}' y),
+//   d log pi / d log_std = sum_i (e_{eps_t,i}' y)^2 - m (e_last' y)^2.
+// So g_p = sum_t X_tp Y_t with X_tp = sum_r alpha_r (a_r'y)(b_r'y), and
+//   E[g_p g_q] = sum_{t,t'} E[X_tp Y_t X_t'q Y_t'],
+// a moment of four quadratic forms. It is the sum over the 15 set partitions of the four of the
+// products of joint cumulants, each from the cyclic-trace formula (for symmetric forms)
+//   kappa(A_1..A_r) = 2^{r-1} [ sum_{sigma in S_{r-1}} tr(A_1 J A_s2 J .. A_sr J)
+//                               + sum_{pi in S_r} mu' A_p1 J A_p2 J .. J A_pr mu ].
+// With X = alpha (a b' + b a') / 2 every trace and chain through an X breaks at its two vectors into
+// "segments" u' [J] Y [J Y'] [J] v between two end vectors, passing at most two dense forms; and
+// the traces without an X are tr(Y J) and tr(Y J Y' J). The expansion is done once, symbolically,
+// into a list of monomials in these segments (a Program); evaluating it for one pair of steps
+// (t, t') needs only small tables of segments between the end vectors of steps t and t', built
+// from G_t = Y_t V, V the matrix of every end vector (J applied): O(k^2 d) per pair, k = 2(m+n)+2.
+namespace {
+
+// Segment end codes: 2 s + o is vector a (o = 0) or b (o = 1) of the low-rank form in slot s;
+// kMuCode is mu at a chain's end.
+constexpr int kMuCode = 8;
+// What a factor reads: a segment through no dense form, through dense form a or b, through a then
+// b (b then a is the same segment read backwards), or a dense-only trace.
+enum FactorTable : uint8_t { kT0, kT1a, kT1b, kT2ab, kC1a, kC1b, kC2 };
+
+struct Factor {
+  uint8_t table = kT0, u = 0, v = 0;
+  auto Key() const { return (table << 16) | (u << 8) | v; }
+};
+
+struct Monomial {
+  double coef = 1.0;
+  std::vector<Factor> factors;
+};
+using Poly = std::vector<Monomial>;
+
+// A moment of a product of forms, expanded into monomials in segment values.
+struct Program {
+  std::vector<double> coef;
+  std::vector<int> begin;  // factors of monomial i are factors[begin[i] .. begin[i + 1])
+  std::vector<Factor> factors;
+};
+
+// Slot kinds: 'L' a low-rank form (score), 'D' a dense form (the first D is a, the second b).
+class ProgramBuilder {
+ public:
+  explicit ProgramBuilder(std::string kinds) : kinds_(std::move(kinds)) {
+    int dense = 0;
+    dense_id_.assign(kinds_.size(), -1);
+    for (size_t s = 0; s < kinds_.size(); ++s)
+      if (kinds_[s] == 'D') dense_id_[s] = dense++;
+  }
+
+  Program Build() const {
+    std::vector<int> all(kinds_.size());
+    for (size_t s = 0; s < all.size(); ++s) all[s] = static_cast<int>(s);
+    Poly moment;
+    ForEachPartition(all, [&](const std::vector<std::vector<int>>& blocks) {
+      Poly prod{Monomial{}};
+      for (const auto& block : blocks) prod = Multiply(prod, Cumulant(block));
+      moment.insert(moment.end(), prod.begin(), prod.end());
+    });
+    // Merge equal monomials (factors put in a canonical order).
+    std::map<std::vector<int>, double> merged;
+    for (Monomial& mono : moment) {
+      std::vector<int> key;
+      for (Factor f : mono.factors) key.push_back(Canonical(f).Key());
+      std::sort(key.begin(), key.end());
+      merged[key] += mono.coef;
+    }
+    Program p;
+    for (const auto& [key, coef] : merged) {
+      if (coef == 0.0) continue;
+      p.coef.push_back(coef);
+      p.begin.push_back(static_cast<int>(p.factors.size()));
+      for (int k : key)
+        p.factors.push_back(Factor{static_cast<uint8_t>(k >> 16), static_cast<uint8_t>((k >> 8) & 255),
+                                   static_cast<uint8_t>(k & 255)});
+    }
+    p.begin.push_back(static_cast<int>(p.factors.size()));
+    return p;
+  }
+
+ private:
+  static Factor Canonical(Factor f) {
+    if (f.table == kT0 || f.table == kT1a || f.table == kT1b)
+      if (f.u > f.v) std::swap(f.u, f.v);
+    return f;
+  }
+
+  template <class Fn>
+  static void ForEachPartition(const std::vector<int>& items, Fn&& fn) {
+    std::vector<std::vector<int>> blocks;
+    std::function<void(size_t)> rec = [&](size_t i) {
+      if (i == items.size()) return fn(blocks);
+      for (size_t b = 0; b < blocks.size(); ++b) {
+        blocks[b].push_back(items[i]);
+        rec(i + 1);
+        blocks[b].pop_back();
+      }
+      blocks.push_back({items[i]});
+      rec(i + 1);
+      blocks.pop_back();
+    };
+    rec(0);
+  }
+
+  static Poly Multiply(const Poly& x, const Poly& y) {
+    Poly out;
+    for (const Monomial& a : x)
+      for (const Monomial& b : y) {
+        Monomial c{a.coef * b.coef, a.factors};
+        c.factors.insert(c.factors.end(), b.factors.begin(), b.factors.end());
+        out.push_back(std::move(c));
+      }
+    return out;
+  }
+
+  Poly Cumulant(const std::vector<int>& block) const {
+    Poly out;
+    const int r = static_cast<int>(block.size());
+    if (r == 1) {
+      Expand(block, true, 1.0, out);
+      Expand(block, false, 1.0, out);
+      return out;
+    }
+    const double scale = std::ldexp(1.0, r - 1);
+    std::vector<int> rest(block.begin() + 1, block.end());
+    std::sort(rest.begin(), rest.end());
+    do {
+      std::vector<int> seq{block[0]};
+      seq.insert(seq.end(), rest.begin(), rest.end());
+      Expand(seq, true, scale, out);
+    } while (std::next_permutation(rest.begin(), rest.end()));
+    std::vector<int> perm = block;
+    std::sort(perm.begin(), perm.end());
+    do Expand(perm, false, scale, out);
+    while (std::next_permutation(perm.begin(), perm.end()));
+    return out;
+  }
+
+  Factor Segment(int u, const std::vector<int>& dense, int v) const {
+    if (dense.empty()) return {kT0, static_cast<uint8_t>(u), static_cast<uint8_t>(v)};
+    if (dense.size() == 1)
+      return {dense_id_[dense[0]] == 0 ? kT1a : kT1b, static_cast<uint8_t>(u), static_cast<uint8_t>(v)};
+    if (dense_id_[dense[0]] == 0) return {kT2ab, static_cast<uint8_t>(u), static_cast<uint8_t>(v)};
+    return {kT2ab, static_cast<uint8_t>(v), static_cast<uint8_t>(u)};  // u' b J a v = v' a J b u
+  }
+
+  // Appends the monomials of tr(F_1 J .. F_r J) (cycle) or mu' F_1 J .. J F_r mu (chain) over
+  // the slots `seq`, each low-rank form split as (a b' + b a') / 2 (its alpha is applied later).
+  void Expand(std::vector<int> seq, bool cycle, double coef, Poly& out) const {
+    if (cycle) {
+      auto low = std::find_if(seq.begin(), seq.end(), [&](int s) { return kinds_[s] == 'L'; });
+      if (low == seq.end()) {  // only dense forms
+        Factor f{};
+        if (seq.size() == 1) f.table = dense_id_[seq[0]] == 0 ? kC1a : kC1b;
+        else f.table = kC2;
+        out.push_back(Monomial{coef, {f}});
+        return;
+      }
+      std::rotate(seq.begin(), low, seq.end());
+    }
+    // Walk the slots; at each low-rank slot choose which vector meets the segment from the left.
+    struct State { int left; std::vector<int> dense; Monomial mono; };
+    std::vector<State> states;
+    size_t start = 0;
+    if (cycle) {
+      const int s = seq[0];
+      for (int o = 0; o < 2; ++o)
+        states.push_back({2 * s + 1 - o, {}, Monomial{coef * 0.5, {}}});
+      start = 1;
+    } else {
+      states.push_back({kMuCode, {}, Monomial{coef, {}}});
+    }
+    std::vector<int> first_in(states.size());
+    for (size_t i = 0; i < states.size(); ++i) first_in[i] = cycle ? 2 * seq[0] + static_cast<int>(i) : kMuCode;
+    std::vector<int> origin(states.size());
+    for (size_t i = 0; i < states.size(); ++i) origin[i] = static_cast<int>(i);
+    for (size_t k = start; k < seq.size(); ++k) {
+      const int s = seq[k];
+      if (kinds_[s] == 'D') {
+        for (State& st : states) st.dense.push_back(s);
+        continue;
+      }
+      std::vector<State> next;
+      std::vector<int> next_origin;
+      for (size_t i = 0; i < states.size(); ++i)
+        for (int o = 0; o < 2; ++o) {
+          State st = states[i];
+          st.mono.factors.push_back(Segment(st.left, st.dense, 2 * s + o));
+          st.mono.coef *= 0.5;
+          st.left = 2 * s + 1 - o;
+          st.dense.clear();
+          next.push_back(std::move(st));
+          next_origin.push_back(origin[i]);
+        }
+      states = std::move(next);
+      origin = std::move(next_origin);
+    }
+    for (size_t i = 0; i < states.size(); ++i) {
+      State& st = states[i];
+      st.mono.factors.push_back(Segment(st.left, st.dense, first_in[origin[i]]));
+      out.push_back(std::move(st.mono));
+    }
+  }
+
+  std::string kinds_;
+  std::vector<int> dense_id_;
+};
+
+const Program& CovarianceProgram() {  // E[X Y X' Y']
+  static const Program p = ProgramBuilder("LDLD").Build();
+  return p;
+}
+const Program& MeanProgram() {  // E[X Y]
+  static const Program p = ProgramBuilder("LD").Build();
+  return p;
+}
+const Program& ScoreReturnProgram() {  // E[X X' Y]
+  static const Program p = ProgramBuilder("LLD").Build();
+  return p;
+}
+const Program& ScoreScoreProgram() {  // E[X X']
+  static const Program p = ProgramBuilder("LL").Build();
+  return p;
+}
+
+// The Gaussian vector y and the linear forms of the episode in it.
+struct GaussianSpace {
+  int n = 0, m = 0, horizon = 0, r0 = 0, rw = 0, d = 0;
+  Eigen::MatrixXd L0, LW;          // factors of x0_cov and W (n x r0, n x rw)
+  std::vector<Eigen::MatrixXd> X;  // horizon + 1 maps y -> x_t (n x d)
+  int EpsCol(int t) const { return r0 + t * (m + rw); }
+  int OmegaCol(int t) const { return EpsCol(t) + m; }
+  // End vectors, numbered globally: eps_{t,i}, x_{t,j} per step, then e_last ("one") and mu.
+  int NumEnds() const { return horizon * (m + n) + 2; }
+  int EpsEnd(int t, int i) const { return t * (m + n) + i; }
+  int XEnd(int t, int j) const { return t * (m + n) + m + j; }
+  int OneEnd() const { return horizon * (m + n); }
+  int MuEnd() const { return horizon * (m + n) + 1; }
+};
+
+// L with L L' = S, keeping the eigenvalues above a relative 1e-13 (S is PSD by validation).
+Eigen::MatrixXd Factorize(const Eigen::MatrixXd& S) {
+  const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> es(S);
+  const double top = std::max(es.eigenvalues().cwiseAbs().maxCoeff(), 0.0);
+  std::vector<int> keep;
+  for (int i = 0; i < S.rows(); ++i)
+    if (es.eigenvalues()[i] > 1e-13 * top && es.eigenvalues()[i] > 0.0) keep.push_back(i);
+  Eigen::MatrixXd L(S.rows(), static_cast<Eigen::Index>(keep.size()));
+  for (size_t k = 0; k < keep.size(); ++k)
+    L.col(k) = es.eigenvectors().col(keep[k]) * std::sqrt(es.eigenvalues()[keep[k]]);
+  return L;
+}
+
+GaussianSpace MakeSpace(const LqrDef& def) {
+  GaussianSpace g;
+  g.n = def.StateDim();
+  g.m = def.ActionDim();
+  g.horizon = def.horizon;
+  g.L0 = Factorize(def.x0_cov);
+  g.LW = Factorize(def.W);
+  g.r0 = static_cast<int>(g.L0.cols());
+  g.rw = static_cast<int>(g.LW.cols());
+  g.d = g.r0 + g.horizon * (g.m + g.rw) + 1;
+  const double sigma = std::exp(def.log_std);
+  const Eigen::MatrixXd F = def.A - def.B * def.K;
+  g.X.assign(g.horizon + 1, Eigen::MatrixXd::Zero(g.n, g.d));
+  g.X[0].leftCols(g.r0) = g.L0;
+  g.X[0].col(g.d - 1) = def.x0_mean;
+  for (int t = 0; t < g.horizon; ++t) {
+    g.X[t + 1] = F * g.X[t];
+    g.X[t + 1].middleCols(g.EpsCol(t), g.m) += sigma * def.B;
+    g.X[t + 1].middleCols(g.OmegaCol(t), g.rw) += g.LW;
+  }
+  return g;
+}
+
+// The quadratic form (d x d, symmetric) of y -> (M y)' S (M y).
+Eigen::MatrixXd Pullback(const Eigen::MatrixXd& M, const Eigen::MatrixXd& S) {
+  Eigen::MatrixXd f = M.transpose() * (S * M);
+  return 0.5 * (f + f.transpose());
+}
+
+// What the programs read: G_t = Y_t V for every dense form, and their dense-only traces.
+struct DenseForms {
+  std::vector<Eigen::MatrixXd> G;  // d x NumEnds
+  std::vector<double> c1;          // tr(Y_t J)
+  Eigen::MatrixXd c2;              // tr(Y_t J Y_s J)
+};
+
+class SecondMoments {
+ public:
+  SecondMoments(const LqrOracle& oracle) : def_(oracle.Def()), oracle_(oracle), g_(MakeSpace(def_)) {
+    sigma_ = std::exp(def_.log_std);
+    const int N = g_.NumEnds(), d = g_.d;
+    V_ = Eigen::MatrixXd::Zero(d, N);
+    raw_last_ = Eigen::VectorXd::Zero(N);
+    for (int t = 0; t < g_.horizon; ++t) {
+      for (int i = 0; i < g_.m; ++i) V_(g_.EpsCol(t) + i, g_.EpsEnd(t, i)) = 1.0;
+      for (int j = 0; j < g_.n; ++j) {
+        V_.col(g_.XEnd(t, j)).head(d - 1) = g_.X[t].row(j).head(d - 1).transpose();
+        raw_last_[g_.XEnd(t, j)] = g_.X[t](j, d - 1);
+      }
+    }
+    V_(d - 1, g_.MuEnd()) = 1.0;
+    raw_last_[g_.OneEnd()] = 1.0;
+    raw_last_[g_.MuEnd()] = 1.0;
+    T0_ = V_.transpose() * V_;
+    T0_.col(g_.MuEnd()) = raw_last_;
+    T0_.row(g_.MuEnd()) = raw_last_.transpose();
+  }
+
+  // rho_t = discount^t (r_t + c) as quadratic forms, t < horizon.
+  std::vector<Eigen::MatrixXd> RewardForms(double offset) const {
+    const int H = g_.horizon, d = g_.d;
+    std::vector<Eigen::MatrixXd> rho(H);
+    double gt = 1.0;
+    for (int t = 0; t < H; ++t, gt *= def_.discount) {
+      const Eigen::MatrixXd act = -def_.K * g_.X[t] + sigma_ * Unit(g_.EpsCol(t), g_.m);
+      Eigen::MatrixXd r = -Pullback(g_.X[t], def_.Q) - Pullback(act, def_.R);
+      if (t == H - 1) r -= Pullback(g_.X[H], def_.Q_final);
+      r(d - 1, d - 1) += offset;
+      rho[t] = gt * r;
+    }
+    return rho;
+  }
+
+  // u_t (the return or the reward-to-go, no baseline) per step.
+  std::vector<Eigen::MatrixXd> ReturnForms(bool reward_to_go, double offset) const {
+    std::vector<Eigen::MatrixXd> u = RewardForms(offset);
+    for (int t = g_.horizon - 2; t >= 0; --t) u[t] += u[t + 1];
+    if (!reward_to_go)
+      for (int t = 1; t < g_.horizon; ++t) u[t] = u[0];
+    return u;
+  }
+
+  // b_t(y) as quadratic forms for estimator e, given b* where needed.
+  void SubtractBaseline(const EpisodeEstimator& e, double b_star, std::vector<Eigen::MatrixXd>& y) const {
+    const int d = g_.d;
+    double gt = 1.0;
+    for (int t = 0; t < g_.horizon; ++t, gt *= def_.discount) {
+      switch (e.baseline) {
+        case ExactBaseline::kNone: break;
+        case ExactBaseline::kConstant: y[t](d - 1, d - 1) -= e.constant; break;
+        case ExactBaseline::kOptimal: y[t](d - 1, d - 1) -= b_star; break;
+        case ExactBaseline::kValue:
+          y[t] += gt * Pullback(g_.X[t], oracle_.ValueMatrix(t));
+          y[t](d - 1, d - 1) -= gt * oracle_.ValueConstant(t, e.offset);
+          break;
+      }
+    }
+  }
+
+  DenseForms Prepare(const std::vector<Eigen::MatrixXd>& y) const {
+    const int H = g_.horizon, D = g_.d - 1;
+    DenseForms f;
+    f.G.resize(H);
+    f.c1.resize(H);
+    Eigen::MatrixXd vecs(static_cast<Eigen::Index>(D) * D, H);
+    for (int t = 0; t < H; ++t) {
+      f.G[t].noalias() = y[t] * V_;
+      f.c1[t] = y[t].topLeftCorner(D, D).trace();
+      vecs.col(t) = Eigen::Map<const Eigen::MatrixXd>(y[t].data(), g_.d, g_.d)
+                        .topLeftCorner(D, D).reshaped();
+    }
+    f.c2.noalias() = vecs.transpose() * vecs;
+    return f;
+  }
+
+  // E[S . Q] and E[|S|^2] for the baseline-free u_t.
+  std::pair<double, double> OptimalParts(bool reward_to_go, double offset) const {
+    const DenseForms f = Prepare(ReturnForms(reward_to_go, offset));
+    const int H = g_.horizon, P = def_.NumParams();
+    double num = 0.0, den = 0.0;
+    for (int t1 = 0; t1 < H; ++t1)
+      for (int t2 = 0; t2 < H; ++t2) {
+        Tables tab = MakeTables(f, t1, t2, t2, t2, false);
+        for (int p = 0; p < P; ++p) {
+          num += PairSum(ScoreReturnProgram(), tab, p, 0, 0, p, 1, 1);
+          den += PairSum(ScoreScoreProgram(), tab, p, 0, 0, p, 1, 1);
+        }
+      }
+    return {num, den};
+  }
+
+  double OptimalBaseline(bool reward_to_go, double offset) const {
+    const auto [num, den] = OptimalParts(reward_to_go, offset);
+    return den > 0.0 ? num / den : 0.0;
+  }
+
+  // E[g] and E[g g'].
+  std::pair<Eigen::VectorXd, Eigen::MatrixXd> Moments(const EpisodeEstimator& e, bool second) const {
+    const double b_star = e.baseline == ExactBaseline::kOptimal ? OptimalBaseline(e.reward_to_go, e.offset) : 0.0;
+    std::vector<Eigen::MatrixXd> y = ReturnForms(e.reward_to_go, e.offset);
+    SubtractBaseline(e, b_star, y);
+    const DenseForms f = Prepare(y);
+    y.clear();
+    const int H = g_.horizon, P = def_.NumParams();
+    Eigen::VectorXd mean = Eigen::VectorXd::Zero(P);
+    Eigen::MatrixXd sec = Eigen::MatrixXd::Zero(P, P);
+    for (int t = 0; t < H; ++t) {
+      const Tables tab = MakeTables(f, t, t, t, t, false);
+      for (int p = 0; p < P; ++p) mean[p] += PairSum(MeanProgram(), tab, p, 0, 0, -1, -1, -1);
+    }
+    if (second)
+      for (int t1 = 0; t1 < H; ++t1)
+        for (int t2 = t1; t2 < H; ++t2) {
+          const Tables tab = MakeTables(f, t1, t2, t1, t2, true);
+          for (int p = 0; p < P; ++p)
+            for (int q = 0; q < P; ++q) {
+              const double v = PairSum(CovarianceProgram(), tab, p, 0, 0, q, 2, 1);
+              sec(p, q) += v;
+              if (t1 != t2) sec(q, p) += v;
+            }
+        }
+    return {mean, sec};
+  }
+
+ private:
+  // Segment tables between the k = 2 (m + n) + 2 end vectors of steps t1 and t2:
+  // [eps_t1, x_t1, eps_t2, x_t2, one, mu].
+  struct Tables {
+    int k = 0;
+    Eigen::MatrixXd t0, t1a, t1b, t2ab;
+    double c1a = 0, c1b = 0, c2 = 0;
+  };
+
+  Eigen::MatrixXd Unit(int col, int count) const {
+    Eigen::MatrixXd u = Eigen::MatrixXd::Zero(count, g_.d);
+    for (int i = 0; i < count; ++i) u(i, col + i) = 1.0;
+    return u;
+  }
+
+  Tables MakeTables(const DenseForms& f, int t1, int t2, int ta, int tb, bool two) const {
+    const int m = g_.m, n = g_.n, D = g_.d - 1;
+    Tables tab;
+    tab.k = 2 * (m + n) + 2;
+    std::vector<int> ends;
+    for (int t : {t1, t2}) {
+      for (int i = 0; i < m; ++i) ends.push_back(g_.EpsEnd(t, i));
+      for (int j = 0; j < n; ++j) ends.push_back(g_.XEnd(t, j));
+    }
+    ends.push_back(g_.OneEnd());
+    ends.push_back(g_.MuEnd());
+    const int k = tab.k;
+    Eigen::MatrixXd v(g_.d, k), ga(g_.d, k), gb(g_.d, k);
+    tab.t0.resize(k, k);
+    for (int i = 0; i < k; ++i) {
+      v.col(i) = V_.col(ends[i]);
+      ga.col(i) = f.G[ta].col(ends[i]);
+      gb.col(i) = f.G[tb].col(ends[i]);
+      for (int j = 0; j < k; ++j) tab.t0(i, j) = T0_(ends[i], ends[j]);
+    }
+    tab.t1a.noalias() = v.transpose() * ga;
+    tab.t1b.noalias() = v.transpose() * gb;
+    if (two) tab.t2ab.noalias() = ga.topRows(D).transpose() * gb.topRows(D);
+    tab.c1a = f.c1[ta];
+    tab.c1b = f.c1[tb];
+    tab.c2 = f.c2(ta, tb);
+    return tab;
+  }
+
+  // One score term: alpha (a'y)(b'y), a and b as indices into the pair's end list.
+  struct Term { double alpha; int a, b; };
+
+  void ScoreTerms(int p, int base, int k, std::vector<Term>& out) const {
+    out.clear();
+    const int n = g_.n, m = g_.m;
+    if (p < m * n) {
+      out.push_back({-1.0 / sigma_, base + p / n, base + m + p % n});
+    } else {
+      for (int i = 0; i < m; ++i) out.push_back({1.0, base + i, base + i});
+      out.push_back({-static_cast<double>(m), k - 2, k - 2});
+    }
+  }
+
+  // Sum over the score terms of parameter p (in slot s1, at the pair's first step, end block b1)
+  // and parameter q (slot s2, end block b2; q < 0 for a single score) of alpha alpha' Program.
+  double PairSum(const Program& prog, const Tables& tab, int p, int s1, int b1, int q, int s2, int b2) const {
+    const int block = g_.m + g_.n;
+    std::vector<Term> tp, tq;
+    ScoreTerms(p, b1 * block, tab.k, tp);
+    if (q >= 0) ScoreTerms(q, b2 * block, tab.k, tq);
+    else tq.push_back({1.0, 0, 0});
+    int map[kMuCode + 1] = {0};
+    map[kMuCode] = tab.k - 1;
+    double sum = 0.0;
+    for (const Term& x : tp)
+      for (const Term& z : tq) {
+        map[2 * s1] = x.a;
+        map[2 * s1 + 1] = x.b;
+        if (q >= 0) {
+          map[2 * s2] = z.a;
+          map[2 * s2 + 1] = z.b;
+        }
+        sum += x.alpha * z.alpha * Evaluate(prog, tab, map);
+      }
+    return sum;
+  }
+
+  static double Evaluate(const Program& prog, const Tables& tab, const int* map) {
+    double total = 0.0;
+    const int count = static_cast<int>(prog.coef.size());
+    for (int i = 0; i < count; ++i) {
+      double v = prog.coef[i];
+      for (int f = prog.begin[i]; f < prog.begin[i + 1]; ++f) {
+        const Factor& x = prog.factors[f];
+        switch (x.table) {
+          case kT0: v *= tab.t0(map[x.u], map[x.v]); break;
+          case kT1a: v *= tab.t1a(map[x.u], map[x.v]); break;
+          case kT1b: v *= tab.t1b(map[x.u], map[x.v]); break;
+          case kT2ab: v *= tab.t2ab(map[x.u], map[x.v]); break;
+          case kC1a: v *= tab.c1a; break;
+          case kC1b: v *= tab.c1b; break;
+          case kC2: v *= tab.c2; break;
+        }
+      }
+      total += v;
+    }
+    return total;
+  }
+
+  const LqrDef& def_;
+  const LqrOracle& oracle_;
+  GaussianSpace g_;
+  double sigma_ = 1.0;
+  Eigen::MatrixXd V_;          // d x NumEnds: every end vector with J applied (mu as is)
+  Eigen::VectorXd raw_last_;   // each end vector's last entry before J (its constant part)
+  Eigen::MatrixXd T0_;         // segments through no dense form, between any two end vectors
+};
+
+}  // namespace
+
+bool LqrOracle::WithinLimits(std::string* why) const {
+  const double d = static_cast<double>(horizon_) * (m_ + n_) + n_ + 1;  // at most
+  const double memory = horizon_ * d * (2.0 * d + horizon_ * (m_ + n_) + 2);
+  const double p = def_.NumParams();
+  const double work = horizon_ * d * d * (horizon_ * (m_ + n_) + 2) +
+                      0.5 * horizon_ * horizon_ * (3.0 * d * (2 * (m_ + n_) + 2) * (2 * (m_ + n_) + 2) +
+                                                   kWorkPerTerm * (p + m_) * (p + m_));
+  if (memory <= kMaxMemory && work <= kMaxWork) return true;
+  char text[320];
+  std::snprintf(text, sizeof text,
+                "lqr with %d states, %d actions and horizon %d exceeds the exact second-moment "
+                "limits (work %.3g > %.3g or memory %.3g > %.3g doubles; see LqrOracle::kMaxWork)",
+                n_, m_, horizon_, work, kMaxWork, memory, kMaxMemory);
+  SetWhy(why, text);
   return false;
 }
 
-double LqrOracle::OptimalBaseline(bool /*reward_to_go*/, double /*offset*/) const {
-  throw std::length_error("LqrOracle::OptimalBaseline: not implemented yet");
+bool LqrOracle::HasOptimalBaseline(std::string* why) const { return WithinLimits(why); }
+
+double LqrOracle::OptimalBaseline(bool reward_to_go, double offset) const {
+  std::string why;
+  if (!WithinLimits(&why)) throw std::length_error("LqrOracle::OptimalBaseline: " + why);
+  return SecondMoments(*this).OptimalBaseline(reward_to_go, offset);
 }
 
-std::optional<Eigen::MatrixXd> LqrOracle::EpisodeCovariance(const EpisodeEstimator& /*e*/,
-                                                            std::string* why) const {
-  SetWhy(why, "lqr: the exact covariance is not implemented yet");
-  return std::nullopt;
-}
-
-std::optional<Eigen::VectorXd> LqrOracle::EpisodeMean(const EpisodeEstimator& /*e*/,
+std::optional<Eigen::VectorXd> LqrOracle::EpisodeMean(const EpisodeEstimator& e,
                                                       std::string* why) const {
-  SetWhy(why, "lqr: the exact second moments are not implemented yet");
-  return std::nullopt;
+  if (!WithinLimits(why)) return std::nullopt;
+  return SecondMoments(*this).Moments(e, false).first;
 }
 
+std::optional<Eigen::MatrixXd> LqrOracle::EpisodeCovariance(const EpisodeEstimator& e,
+                                                            std::string* why) const {
+  if (!WithinLimits(why)) return std::nullopt;
+  const auto [mean, second] = SecondMoments(*this).Moments(e, true);
+  Eigen::MatrixXd cov = second - mean * mean.transpose();
+  return (0.5 * (cov + cov.transpose())).eval();
+}
 }  // namespace pgvar

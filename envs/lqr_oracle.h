@@ -48,7 +48,16 @@ class LqrOracle : public ExactOracle {
 
   const LqrDef& Def() const { return def_; }
 
+  // Limits of the second-moment computation (EpisodeCovariance, EpisodeMean, OptimalBaseline):
+  // estimated multiply-adds and doubles held; see WithinLimits in the .cpp.
+  static constexpr double kMaxWork = 2e10;
+  static constexpr double kMaxMemory = 5e7;
+  static constexpr double kWorkPerTerm = 4000;  // multiply-adds per (step pair, score term pair)
+
  private:
+  // Whether the second-moment computation fits kMaxWork and kMaxMemory; sets `why` if not.
+  bool WithinLimits(std::string* why) const;
+
   LqrDef def_;
   int n_ = 0, m_ = 0, horizon_ = 0;
   double gamma_ = 1.0, sigma_ = 1.0;
