@@ -68,6 +68,72 @@ def fmt(x):
     return "%.3g" % x
 
 
+def weighted_loglog_slope(x, y, se):
+    """Slope of log y on log x weighted by (y / se)^2, and its standard error, inflated by
+    sqrt(chi^2 / (n - 2)) when the points scatter more than their errors say: src/stats.cpp's
+    WeightedLogLogSlope, so that the README and `pgvar table` fit alike."""
+    lx, ly = [math.log(v) for v in x], [math.log(v) for v in y]
+    w = [(v / e) ** 2 for v, e in zip(y, se)]
+    sw = sum(w)
+    mx = sum(a * b for a, b in zip(w, lx)) / sw
+    my = sum(a * b for a, b in zip(w, ly)) / sw
+    sxx = sum(a * (b - mx) ** 2 for a, b in zip(w, lx))
+    slope = sum(a * (b - mx) * (c - my) for a, b, c in zip(w, lx, ly)) / sxx
+    chi2 = sum(a * (c - my - slope * (b - mx)) ** 2 for a, b, c in zip(w, lx, ly))
+    return slope, math.sqrt(max(1.0, chi2 / (len(x) - 2)) / sxx)
+
+
+def lqr_findings(r, say):
+    """The offset at a fixed horizon, and the variance against the horizon (issue 13)."""
+    by_horizon = {}
+    for c in r.cells:
+        if c["env"] == "lqr":
+            by_horizon.setdefault(c["env_params"]["horizon"], c["label"])
+    for label in r.labels("lqr"):
+        cells = [r.find(label, 16, c, "none") for c in (0, 10, 100)]
+        if not all(cells):
+            continue
+        g = [c["truth"]["gradient"] for c in cells]
+        moved = max(math.sqrt(sum((a - b) ** 2 for a, b in zip(gi, g[0]))) for gi in g) / \
+            math.sqrt(sum(a * a for a in g[0]))
+        h = cells[0]["env_params"]["horizon"]
+        say("**The offset moves no gradient, lqr `%s` (H = %d, exact truth):** ∇J is the same at offsets "
+            "0, 10 and 100 (largest relative difference %s) while J moves by c·H (%s → %s): with no early "
+            "termination cH is a constant. Measured with no baseline at N = 16: max_z %s, %s, %s against "
+            "the exact ∇J (%s; %s; %s), and the total variance grows %s → %s → %s (%s× at offset 100)."
+            % (label, h, fmt(moved), fmt(cells[0]["truth"]["objective"]), fmt(cells[2]["truth"]["objective"]),
+               *(fmt(c["bias"]["max_z"]) for c in cells), *(verdict(c) for c in cells),
+               *(fmt(total(c)) for c in cells), fmt(total(cells[2]) / total(cells[0]))))
+        v = r.find(label, 16, 100, "value+rtg")
+        if v:
+            say("**The exact value baseline undoes the offset, lqr `%s`:** at N = 16 and offset 100, "
+                "reward-to-go with V_t(x) has total variance %s (exact %s), against %s with no baseline."
+                % (label, fmt(total(v)), fmt(v["variance"]["exact_total"]),
+                   fmt(total(r.find(label, 16, 100, "none+rtg")))))
+        break
+    if len(by_horizon) >= 3:
+        hs = sorted(by_horizon)
+        parts = []
+        for variant, name in (("none", "full return"), ("none+rtg", "reward-to-go")):
+            cells = [r.find(by_horizon[h], 1, 0, variant) for h in hs]
+            if not all(cells):
+                return
+            slope, se = weighted_loglog_slope(hs, [total(c) for c in cells],
+                                              [c["variance"]["stderr"] for c in cells])
+            exact = [c["variance"]["exact_total"] for c in cells]
+            local = ""
+            if all(exact):  # the exponent between neighbouring horizons, from the exact totals
+                local = "; exact, between neighbouring horizons: " + ", ".join(
+                    "%.2f" % (math.log(exact[i + 1] / exact[i]) / math.log(hs[i + 1] / hs[i]))
+                    for i in range(len(hs) - 1))
+            parts.append("%s %s (fitted exponent %.2f ± %.2f%s)"
+                         % (name, " → ".join(fmt(total(c)) for c in cells), slope, se, local))
+        say("**Variance against the horizon, lqr (N = 1, offset 0, no baseline, H = %s):** total variance %s. "
+            "The growth slows with H: the closed loop is stable, so the state, and with it every later "
+            "reward and score, shrinks along the episode."
+            % (", ".join(str(h) for h in hs), "; ".join(parts)))
+
+
 def main():
     r = Report(sys.argv[1])
     lines = []
@@ -138,6 +204,8 @@ def main():
                     "objective, not just noise."
                     % (fmt(c0["truth"]["objective"]), offsets[0], fmt(c1["truth"]["objective"]), offsets[-1]))
 
+    lqr_findings(r, say)
+
     exact = [c for c in r.cells if c["variance"].get("exact_total") is not None and c["variance"].get("stderr")]
     if exact:
         z = [abs(total(c) - c["variance"]["exact_total"]) / c["variance"]["stderr"] for c in exact]
@@ -156,7 +224,7 @@ def main():
         "p-value (inconclusive)."
         % (bt["tests"], bt["alpha"], len(flagged), len(flagged) - len(false), ", ".join(known_biased),
            len(false), len(inconclusive)))
-    for env in ("bandit", "chain", "cartpole"):
+    for env in ("bandit", "chain", "cartpole", "lqr"):
         d = sorted(c["bias"]["detectable"] for c in r.cells
                    if c["env"] == env and c["bias"]["detectable"] is not None and not c["bias"]["significant"])
         if d:

@@ -256,7 +256,8 @@ SweepConfig ParseConfig(const nlohmann::json& j) {
 }
 
 const char* DefaultSweepConfig() {
-  // The reference study (results/sweep-default.json). Under 60 s on 2 cores.
+  // The reference study (results/sweep-default.json). About a minute on 2 cores, most of it the
+  // lqr's exact covariances (envs/LQR_NOTES.md).
   return R"({
   "seed": 7,
   "replicates": 4000,
@@ -271,7 +272,27 @@ const char* DefaultSweepConfig() {
      "baselines": ["none", "batch_mean", "loo", "time", "value", "optimal", "fitted_value",
                    "fitted_value_same_batch"]},
     {"name": "cartpole", "label": "cartpole", "policy": "softmax", "replicates": 1000,
-     "baselines": ["none", "batch_mean", "loo", "time", "fitted_value"]}
+     "baselines": ["none", "batch_mean", "loo", "time", "fitted_value"]},
+    {"name": "lqr", "label": "di", "horizon": 20,
+     "A": [[1, 0.1], [0, 1]], "B": [[0], [0.1]], "Q": [[1, 0], [0, 0.1]], "R": [[0.01]],
+     "W": [[1e-3, 0], [0, 1e-3]], "x0_mean": [1, 0], "x0_cov": [[0.1, 0], [0, 0.1]],
+     "K": [[0.8, 1.2]], "log_std": -1,
+     "baselines": ["none", "batch_mean", "loo", "time", "value", "optimal", "fitted_value"]},
+    {"name": "lqr", "label": "di-H5", "horizon": 5,
+     "A": [[1, 0.1], [0, 1]], "B": [[0], [0.1]], "Q": [[1, 0], [0, 0.1]], "R": [[0.01]],
+     "W": [[1e-3, 0], [0, 1e-3]], "x0_mean": [1, 0], "x0_cov": [[0.1, 0], [0, 0.1]],
+     "K": [[0.8, 1.2]], "log_std": -1,
+     "baselines": ["none"]},
+    {"name": "lqr", "label": "di-H10", "horizon": 10,
+     "A": [[1, 0.1], [0, 1]], "B": [[0], [0.1]], "Q": [[1, 0], [0, 0.1]], "R": [[0.01]],
+     "W": [[1e-3, 0], [0, 1e-3]], "x0_mean": [1, 0], "x0_cov": [[0.1, 0], [0, 0.1]],
+     "K": [[0.8, 1.2]], "log_std": -1,
+     "baselines": ["none"]},
+    {"name": "lqr", "label": "di-H40", "horizon": 40,
+     "A": [[1, 0.1], [0, 1]], "B": [[0], [0.1]], "Q": [[1, 0], [0, 0.1]], "R": [[0.01]],
+     "W": [[1e-3, 0], [0, 1e-3]], "x0_mean": [1, 0], "x0_cov": [[0.1, 0], [0, 0.1]],
+     "K": [[0.8, 1.2]], "log_std": -1,
+     "baselines": ["none"]}
   ]
 })";
 }
