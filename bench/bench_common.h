@@ -120,6 +120,7 @@ inline void GroupBody(benchmark::State& state, const std::string& what, int64_t 
 void RegisterBanditBenchmarks(const Options& o);
 void RegisterChainBenchmarks(const Options& o);
 void RegisterCartpoleBenchmarks(const Options& o);
+void RegisterLqrBenchmarks(const Options& o);
 void RegisterSweepBenchmarks(const Options& o);
 
 // Layer 3, one thread: BatchRollout::Run of batches of n episodes on `env`, with streams

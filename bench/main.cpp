@@ -23,6 +23,7 @@ int main(int argc, char** argv) {
   pgvar::bench::RegisterBanditBenchmarks(options);
   pgvar::bench::RegisterChainBenchmarks(options);
   pgvar::bench::RegisterCartpoleBenchmarks(options);
+  pgvar::bench::RegisterLqrBenchmarks(options);
   pgvar::bench::RegisterSweepBenchmarks(options);
   benchmark::Initialize(&argc, argv);
   if (benchmark::ReportUnrecognizedArguments(argc, argv)) return 1;

@@ -41,7 +41,9 @@ struct SweepCase {
 };
 
 // One cell each: bandit K = 10 (means 0 .. 0.9, stddev 1) N = 64 loo; the default chain
-// (n = 5, H = 20) N = 64 none; the default cart-pole (Box2D, linear softmax, W = 0) N = 64 loo.
+// (n = 5, H = 20) N = 64 none; the default cart-pole (Box2D, linear softmax, W = 0) N = 64 loo;
+// the double integrator of issue 13 (H = 20) N = 64 loo (loo has no exact covariance: the cell
+// times the sweep, not the oracle).
 constexpr SweepCase kCases[] = {
     {"bandit", R"({"seed": 7, "replicates": 16384, "batch_sizes": [64], "baselines": ["loo"],
         "envs": [{"name": "bandit", "means": [0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9],
@@ -50,6 +52,10 @@ constexpr SweepCase kCases[] = {
         "envs": [{"name": "chain"}]})"},
     {"cartpole", R"({"seed": 7, "replicates": 128, "batch_sizes": [64], "baselines": ["loo"],
         "envs": [{"name": "cartpole", "policy": "softmax"}]})"},
+    {"lqr", R"({"seed": 7, "replicates": 1024, "batch_sizes": [64], "baselines": ["loo"],
+        "envs": [{"name": "lqr", "A": [[1, 0.1], [0, 1]], "B": [[0], [0.1]], "Q": [[1, 0], [0, 0.1]],
+                  "R": [[0.01]], "W": [[1e-3, 0], [0, 1e-3]], "x0_mean": [1, 0],
+                  "x0_cov": [[0.1, 0], [0, 0.1]], "horizon": 20, "K": [[0.8, 1.2]], "log_std": -1}]})"},
 };
 
 // A temporary directory for this process's reference cache, removed at exit: the first
