@@ -397,16 +397,24 @@ GaussianSpace MakeSpace(const LqrDef& def) {
   return g;
 }
 
-// The quadratic form (d x d, symmetric) of y -> (M y)' S (M y).
-Eigen::MatrixXd Pullback(const Eigen::MatrixXd& M, const Eigen::MatrixXd& S) {
-  Eigen::MatrixXd f = M.transpose() * (S * M);
-  return 0.5 * (f + f.transpose());
-}
+// One quadratic form kept as a factor: y' M' S M y + constant (y'Ey, E = e_last e_last', is 1).
+struct Group {
+  Eigen::MatrixXd M;  // r x d
+  Eigen::MatrixXd S;  // r x r, symmetric
+  double constant = 0.0;
+};
+
+// The dense forms of an estimator: Y_t = sum_{k in K(t)} reward[k] + base[t], with K(t) the
+// steps k >= t for reward-to-go and every step for the full return; base[t] = -b_t.
+struct FormSet {
+  std::vector<Group> reward, base;
+  bool reward_to_go = false;
+};
 
 // What the programs read: G_t = Y_t V for every dense form, and their dense-only traces.
 struct DenseForms {
   std::vector<Eigen::MatrixXd> G;  // d x NumEnds
-  std::vector<double> c1;          // tr(Y_t J)
+  Eigen::VectorXd c1;              // tr(Y_t J)
   Eigen::MatrixXd c2;              // tr(Y_t J Y_s J)
 };
 
@@ -432,66 +440,116 @@ class SecondMoments {
     T0_.row(g_.MuEnd()) = raw_last_.transpose();
   }
 
-  // rho_t = discount^t (r_t + c) as quadratic forms, t < horizon.
-  std::vector<Eigen::MatrixXd> RewardForms(double offset) const {
-    const int H = g_.horizon, d = g_.d;
-    std::vector<Eigen::MatrixXd> rho(H);
+  // The rewards rho_k = discount^k (r_k + c) and the baseline -b_t as factored forms.
+  FormSet Forms(bool reward_to_go, double offset, ExactBaseline kind, double b) const {
+    const int H = g_.horizon, n = g_.n, m = g_.m;
+    FormSet fs;
+    fs.reward_to_go = reward_to_go;
+    fs.reward.resize(H);
+    fs.base.resize(H);
     double gt = 1.0;
     for (int t = 0; t < H; ++t, gt *= def_.discount) {
-      const Eigen::MatrixXd act = -def_.K * g_.X[t] + sigma_ * Unit(g_.EpsCol(t), g_.m);
-      Eigen::MatrixXd r = -Pullback(g_.X[t], def_.Q) - Pullback(act, def_.R);
-      if (t == H - 1) r -= Pullback(g_.X[H], def_.Q_final);
-      r(d - 1, d - 1) += offset;
-      rho[t] = gt * r;
-    }
-    return rho;
-  }
-
-  // u_t (the return or the reward-to-go, no baseline) per step.
-  std::vector<Eigen::MatrixXd> ReturnForms(bool reward_to_go, double offset) const {
-    std::vector<Eigen::MatrixXd> u = RewardForms(offset);
-    for (int t = g_.horizon - 2; t >= 0; --t) u[t] += u[t + 1];
-    if (!reward_to_go)
-      for (int t = 1; t < g_.horizon; ++t) u[t] = u[0];
-    return u;
-  }
-
-  // b_t(y) as quadratic forms for estimator e, given b* where needed.
-  void SubtractBaseline(const EpisodeEstimator& e, double b_star, std::vector<Eigen::MatrixXd>& y) const {
-    const int d = g_.d;
-    double gt = 1.0;
-    for (int t = 0; t < g_.horizon; ++t, gt *= def_.discount) {
-      switch (e.baseline) {
+      const bool last = t == H - 1;
+      const int r = 2 * n * last + n + m;
+      Group& g = fs.reward[t];
+      g.M.resize(r, g_.d);
+      g.S = Eigen::MatrixXd::Zero(r, r);
+      g.M.topRows(n) = g_.X[t];
+      g.M.middleRows(n, m) = -def_.K * g_.X[t];  // the action a_t
+      g.M.middleRows(n, m).middleCols(g_.EpsCol(t), m) += sigma_ * Eigen::MatrixXd::Identity(m, m);
+      g.S.topLeftCorner(n, n) = -gt * def_.Q;
+      g.S.block(n, n, m, m) = -gt * def_.R;
+      if (last) {
+        g.M.bottomRows(n) = g_.X[H];
+        g.S.bottomRightCorner(n, n) = -gt * def_.Q_final;
+      }
+      g.constant = gt * offset;
+      Group& bg = fs.base[t];
+      bg.M.resize(0, g_.d);
+      bg.S.resize(0, 0);
+      switch (kind) {
         case ExactBaseline::kNone: break;
-        case ExactBaseline::kConstant: y[t](d - 1, d - 1) -= e.constant; break;
-        case ExactBaseline::kOptimal: y[t](d - 1, d - 1) -= b_star; break;
-        case ExactBaseline::kValue:
-          y[t] += gt * Pullback(g_.X[t], oracle_.ValueMatrix(t));
-          y[t](d - 1, d - 1) -= gt * oracle_.ValueConstant(t, e.offset);
+        case ExactBaseline::kConstant:
+        case ExactBaseline::kOptimal: bg.constant = -b; break;
+        case ExactBaseline::kValue:  // -gamma^t V_t(x_t) = gamma^t (x_t' P_t x_t - v_t(c))
+          bg.M = g_.X[t];
+          bg.S = gt * oracle_.ValueMatrix(t);
+          bg.constant = -gt * oracle_.ValueConstant(t, offset);
           break;
       }
     }
+    return fs;
   }
 
-  DenseForms Prepare(const std::vector<Eigen::MatrixXd>& y) const {
-    const int H = g_.horizon, D = g_.d - 1;
-    DenseForms f;
-    f.G.resize(H);
-    f.c1.resize(H);
-    Eigen::MatrixXd vecs(static_cast<Eigen::Index>(D) * D, H);
+  DenseForms Prepare(const FormSet& fs) const {
+    const int H = g_.horizon, d = g_.d, N = g_.NumEnds();
+    // Groups 0..H-1 are the rewards, H..2H-1 the baselines; Y_t sums the groups in its row of mem.
+    std::vector<const Group*> groups;
+    for (const Group& g : fs.reward) groups.push_back(&g);
+    for (const Group& g : fs.base) groups.push_back(&g);
+    const int ng = static_cast<int>(groups.size());
+    Eigen::MatrixXd mem = Eigen::MatrixXd::Zero(H, ng);
     for (int t = 0; t < H; ++t) {
-      f.G[t].noalias() = y[t] * V_;
-      f.c1[t] = y[t].topLeftCorner(D, D).trace();
-      vecs.col(t) = Eigen::Map<const Eigen::MatrixXd>(y[t].data(), g_.d, g_.d)
-                        .topLeftCorner(D, D).reshaped();
+      for (int k = fs.reward_to_go ? t : 0; k < H; ++k) mem(t, k) = 1.0;
+      mem(t, H + t) = 1.0;
     }
-    f.c2.noalias() = vecs.transpose() * vecs;
+    // Traces: tr(Y_t J Y_s J) = sum over group pairs of tr(S_g Pi_gh S_h Pi_hg), Pi_gh = M_g J M_h'
+    // (E drops out: J e_last = 0).
+    std::vector<int> off(ng + 1, 0);
+    for (int g = 0; g < ng; ++g) off[g + 1] = off[g] + static_cast<int>(groups[g]->M.rows());
+    const int R = off[ng];
+    Eigen::MatrixXd mj(R, d), sall = Eigen::MatrixXd::Zero(R, R);
+    for (int g = 0; g < ng; ++g) {
+      const int r = off[g + 1] - off[g];
+      mj.middleRows(off[g], r) = groups[g]->M;
+      sall.block(off[g], off[g], r, r) = groups[g]->S;
+    }
+    mj.col(d - 1).setZero();
+    const Eigen::MatrixXd pi = mj * mj.transpose();
+    Eigen::MatrixXd sps = pi;  // S Pi S, S block diagonal
+    for (int g = 0; g < ng; ++g) {
+      const int r = off[g + 1] - off[g];
+      if (r == 0) continue;
+      sps.middleRows(off[g], r) = groups[g]->S * sps.middleRows(off[g], r);
+    }
+    for (int g = 0; g < ng; ++g) {
+      const int r = off[g + 1] - off[g];
+      if (r == 0) continue;
+      sps.middleCols(off[g], r) = sps.middleCols(off[g], r) * groups[g]->S;
+    }
+    const Eigen::MatrixXd prod = sps.cwiseProduct(pi), diag = sall.cwiseProduct(pi);
+    Eigen::MatrixXd tr2(ng, ng);
+    Eigen::VectorXd tr1(ng);
+    for (int g = 0; g < ng; ++g) {
+      tr1[g] = diag.block(off[g], off[g], off[g + 1] - off[g], off[g + 1] - off[g]).sum();
+      for (int h = 0; h < ng; ++h)
+        tr2(g, h) = prod.block(off[g], off[h], off[g + 1] - off[g], off[h + 1] - off[h]).sum();
+    }
+    DenseForms f;
+    f.c1 = mem * tr1;
+    f.c2 = mem * tr2 * mem.transpose();
+    // G_t = Y_t V, from M_g' S_g (M_g V) (no d x d matrix is formed); the constants only touch
+    // E V = e_last e_mu'.
+    auto add = [&](const Group& g, Eigen::MatrixXd& out) {
+      if (g.M.rows() > 0) out.noalias() += g.M.transpose() * (g.S * (g.M * V_));
+    };
+    Eigen::MatrixXd acc = Eigen::MatrixXd::Zero(d, N);
+    double acc_const = 0.0;
+    if (!fs.reward_to_go)
+      for (int k = 0; k < H; ++k) add(fs.reward[k], acc), acc_const += fs.reward[k].constant;
+    f.G.resize(H);
+    for (int t = H - 1; t >= 0; --t) {
+      if (fs.reward_to_go) add(fs.reward[t], acc), acc_const += fs.reward[t].constant;
+      f.G[t] = acc;
+      add(fs.base[t], f.G[t]);
+      f.G[t](d - 1, g_.MuEnd()) += acc_const + fs.base[t].constant;
+    }
     return f;
   }
 
   // E[S . Q] and E[|S|^2] for the baseline-free u_t.
   std::pair<double, double> OptimalParts(bool reward_to_go, double offset) const {
-    const DenseForms f = Prepare(ReturnForms(reward_to_go, offset));
+    const DenseForms f = Prepare(Forms(reward_to_go, offset, ExactBaseline::kNone, 0.0));
     const int H = g_.horizon, P = def_.NumParams();
     double num = 0.0, den = 0.0;
     for (int t1 = 0; t1 < H; ++t1)
@@ -513,10 +571,8 @@ class SecondMoments {
   // E[g] and E[g g'].
   std::pair<Eigen::VectorXd, Eigen::MatrixXd> Moments(const EpisodeEstimator& e, bool second) const {
     const double b_star = e.baseline == ExactBaseline::kOptimal ? OptimalBaseline(e.reward_to_go, e.offset) : 0.0;
-    std::vector<Eigen::MatrixXd> y = ReturnForms(e.reward_to_go, e.offset);
-    SubtractBaseline(e, b_star, y);
-    const DenseForms f = Prepare(y);
-    y.clear();
+    const double b = e.baseline == ExactBaseline::kConstant ? e.constant : b_star;
+    const DenseForms f = Prepare(Forms(e.reward_to_go, e.offset, e.baseline, b));
     const int H = g_.horizon, P = def_.NumParams();
     Eigen::VectorXd mean = Eigen::VectorXd::Zero(P);
     Eigen::MatrixXd sec = Eigen::MatrixXd::Zero(P, P);
@@ -546,12 +602,6 @@ class SecondMoments {
     Eigen::MatrixXd t0, t1a, t1b, t2ab;
     double c1a = 0, c1b = 0, c2 = 0;
   };
-
-  Eigen::MatrixXd Unit(int col, int count) const {
-    Eigen::MatrixXd u = Eigen::MatrixXd::Zero(count, g_.d);
-    for (int i = 0; i < count; ++i) u(i, col + i) = 1.0;
-    return u;
-  }
 
   Tables MakeTables(const DenseForms& f, int t1, int t2, int ta, int tb, bool two) const {
     const int m = g_.m, n = g_.n, D = g_.d - 1;
@@ -653,19 +703,34 @@ class SecondMoments {
 
 }  // namespace
 
+// The cost model behind the limits, with d the Gaussian vector's length, N = H (m + n) + 2 end
+// vectors, k = 2 (m + n) + 2 ends per pair of steps, T = m n + m + 1 score terms per step and
+// R = H (2n + m) + 2n rows of factored forms:
+//   memory  H d N doubles (G_t = Y_t V for every step);
+//   work    H^2 / 2 (T^2 |program| + 3 k^2 d)  (the pairs of steps)
+//           + 4 H (n + m) d N + R^2 d           (G_t and the dense-only traces),
+// with |program| the covariance program's monomials plus factors (282 + 1040). Measured (one core
+// of a loaded 2-core machine, Release): about 1.1 to 1.5 ns per unit of work.
+LqrOracle::Cost LqrOracle::SecondMomentCost() const {
+  const double H = horizon_, n = n_, m = m_;
+  const double r0 = static_cast<double>(Factorize(def_.x0_cov).cols());
+  const double rw = static_cast<double>(Factorize(def_.W).cols());
+  const double d = r0 + H * (m + rw) + 1;  // as MakeSpace, without building it
+  const double N = H * (m + n) + 2, k = 2 * (m + n) + 2, T = m * n + m + 1, R = H * (2 * n + m) + 2 * n;
+  const Program& prog = CovarianceProgram();
+  const double size = static_cast<double>(prog.coef.size() + prog.factors.size());
+  return {.work = 0.5 * H * H * (T * T * size + 3 * k * k * d) + 4 * H * (n + m) * d * N + R * R * d,
+          .memory = H * d * N};
+}
+
 bool LqrOracle::WithinLimits(std::string* why) const {
-  const double d = static_cast<double>(horizon_) * (m_ + n_) + n_ + 1;  // at most
-  const double memory = horizon_ * d * (2.0 * d + horizon_ * (m_ + n_) + 2);
-  const double p = def_.NumParams();
-  const double work = horizon_ * d * d * (horizon_ * (m_ + n_) + 2) +
-                      0.5 * horizon_ * horizon_ * (3.0 * d * (2 * (m_ + n_) + 2) * (2 * (m_ + n_) + 2) +
-                                                   kWorkPerTerm * (p + m_) * (p + m_));
-  if (memory <= kMaxMemory && work <= kMaxWork) return true;
+  const Cost c = SecondMomentCost();
+  if (c.memory <= kMaxMemory && c.work <= kMaxWork) return true;
   char text[320];
   std::snprintf(text, sizeof text,
                 "lqr with %d states, %d actions and horizon %d exceeds the exact second-moment "
-                "limits (work %.3g > %.3g or memory %.3g > %.3g doubles; see LqrOracle::kMaxWork)",
-                n_, m_, horizon_, work, kMaxWork, memory, kMaxMemory);
+                "limits (estimated work %.3g of at most %.3g, memory %.3g of at most %.3g doubles)",
+                n_, m_, horizon_, c.work, kMaxWork, c.memory, kMaxMemory);
   SetWhy(why, text);
   return false;
 }

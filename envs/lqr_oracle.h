@@ -48,11 +48,18 @@ class LqrOracle : public ExactOracle {
 
   const LqrDef& Def() const { return def_; }
 
-  // Limits of the second-moment computation (EpisodeCovariance, EpisodeMean, OptimalBaseline):
-  // estimated multiply-adds and doubles held; see WithinLimits in the .cpp.
-  static constexpr double kMaxWork = 2e10;
-  static constexpr double kMaxMemory = 5e7;
-  static constexpr double kWorkPerTerm = 4000;  // multiply-adds per (step pair, score term pair)
+  // Limits of the second-moment computation (EpisodeCovariance, EpisodeMean, OptimalBaseline,
+  // HasOptimalBaseline): its estimated work (about 1.5 ns a unit: kMaxWork is ~6 s) and the
+  // doubles it holds (200 MB). The default double integrator fits up to horizon 140; the cost
+  // model is in the .cpp (SecondMomentCost).
+  static constexpr double kMaxWork = 4e9;
+  static constexpr double kMaxMemory = 2.5e7;
+  struct Cost {
+    double work = 0.0;    // estimated operations
+    double memory = 0.0;  // doubles held at once
+  };
+  // The estimated cost of one EpisodeCovariance call.
+  Cost SecondMomentCost() const;
 
  private:
   // Whether the second-moment computation fits kMaxWork and kMaxMemory; sets `why` if not.
