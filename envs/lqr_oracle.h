@@ -4,7 +4,7 @@
 // matrices P_t and the forward recursion of the second moments E[x_t x_t'].
 // Second moments of the single-episode estimator g: every entry of g is a sum of products of
 // quadratic forms in one Gaussian vector (x_0, every eps_t, every w_t and a constant 1), so
-// E[g g'] follows from Gaussian moments of quadratic forms; see the .cpp.
+// E[g g'] follows from Gaussian moments of quadratic forms; see the .cpp and envs/LQR_NOTES.md.
 // Conventions are those of src/oracle.h (offset c added to every reward, the value baseline
 // b_t = discount^t V_t(x_t), the optimal constant b* = E[S.Q] / E[|S|^2]).
 #pragma once
