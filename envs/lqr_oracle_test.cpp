@@ -382,7 +382,7 @@ Quadratic FitValue(const Brute& b, int t, double c) {
   return q;
 }
 
-TEST(LqrOracle, MatchesQuadratureInTwoDimensions) {
+LqrDef TwoByTwo() {
   LqrDef def;
   def.A = (Eigen::MatrixXd(2, 2) << 0.9, 0.3, -0.2, 0.8).finished();
   def.B = (Eigen::MatrixXd(2, 2) << 0.5, 0.1, -0.3, 0.7).finished();
@@ -396,6 +396,19 @@ TEST(LqrOracle, MatchesQuadratureInTwoDimensions) {
   def.log_std = -0.4;
   def.discount = 0.9;
   def.horizon = 2;
+  return def;
+}
+
+// 3 states, 2 actions (n != m, so K's row-major order is exercised), rank-1 W and x0_cov.
+LqrDef ThreeByTwo() {
+  LqrDef def = RandomSystem();
+  def.horizon = 2;
+  def.x0_cov = (Eigen::VectorXd(3) << 0.3, -0.1, 0.2).finished() *
+               (Eigen::VectorXd(3) << 0.3, -0.1, 0.2).finished().transpose();
+  return def;
+}
+
+void CheckAgainstQuadrature(const LqrDef& def, const std::string& name) {
   const Brute b(def);
   const LqrOracle oracle(def);
   const int P = b.P, H = b.H;
@@ -444,7 +457,7 @@ TEST(LqrOracle, MatchesQuadratureInTwoDimensions) {
             {.reward_to_go = rtg, .baseline = kind, .constant = 1.5, .offset = c}, &why);
         ASSERT_TRUE(exact) << why;
         const double err = (*exact - cov).cwiseAbs().maxCoeff() / cov.cwiseAbs().maxCoeff();
-        std::cout << "2-d quadrature vs oracle, c = " << c << (rtg ? " rtg " : " full ") << int(kind)
+        std::cout << name << " quadrature vs oracle, c = " << c << (rtg ? " rtg " : " full ") << int(kind)
                   << ": covariance max rel diff " << err << "\n";
         EXPECT_LT(err, 1e-10);
       }
@@ -452,6 +465,11 @@ TEST(LqrOracle, MatchesQuadratureInTwoDimensions) {
                 1e-10 * m1.segment(qb * P, P).cwiseAbs().maxCoeff());
     }
   }
+}
+
+TEST(LqrOracle, MatchesQuadratureInTwoDimensions) { CheckAgainstQuadrature(TwoByTwo(), "2x2"); }
+TEST(LqrOracle, MatchesQuadratureWithThreeStatesAndTwoActions) {
+  CheckAgainstQuadrature(ThreeByTwo(), "3x2");
 }
 
 // ---------------------------------------------------------------------------------------------
