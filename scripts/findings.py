@@ -129,8 +129,8 @@ def lqr_findings(r, say):
             parts.append("%s %s (fitted exponent %.2f ± %.2f%s)"
                          % (name, " → ".join(fmt(total(c)) for c in cells), slope, se, local))
         say("**Variance against the horizon, lqr (N = 1, offset 0, no baseline, H = %s):** total variance %s. "
-            "The growth slows with H: the closed loop is stable, so the state, and with it every later "
-            "reward and score, shrinks along the episode."
+            "The growth slows with H: the closed loop is stable, so the state shrinks along the episode, "
+            "and with it the later rewards and the K components of the score."
             % (", ".join(str(h) for h in hs), "; ".join(parts)))
 
 
