@@ -219,7 +219,11 @@ TEST_F(LqrCli, EveryVariantIsBitIdenticalForOneAndTwoThreads) {
   const Outcome two = Run("sweep " + path + " --threads 2 --out " + b);
   ASSERT_EQ(two.status, 0) << two.err;
   const nlohmann::json ra = nlohmann::json::parse(Read(a)), rb = nlohmann::json::parse(Read(b));
-  EXPECT_TRUE(WithoutTimings(ra) == WithoutTimings(rb)) << "the reports differ beyond their timings";
+  const nlohmann::json ca = WithoutTimings(ra), cb = WithoutTimings(rb);
+  ASSERT_EQ(ca.size(), cb.size());
+  for (size_t i = 0; i < ca.size(); ++i)
+    EXPECT_TRUE(ca[i] == cb[i]) << "cell " << i << " differs: "
+                                << nlohmann::json::diff(ca[i], cb[i]).dump().substr(0, 400);
   // 2 offsets x 2 weightings x (10 + 8 baselines at N = 4 and 1: loo and time need 2) + the
   // same x (5 + 3).
   EXPECT_EQ(ra["cells"].size(), 4u * 18 + 4u * 8);

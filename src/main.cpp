@@ -10,6 +10,7 @@
 #include <unistd.h>
 
 #include <CLI/CLI.hpp>
+#include <Eigen/Core>
 #include <fmt/format.h>
 #include <omp.h>
 
@@ -89,6 +90,10 @@ int FdCheck(const std::string& config_path, const std::string& out, pgvar::FdChe
 }  // namespace
 
 int main(int argc, char** argv) {
+  // The suite parallelises over replicate blocks, with results fixed for any thread count. Eigen
+  // would also split its large products (the lqr oracle's) over OpenMP's threads, in partial sums
+  // whose order follows how many threads it got: one thread, so that no number depends on that.
+  Eigen::setNbThreads(1);
   CLI::App app{"pgvar: bias and variance of policy-gradient estimators, against the true gradient"};
   app.require_subcommand(1);
   app.footer("Exit status: 0 success; 1 an internal error (or a failed check: fdcheck, "
