@@ -450,7 +450,7 @@ class SecondMoments {
     double gt = 1.0;
     for (int t = 0; t < H; ++t, gt *= def_.discount) {
       const bool last = t == H - 1;
-      const int r = 2 * n * last + n + m;
+      const int r = n + m + n * last;  // x_t, a_t and, on the last step, x_H
       Group& g = fs.reward[t];
       g.M.resize(r, g_.d);
       g.S = Eigen::MatrixXd::Zero(r, r);
