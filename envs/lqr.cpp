@@ -75,4 +75,10 @@ LqrDef WithLqrDefaults(LqrDef def) {
   return def;
 }
 
+LqrDef Symmetrized(LqrDef def) {
+  for (Eigen::MatrixXd* s : {&def.Q, &def.R, &def.Q_final, &def.W, &def.x0_cov})
+    *s = (0.5 * (*s + s->transpose())).eval();
+  return def;
+}
+
 }  // namespace pgvar

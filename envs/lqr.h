@@ -44,4 +44,9 @@ void ValidateLqrDef(const LqrDef& def);
 // REQUIRES: A and B are set.
 LqrDef WithLqrDefaults(LqrDef def);
 
+// `def` with Q, R, Q_final, W and x0_cov replaced by (S + S')/2: validation accepts a matrix
+// symmetric to 1e-12 of its size, the oracle's formulas assume exact symmetry. A symmetric
+// matrix is returned bit for bit. REQUIRES: ValidateLqrDef(def) passes.
+LqrDef Symmetrized(LqrDef def);
+
 }  // namespace pgvar

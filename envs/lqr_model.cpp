@@ -279,7 +279,21 @@ std::unique_ptr<EnvModel> ParseLqr(const nlohmann::json& j, const std::string& p
       throw ConfigError(Join(path, field), what.substr(space + 1));
     throw ConfigError(path, what);
   }
-  return std::make_unique<LqrModel>(std::move(def));
+  // The oracle's recursions keep three n x n matrices per step (P_t, N_t, E[x_t x_t']) and the
+  // value baseline a copy: checked before anything is allocated.
+  const double tables = 4.0 * (def.horizon + 1) * n * n;
+  if (tables > LqrOracle::kMaxMemory)
+    throw ConfigError(Join(path, "horizon"),
+                      fmt::format("horizon {} with {} states needs {:.3g} doubles of per-step tables, "
+                                  "past the limit of {:.3g}", def.horizon, n, tables, LqrOracle::kMaxMemory));
+  auto model = std::make_unique<LqrModel>(Symmetrized(std::move(def)));
+  // A closed loop A - B K that grows over the horizon overflows J: a config error, not a report
+  // of nulls.
+  const Truth truth = model->TruthAt(0.0);
+  if (!std::isfinite(truth.objective) || !truth.gradient.allFinite())
+    throw ConfigError(path, fmt::format("J or its gradient is not finite (J = {}): the closed loop "
+                                        "A - B K diverges over the horizon", truth.objective));
+  return model;
 }
 
 }  // namespace pgvar

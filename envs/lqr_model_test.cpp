@@ -109,6 +109,27 @@ TEST(LqrConfig, EveryErrorNamesItsJsonPath) {
   EXPECT_EQ(ErrorOf(kThreeByTwo), "(accepted)");
 }
 
+// Found by review: an unstable closed loop overflowed J into a report of nulls, and a long
+// horizon with many states allocated gigabytes of per-step tables before any limit was checked.
+TEST(LqrConfig, ADivergingLoopAndOversizedTablesAreConfigErrors) {
+  nlohmann::json unstable = {{"name", "lqr"}, {"A", {{2.0}}}, {"B", {{1.0}}}, {"Q", {{1.0}}},
+                             {"R", {{1.0}}}, {"horizon", 2000}};
+  ExpectError(unstable, "envs[3]: J or its gradient is not finite");
+  unstable["horizon"] = 20;  // 2^20: large, but finite
+  EXPECT_EQ(ErrorOf(unstable), "(accepted)");
+  nlohmann::json big = {{"name", "lqr"}, {"B", nlohmann::json::array()}, {"horizon", 100000}};
+  nlohmann::json rows = nlohmann::json::array();  // the 16 x 16 identity
+  for (int i = 0; i < 16; ++i) {
+    std::vector<double> row(16, 0.0);
+    row[i] = 1.0;
+    rows.push_back(row);
+    big["B"].push_back(nlohmann::json::array({i == 0 ? 1.0 : 0.0}));
+  }
+  big["A"] = big["Q"] = rows;
+  big["R"] = {{1.0}};
+  ExpectError(big, "envs[3].horizon: horizon 100000 with 16 states needs");
+}
+
 TEST(LqrConfig, DefaultsAreFilledInAndWrittenToTheReport) {
   const auto env = MakeEnv({{"name", "lqr"}, {"A", {{1}}}, {"B", {{1}}}, {"Q", {{1}}}, {"R", {{1}}}}, "env");
   const nlohmann::json p = env->Params();

@@ -36,6 +36,7 @@ void SetWhy(std::string* why, const std::string& text) {
 
 LqrOracle::LqrOracle(const LqrDef& def) : def_(WithLqrDefaults(def)) {
   ValidateLqrDef(def_);
+  def_ = Symmetrized(std::move(def_));
   n_ = def_.StateDim();
   m_ = def_.ActionDim();
   horizon_ = def_.horizon;
@@ -361,13 +362,14 @@ struct GaussianSpace {
   int MuEnd() const { return horizon * (m + n) + 1; }
 };
 
-// L with L L' = S, keeping the eigenvalues above a relative 1e-13 (S is PSD by validation).
+// L with L L' = S, keeping the eigenvalues above a relative 1e-12 (S is PSD by validation): the
+// cut of PsdFactor (lqr_env.h), so that the oracle integrates exactly the noise the env draws.
 Eigen::MatrixXd Factorize(const Eigen::MatrixXd& S) {
   const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> es(S);
   const double top = std::max(es.eigenvalues().cwiseAbs().maxCoeff(), 0.0);
   std::vector<int> keep;
   for (int i = 0; i < S.rows(); ++i)
-    if (es.eigenvalues()[i] > 1e-13 * top && es.eigenvalues()[i] > 0.0) keep.push_back(i);
+    if (es.eigenvalues()[i] > 1e-12 * top && es.eigenvalues()[i] > 0.0) keep.push_back(i);
   Eigen::MatrixXd L(S.rows(), static_cast<Eigen::Index>(keep.size()));
   for (size_t k = 0; k < keep.size(); ++k)
     L.col(k) = es.eigenvectors().col(keep[k]) * std::sqrt(es.eigenvalues()[keep[k]]);
@@ -706,7 +708,7 @@ class SecondMoments {
 // The cost model behind the limits, with d the Gaussian vector's length, N = H (m + n) + 2 end
 // vectors, k = 2 (m + n) + 2 ends per pair of steps, T = m n + m + 1 score terms per step and
 // R = H (2n + m) + 2n rows of factored forms:
-//   memory  H d N doubles (G_t = Y_t V for every step);
+//   memory  H d N doubles (G_t = Y_t V for every step) + 5 R^2 (Prepare's dense traces);
 //   work    H^2 / 2 (T^2 |program| + 3 k^2 d)  (the pairs of steps)
 //           + 4 H (n + m) d N + R^2 d           (G_t and the dense-only traces),
 // with |program| the covariance program's monomials plus factors (282 + 1040). Measured (one core
@@ -720,7 +722,7 @@ LqrOracle::Cost LqrOracle::SecondMomentCost() const {
   const Program& prog = CovarianceProgram();
   const double size = static_cast<double>(prog.coef.size() + prog.factors.size());
   return {.work = 0.5 * H * H * (T * T * size + 3 * k * k * d) + 4 * H * (n + m) * d * N + R * R * d,
-          .memory = H * d * N};
+          .memory = H * d * N + 5 * R * R};
 }
 
 bool LqrOracle::WithinLimits(std::string* why) const {
