@@ -15,21 +15,6 @@
 namespace pgvar::bench {
 namespace {
 
-LqrDef Def() {
-  LqrDef d;
-  d.A = (Eigen::MatrixXd(2, 2) << 1, 0.1, 0, 1).finished();
-  d.B = (Eigen::MatrixXd(2, 1) << 0, 0.1).finished();
-  d.Q = (Eigen::MatrixXd(2, 2) << 1, 0, 0, 0.1).finished();
-  d.R = (Eigen::MatrixXd(1, 1) << 0.01).finished();
-  d.W = 1e-3 * Eigen::MatrixXd::Identity(2, 2);
-  d.x0_mean = (Eigen::VectorXd(2) << 1, 0).finished();
-  d.x0_cov = 0.1 * Eigen::MatrixXd::Identity(2, 2);
-  d.K = (Eigen::MatrixXd(1, 2) << 0.8, 1.2).finished();
-  d.log_std = -1;
-  d.horizon = 20;
-  return WithLqrDefaults(d);
-}
-
 Eigen::VectorXd Theta() { return Eigen::Vector3d(0.8, 1.2, -1); }
 
 Stream BenchStream(const char* what) {
@@ -39,7 +24,7 @@ Stream BenchStream(const char* what) {
 // Layer 1: the env step alone (its noise draws included), actions from a fixed cycle, Reset at
 // the horizon as the rollout does.
 void BM_LqrEnvStep(benchmark::State& state) {
-  Lqr21Env env(Def());
+  Lqr21Env env(DoubleIntegratorDef());
   Stream rng = BenchStream("lqr env step");
   env.Reset(rng);
   const int horizon = env.MaxSteps();
@@ -88,14 +73,14 @@ void BM_LqrPolicySampleScore(benchmark::State& state) {
 void BM_LqrRollout(benchmark::State& state) {
   const int n = static_cast<int>(state.range(0));
   const Lqr21Policy policy(2, 1, Theta());
-  Lqr21Env env(Def());
+  Lqr21Env env(DoubleIntegratorDef());
   RunRolloutLayer(state, env, policy, n, "pgvar_bench|lqr rollout");
 }
 
 // The floor: exactly the standard normals one batch of 64 episodes draws, from one stream per
 // episode (keyed as the rollout keys them), and nothing else. Items are env steps.
 void BM_LqrNormalsFloor(benchmark::State& state) {
-  const Lqr21Env env(Def());
+  const Lqr21Env env(DoubleIntegratorDef());
   const int horizon = env.MaxSteps(), m = env.ActionDim();
   const int reset = env.ResetNormals(), per_step = m + env.StepNormals();
   const int last = m + (env.PaysFinal() ? env.StepNormals() : 0);
@@ -122,7 +107,7 @@ void BM_LqrNormalsFloor(benchmark::State& state) {
 
 // Layer 4: the cell group (see bench_common.h).
 void BM_LqrGroup(benchmark::State& state) {
-  const LqrDef def = Def();
+  const LqrDef def = DoubleIntegratorDef();
   const Lqr21Policy policy(2, 1, Theta());
   const Eigen::VectorXd truth = Eigen::VectorXd::Constant(policy.NumParams(), 0.1);
   GroupBody(state, "lqr", 1 << 13, truth, [&](const GroupPlan& plan) {

@@ -75,6 +75,21 @@ LqrDef WithLqrDefaults(LqrDef def) {
   return def;
 }
 
+LqrDef DoubleIntegratorDef() {
+  LqrDef d;
+  d.A = (Eigen::MatrixXd(2, 2) << 1, 0.1, 0, 1).finished();
+  d.B = (Eigen::MatrixXd(2, 1) << 0, 0.1).finished();
+  d.Q = (Eigen::MatrixXd(2, 2) << 1, 0, 0, 0.1).finished();
+  d.R = (Eigen::MatrixXd(1, 1) << 0.01).finished();
+  d.W = 1e-3 * Eigen::MatrixXd::Identity(2, 2);
+  d.x0_mean = (Eigen::VectorXd(2) << 1, 0).finished();
+  d.x0_cov = 0.1 * Eigen::MatrixXd::Identity(2, 2);
+  d.K = (Eigen::MatrixXd(1, 2) << 0.8, 1.2).finished();
+  d.log_std = -1;
+  d.horizon = 20;
+  return WithLqrDefaults(d);
+}
+
 LqrDef Symmetrized(LqrDef def) {
   for (Eigen::MatrixXd* s : {&def.Q, &def.R, &def.Q_final, &def.W, &def.x0_cov})
     *s = (0.5 * (*s + s->transpose())).eval();

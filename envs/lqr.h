@@ -44,6 +44,10 @@ void ValidateLqrDef(const LqrDef& def);
 // REQUIRES: A and B are set.
 LqrDef WithLqrDefaults(LqrDef def);
 
+// The double integrator of the default sweep's `di` block (dt = 0.1, H = 20, K = [0.8 1.2],
+// log_std = -1), defaults filled in: the system the tests and benchmarks share.
+LqrDef DoubleIntegratorDef();
+
 // `def` with Q, R, Q_final, W and x0_cov replaced by (S + S')/2: validation accepts a matrix
 // symmetric to 1e-12 of its size, the oracle's formulas assume exact symmetry. A symmetric
 // matrix is returned bit for bit. REQUIRES: ValidateLqrDef(def) passes.

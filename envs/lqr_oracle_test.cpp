@@ -18,24 +18,6 @@ namespace {
 
 constexpr double kZ = 4.0;
 
-// The double integrator of issue 13.
-LqrDef DoubleIntegrator() {
-  LqrDef d;
-  d.A = (Eigen::MatrixXd(2, 2) << 1, 0.1, 0, 1).finished();
-  d.B = (Eigen::MatrixXd(2, 1) << 0, 0.1).finished();
-  d.Q = (Eigen::MatrixXd(2, 2) << 1, 0, 0, 0.1).finished();
-  d.R = (Eigen::MatrixXd(1, 1) << 0.01).finished();
-  d.Q_final = Eigen::MatrixXd::Zero(2, 2);
-  d.W = 1e-3 * Eigen::MatrixXd::Identity(2, 2);
-  d.x0_mean = (Eigen::VectorXd(2) << 1, 0).finished();
-  d.x0_cov = 0.1 * Eigen::MatrixXd::Identity(2, 2);
-  d.horizon = 20;
-  d.discount = 1.0;
-  d.K = (Eigen::MatrixXd(1, 2) << 0.8, 1.2).finished();
-  d.log_std = -1.0;
-  return d;
-}
-
 Eigen::MatrixXd RandomPsd(int n, std::mt19937_64& rng, double scale) {
   std::normal_distribution<double> z;
   Eigen::MatrixXd g(n, n);
@@ -111,7 +93,7 @@ double FiniteDifferenceError(const LqrDef& def, double offset) {
 
 TEST(LqrOracle, GradientMatchesFiniteDifferences) {
   for (double c : {0.0, 5.0}) {
-    const double e1 = FiniteDifferenceError(DoubleIntegrator(), c);
+    const double e1 = FiniteDifferenceError(DoubleIntegratorDef(), c);
     const double e2 = FiniteDifferenceError(RandomSystem(), c);
     std::cout << "finite-difference relative error, c = " << c << ": double integrator " << e1
               << ", random 3x2 " << e2 << "\n";
@@ -565,7 +547,7 @@ struct SampleStats {
 };
 
 TEST(LqrOracle, MonteCarloMeanAndTotalVariance) {
-  const LqrDef def = DoubleIntegrator();
+  const LqrDef def = DoubleIntegratorDef();
   const LqrOracle oracle(def);
   const int P = def.NumParams();
   double worst = 0.0;
@@ -616,7 +598,7 @@ TEST(LqrOracle, MonteCarloMeanAndTotalVariance) {
 }
 
 TEST(LqrOracle, ValueMatchesMonteCarloFromAFixedState) {
-  for (const LqrDef& def : {DoubleIntegrator(), RandomSystem()}) {
+  for (const LqrDef& def : {DoubleIntegratorDef(), RandomSystem()}) {
     const LqrOracle oracle(def);
     Simulator sim(def, 77);
     const int n = def.StateDim();
@@ -638,7 +620,7 @@ TEST(LqrOracle, ValueMatchesMonteCarloFromAFixedState) {
 }
 
 TEST(LqrOracle, PastTheWorkLimitTheCovarianceIsNullWithAReason) {
-  LqrDef def = DoubleIntegrator();
+  LqrDef def = DoubleIntegratorDef();
   def.horizon = 100000;
   const LqrOracle oracle(def);
   std::string why;

@@ -12,21 +12,6 @@
 namespace pgvar {
 namespace {
 
-LqrDef DoubleIntegrator() {
-  LqrDef d;
-  d.A = (Eigen::MatrixXd(2, 2) << 1, 0.1, 0, 1).finished();
-  d.B = (Eigen::MatrixXd(2, 1) << 0, 0.1).finished();
-  d.Q = (Eigen::MatrixXd(2, 2) << 1, 0, 0, 0.1).finished();
-  d.R = (Eigen::MatrixXd(1, 1) << 0.01).finished();
-  d.W = 1e-3 * Eigen::MatrixXd::Identity(2, 2);
-  d.x0_mean = (Eigen::VectorXd(2) << 1, 0).finished();
-  d.x0_cov = 0.1 * Eigen::MatrixXd::Identity(2, 2);
-  d.K = (Eigen::MatrixXd(1, 2) << 0.8, 1.2).finished();
-  d.log_std = -1;
-  d.horizon = 20;
-  return WithLqrDefaults(d);
-}
-
 // 3 states, 2 actions, singular W and x0_cov, a final cost and a discount.
 LqrDef ThreeByTwo() {
   LqrDef d;
@@ -111,13 +96,13 @@ void ExpectEpisodeMatchesTheFormulas(const LqrDef& d) {
 }
 
 TEST(LqrEnv, EpisodesFollowTheDocumentedFormulasAndDrawOnlyWhatTheyUse) {
-  ExpectEpisodeMatchesTheFormulas<Lqr21Env, Lqr21Policy>(DoubleIntegrator());
-  ExpectEpisodeMatchesTheFormulas<LqrAnyEnv, LqrAnyPolicy>(DoubleIntegrator());
+  ExpectEpisodeMatchesTheFormulas<Lqr21Env, Lqr21Policy>(DoubleIntegratorDef());
+  ExpectEpisodeMatchesTheFormulas<LqrAnyEnv, LqrAnyPolicy>(DoubleIntegratorDef());
   ExpectEpisodeMatchesTheFormulas<LqrAnyEnv, LqrAnyPolicy>(ThreeByTwo());
 }
 
 TEST(LqrEnv, ZeroCovariancesDrawNothing) {
-  LqrDef d = DoubleIntegrator();
+  LqrDef d = DoubleIntegratorDef();
   d.W.setZero();
   d.x0_cov.setZero();
   const Lqr21Env env0(d);
@@ -135,7 +120,7 @@ TEST(LqrEnv, ZeroCovariancesDrawNothing) {
 }
 
 TEST(LqrEnv, FixedAndRunTimeSizesAgreeToRounding) {
-  const LqrDef d = DoubleIntegrator();
+  const LqrDef d = DoubleIntegratorDef();
   Lqr21Env fixed(d);
   LqrAnyEnv any(d);
   const Lqr21Policy pf(2, 1, Theta(d));
@@ -167,7 +152,7 @@ double LogDensity(const LqrDef& d, const Eigen::VectorXd& theta, const Eigen::Ve
 }
 
 TEST(LqrPolicy, ScoreIsTheGradientOfTheLogDensity) {
-  for (const LqrDef& d : {DoubleIntegrator(), ThreeByTwo()}) {
+  for (const LqrDef& d : {DoubleIntegratorDef(), ThreeByTwo()}) {
     const LqrAnyPolicy policy(d.StateDim(), d.ActionDim(), Theta(d));
     Stream rng = TestStream(7);
     for (int rep = 0; rep < 5; ++rep) {
