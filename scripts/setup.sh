@@ -27,9 +27,19 @@ pgvar_install_missing() {
   DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y -qq --no-install-recommends "${missing[@]}"
 }
 
+# Compiles go through ccache when it is installed. Paths under the repository are hashed relative
+# to the build directory (CCACHE_BASEDIR), so that scripts/bench-regress's build of the base commit,
+# a worktree laid out the same way under build-base/, hits on every file the commit left alone.
+pgvar_ccache_flags() {
+  command -v ccache >/dev/null && echo "-DCMAKE_CXX_COMPILER_LAUNCHER=ccache"
+  return 0
+}
+export CCACHE_BASEDIR=${CCACHE_BASEDIR:-$PGVAR_ROOT} CCACHE_NOHASHDIR=${CCACHE_NOHASHDIR:-1}
+
 # Arguments go to the build step (--target pgvar pgvar_bench).
 pgvar_build() {
-  cmake -S "$PGVAR_ROOT" -B "$PGVAR_BUILD" -DCMAKE_BUILD_TYPE=Release >/dev/null
+  # shellcheck disable=SC2046
+  cmake -S "$PGVAR_ROOT" -B "$PGVAR_BUILD" -DCMAKE_BUILD_TYPE=Release $(pgvar_ccache_flags) >/dev/null
   cmake --build "$PGVAR_BUILD" -j "$(nproc)" "$@"
 }
 
