@@ -1,6 +1,8 @@
 // pgvar: sweep policy-gradient estimators over batch size, reward offset, baseline and
 // reward-to-go, and report their bias and variance against the true gradient.
+#include <atomic>
 #include <chrono>
+#include <csignal>
 #include <cstdio>
 #include <fstream>
 #include <iostream>
@@ -19,6 +21,7 @@
 #include "exit_status.h"
 #include "fdcheck.h"
 #include "json_check.h"
+#include "merge.h"
 #include "report_io.h"
 #include "report_schema.h"
 #include "sweep.h"
@@ -36,31 +39,8 @@ std::string ReadText(const std::string& path) {
   return ss.str();
 }
 
-int Sweep(const std::string& config_path, std::string out, int threads,
-          std::optional<int64_t> seed, double alpha) {
-  const bool embedded = config_path.empty();
-  const std::string source = embedded ? "(default sweep)" : config_path;
-  const nlohmann::json j =
-      pgvar::ParseJsonText(embedded ? pgvar::DefaultSweepConfig() : ReadText(config_path), source);
-  pgvar::SweepConfig config = pgvar::ParseConfig(j);
-  if (seed) config.OverrideSeed(static_cast<uint64_t>(*seed));
-  pgvar::CheckSomeCellRuns(config);
-  pgvar::CheckWritable(out);  // before any work: an unwritable --out costs nothing
-
-  pgvar::SweepOptions options;
-  options.threads = threads;
-  options.alpha = alpha;
-  omp_set_num_threads(threads);  // for work outside the cell groups, e.g. a reference truth
-  if (::isatty(STDERR_FILENO)) {
-    const auto start = std::chrono::steady_clock::now();
-    options.progress = [start](size_t done, size_t total) {
-      const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-      const double eta = done ? s * (total - done) / done : 0.0;
-      fmt::print(stderr, "\r  cells {}/{} · {:.1f} s · ETA {:.0f} s   ", done, total, s, eta);
-      if (done == total) fmt::print(stderr, "\n");
-    };
-  }
-  const nlohmann::json report = pgvar::RunSweep(config, options);
+// Checks a report against its schema, writes it atomically and prints its table.
+void WriteReport(const nlohmann::json& report, const std::string& out) {
   try {
     pgvar::ValidateReport(report);  // the writer keeps to the schema its readers check
   } catch (const pgvar::ConfigError& e) {
@@ -70,6 +50,111 @@ int Sweep(const std::string& config_path, std::string out, int threads,
   fmt::print("{}", pgvar::RenderTable(report, {}));
   fmt::print(stderr, "wrote {} ({} cells, {} skipped, {:.1f} s)\n", out, report["cells"].size(),
              report["skipped"].size(), report["meta"]["seconds"].get<double>());
+}
+
+// SIGINT and SIGTERM: the first stops the sweep between groups (every finished one is kept in the
+// checkpoint); a second ends the process at once, which loses nothing already persisted, since
+// every file is renamed into place whole.
+std::atomic<int> g_stop_signal{0};
+
+extern "C" void OnStopSignal(int sig) {
+  if (g_stop_signal.exchange(sig) != 0) {
+    static const char msg[] = "\npgvar: second signal, stopping now\n";
+    [[maybe_unused]] const ssize_t w = ::write(STDERR_FILENO, msg, sizeof msg - 1);
+    ::_exit(128 + sig);
+  }
+  static const char msg[] = "\npgvar: stopping after the groups running now (again to stop at once)\n";
+  [[maybe_unused]] const ssize_t w = ::write(STDERR_FILENO, msg, sizeof msg - 1);
+}
+
+void CatchStopSignals() {
+  struct sigaction sa {};
+  sa.sa_handler = OnStopSignal;
+  sigemptyset(&sa.sa_mask);
+  ::sigaction(SIGINT, &sa, nullptr);
+  ::sigaction(SIGTERM, &sa, nullptr);
+}
+
+// The command line as a shell would take it back, with --resume added if it was not there.
+std::string ResumeCommand(int argc, char** argv) {
+  std::string cmd;
+  bool has_resume = false;
+  for (int i = 0; i < argc; ++i) {
+    const std::string a = argv[i];
+    has_resume = has_resume || a == "--resume";
+    const bool plain = !a.empty() && a.find_first_not_of(
+        "abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789-_./=:,+@%") == std::string::npos;
+    std::string quoted = "'";
+    for (char c : a) quoted += c == '\'' ? std::string("'\\''") : std::string(1, c);
+    cmd += (i ? " " : "") + (plain ? a : quoted + "'");
+  }
+  return has_resume ? cmd : cmd + " --resume";
+}
+
+struct SweepArgs {
+  std::string config_path, out = "pgvar-report.json", shard, checkpoint;
+  int threads = 1;
+  std::optional<int64_t> seed;
+  double alpha = 0.01;
+  bool resume = false, quiet = false;
+};
+
+int Sweep(const SweepArgs& a, int argc, char** argv) {
+  const bool embedded = a.config_path.empty();
+  const std::string source = embedded ? "(default sweep)" : a.config_path;
+  const nlohmann::json j =
+      pgvar::ParseJsonText(embedded ? pgvar::DefaultSweepConfig() : ReadText(a.config_path), source);
+  pgvar::SweepConfig config = pgvar::ParseConfig(j);
+  if (a.seed) config.OverrideSeed(static_cast<uint64_t>(*a.seed));
+  pgvar::CheckSomeCellRuns(config);
+  pgvar::SweepOptions options;
+  if (!a.shard.empty()) std::tie(options.shard_index, options.shard_count) = pgvar::ParseShard(a.shard);
+  if (a.resume && a.checkpoint.empty())
+    throw pgvar::ConfigError("--resume", "needs --checkpoint DIR, the directory to resume from");
+  pgvar::CheckWritable(a.out);  // before any work: an unwritable --out costs nothing
+
+  options.threads = a.threads;
+  options.alpha = a.alpha;
+  options.checkpoint = a.checkpoint;
+  options.resume = a.resume;
+  options.stop = &g_stop_signal;
+  omp_set_num_threads(a.threads);  // for work outside the cell groups, e.g. a reference truth
+  if (!a.quiet && ::isatty(STDERR_FILENO)) {
+    const auto start = std::chrono::steady_clock::now();
+    // The ETA from the estimated cost (env steps) of the groups left, at the rate of the groups
+    // run so far: cart-pole groups take most of the time, bandit cells most of the count.
+    options.progress = [start](const pgvar::SweepProgress& p) {
+      const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+      const double run = p.cost_done - p.cost_resumed;
+      const double eta = run > 0 ? s * (p.cost_total - p.cost_done) / run : 0.0;
+      fmt::print(stderr, "\r  groups {}/{} · {:.0f}% of the work · {:.1f} s · ETA {:.0f} s   ",
+                 p.groups_done, p.groups_total,
+                 p.cost_total > 0 ? 100.0 * p.cost_done / p.cost_total : 100.0, s, eta);
+      if (p.groups_done == p.groups_total) fmt::print(stderr, "\n");
+    };
+  }
+  CatchStopSignals();
+  const std::optional<nlohmann::json> result = pgvar::RunSweepStages(config, options);
+  if (!result) {
+    const int sig = g_stop_signal.load();
+    fmt::print(stderr, "pgvar: interrupted by {}; nothing written to {}.\n",
+               sig == SIGINT ? "SIGINT" : "SIGTERM", a.out);
+    if (a.checkpoint.empty())
+      fmt::print(stderr, "  (no --checkpoint DIR was given, so no finished group was kept)\n");
+    else
+      fmt::print(stderr, "  Every finished group is kept in {}. To resume:\n  {}\n", a.checkpoint,
+                 ResumeCommand(argc, argv));
+    return 128 + sig;
+  }
+  const nlohmann::json& report = *result;
+  if (options.shard_count > 1) {
+    pgvar::WriteFileAtomically(a.out, pgvar::ReportText(report));
+    fmt::print(stderr, "wrote {} (shard {}/{}: {} groups, {:.1f} s); join the shards with pgvar merge\n",
+               a.out, options.shard_index, options.shard_count, report["groups"].size(),
+               report["meta"]["seconds"].get<double>());
+    return 0;
+  }
+  WriteReport(report, a.out);
   return 0;
 }
 
@@ -100,21 +185,36 @@ int main(int argc, char** argv) {
              "diff --fail-on-change); 2 bad input (config, flags, unreadable files), nothing written.");
 
   auto* sweep = app.add_subcommand("sweep", "Run a sweep and write its JSON report");
-  std::string config_path, out = "pgvar-report.json";
+  SweepArgs sa;
   int threads = omp_get_max_threads();
-  std::optional<int64_t> seed;
-  sweep->add_option("CONFIG", config_path, "Sweep config (JSON); without it, the embedded default sweep")
+  sa.threads = threads;
+  sweep->add_option("CONFIG", sa.config_path, "Sweep config (JSON); without it, the embedded default sweep")
       ->check(CLI::ExistingFile);
-  sweep->add_option("--out", out, "Report file, written atomically")->capture_default_str();
-  sweep->add_option("--threads", threads, "OpenMP threads (results do not depend on it)")
+  sweep->add_option("--out", sa.out, "Report file (or part, with --shard), written atomically")
+      ->capture_default_str();
+  sweep->add_option("--threads", sa.threads, "OpenMP threads (results do not depend on it)")
       ->check(CLI::Range(1, 1024))
       ->capture_default_str();
-  sweep->add_option("--seed", seed, "Override the config's seed")->check(CLI::NonNegativeNumber);
-  double alpha = 0.01;
-  sweep->add_option("--alpha", alpha,
+  sweep->add_option("--seed", sa.seed, "Override the config's seed")->check(CLI::NonNegativeNumber);
+  sweep->add_option("--alpha", sa.alpha,
                     "Family-wise level of the bias verdicts over all cells (Holm), in (0, 1)")
       ->check(CLI::Range(1e-12, 0.5))
       ->capture_default_str();
+  sweep->add_option("--shard", sa.shard,
+                    "I/N: run shard I of N (groups balanced by estimated cost) and write a part "
+                    "for `pgvar merge`");
+  sweep->add_option("--checkpoint", sa.checkpoint,
+                    "Directory where each finished group is kept as it completes");
+  sweep->add_flag("--resume", sa.resume, "Take the groups already kept in --checkpoint DIR");
+  sweep->add_flag("--quiet", sa.quiet, "No progress line");
+
+  auto* merge = app.add_subcommand("merge", "Join the parts of a sharded sweep into one report");
+  std::vector<std::string> parts;
+  std::string merge_out = "pgvar-report.json";
+  merge->add_option("PARTS", parts, "Every part written by `pgvar sweep --shard I/N`")
+      ->required()
+      ->check(CLI::ExistingFile);
+  merge->add_option("--out", merge_out, "Report file, written atomically")->capture_default_str();
 
   auto* table = app.add_subcommand("table", "Print variance-versus-batch-size tables of a report");
   std::string report_path;
@@ -166,7 +266,12 @@ int main(int argc, char** argv) {
     return code == 0 ? 0 : kExitBadInput;
   }
   return pgvar::RunReportingErrors([&] {
-    if (*sweep) return Sweep(config_path, out, threads, seed, alpha);
+    if (*sweep) return Sweep(sa, argc, argv);
+    if (*merge) {
+      pgvar::CheckWritable(merge_out);
+      WriteReport(pgvar::MergeParts(parts), merge_out);
+      return 0;
+    }
     if (*fdcheck) return FdCheck(fd_config, fd_out, fdopt, fd_seed);
     if (*diff) {
       const pgvar::DiffResult r =

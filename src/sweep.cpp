@@ -1,5 +1,6 @@
 #include "sweep.h"
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <ctime>
@@ -8,6 +9,8 @@
 
 #include <fmt/format.h>
 
+#include "checkpoint.h"
+#include "merge.h"
 #include "report_io.h"
 
 namespace pgvar {
@@ -36,6 +39,15 @@ std::string NowIso() {
   char buf[32];
   std::strftime(buf, sizeof buf, "%Y-%m-%dT%H:%M:%SZ", std::gmtime(&t));
   return buf;
+}
+
+// The code that computes the numbers, as the bytes of this executable: two builds from the same
+// commit with other compilers or flags can round differently, and must not be merged.
+std::string BinaryFingerprint() {
+  std::ifstream in("/proc/self/exe", std::ios::binary);
+  if (!in) return "unknown";
+  std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  return fmt::format("{:016x}", Hash64(bytes));
 }
 
 nlohmann::json Vec(const Eigen::VectorXd& v) { return std::vector<double>(v.data(), v.data() + v.size()); }
@@ -79,8 +91,47 @@ BiasTest CellMeasurement::Test() const {
   return TestBias(in);
 }
 
+const Truth& EnvTruths::At(double offset) {
+  auto it = truths_.find(offset);
+  if (it == truths_.end()) it = truths_.emplace(offset, env_.TruthAt(offset)).first;
+  return it->second;
+}
+
+double EnvTruths::OptimalBaseline(bool reward_to_go, double offset) {
+  const auto key = std::make_pair(reward_to_go, offset);
+  auto it = optimal_b_.find(key);
+  if (it == optimal_b_.end())
+    it = optimal_b_.emplace(key, env_.Oracle()->OptimalBaseline(reward_to_go, offset)).first;
+  return it->second;
+}
+
+const std::optional<Eigen::MatrixXd>& EnvTruths::EpisodeCovariance(const EpisodeEstimator& e,
+                                                                    std::string* why) {
+  auto same = [&](const Cov& c) {
+    return c.e.reward_to_go == e.reward_to_go && c.e.baseline == e.baseline &&
+           c.e.constant == e.constant && c.e.offset == e.offset;
+  };
+  auto it = std::find_if(covariances_.begin(), covariances_.end(), same);
+  if (it == covariances_.end()) {
+    Cov c{.e = e, .cov = std::nullopt, .why = {}};
+    c.cov = env_.Oracle()->EpisodeCovariance(e, &c.why);
+    covariances_.push_back(std::move(c));
+    it = covariances_.end() - 1;
+  }
+  if (why) *why = it->why;
+  return it->cov;
+}
+
 std::vector<CellMeasurement> MeasureGroup(const EnvModel& env, int n, int64_t replicates,
                                           uint64_t seed, int threads,
+                                          const std::vector<Variant>& variants,
+                                          int64_t sample_count) {
+  EnvTruths truths(env);
+  return MeasureGroup(env, truths, n, replicates, seed, threads, variants, sample_count);
+}
+
+std::vector<CellMeasurement> MeasureGroup(const EnvModel& env, EnvTruths& truths, int n,
+                                          int64_t replicates, uint64_t seed, int threads,
                                           const std::vector<Variant>& variants,
                                           int64_t sample_count) {
   const ExactOracle* oracle = env.Oracle();
@@ -94,12 +145,10 @@ std::vector<CellMeasurement> MeasureGroup(const EnvModel& env, int n, int64_t re
   plan.needs = NeedsOf(variants);
   plan.fit_states = env.TabularStates();
   plan.sample_count = sample_count;
-  std::map<double, Truth> truths;
   for (const Variant& v : variants) {
-    if (!truths.count(v.offset)) truths[v.offset] = env.TruthAt(v.offset);
-    plan.truths.push_back(truths[v.offset].gradient);
+    plan.truths.push_back(truths.At(v.offset).gradient);
     plan.optimal_b.push_back(v.baseline.kind == BaselineKind::kOptimal
-                                 ? oracle->OptimalBaseline(v.reward_to_go, v.offset)
+                                 ? truths.OptimalBaseline(v.reward_to_go, v.offset)
                                  : 0.0);
   }
   ValueTable value;
@@ -116,7 +165,7 @@ std::vector<CellMeasurement> MeasureGroup(const EnvModel& env, int n, int64_t re
     m.variant = v;
     m.batch_size = n;
     m.replicates = replicates;
-    m.truth = truths[v.offset];
+    m.truth = truths.At(v.offset);
     m.stats = run.variants[i].all;
     m.ci95 = TotalVarianceCI(m.stats.TotalVariance(), run.variants[i].block_totals);
     const std::optional<ExactBaseline> ek = ExactKind(v.baseline.kind);
@@ -129,7 +178,7 @@ std::vector<CellMeasurement> MeasureGroup(const EnvModel& env, int n, int64_t re
       const EpisodeEstimator e{.reward_to_go = v.reward_to_go, .baseline = *ek,
                                .constant = v.baseline.value, .offset = v.offset};
       std::string why;
-      const std::optional<Eigen::MatrixXd> cov = oracle->EpisodeCovariance(e, &why);
+      const std::optional<Eigen::MatrixXd>& cov = truths.EpisodeCovariance(e, &why);
       if (cov) {
         m.exact_covariance = *cov / n;  // episodes are independent: Cov_N = Cov_1 / N
         m.exact_total = m.exact_covariance->trace();
@@ -222,57 +271,101 @@ nlohmann::json CellJson(const EnvModel& env, const CellMeasurement& m) {
   return c;
 }
 
-nlohmann::json RunSweep(const SweepConfig& config, const SweepOptions& options) {
-  CheckSomeCellRuns(config);  // a report of skipped cells only would be no report
-  const auto start = std::chrono::steady_clock::now();
+nlohmann::json RunPlannedGroup(const SweepConfig& config, const GroupSpec& group, EnvTruths& truths,
+                               int threads) {
+  const EnvModel& env = *config.envs[group.env];
+  nlohmann::json cells = nlohmann::json::array();
+  for (const CellMeasurement& m : MeasureGroup(env, truths, group.batch_size, group.replicates,
+                                               config.seed, threads, group.variants,
+                                               group.sample_count))
+    cells.push_back(CellJson(env, m));
+  return cells;
+}
+
+nlohmann::json RunFingerprint(const SweepConfig& config) {
+  return {{"config", config.given},
+          {"seed", config.seed},
+          {"build", {{"version", PGVAR_VERSION}, {"git_commit", PGVAR_GIT_COMMIT},
+                     {"compiler", PGVAR_COMPILER}, {"flags", PGVAR_FLAGS},
+                     {"stream_version", kStreamVersion}, {"binary", BinaryFingerprint()}}}};
+}
+
+nlohmann::json RunMeta(const SweepConfig& config, int threads) {
+  return {{"version", PGVAR_VERSION}, {"git_commit", PGVAR_GIT_COMMIT},
+          {"compiler", PGVAR_COMPILER}, {"flags", PGVAR_FLAGS},
+          {"cpu", CpuModel()},          {"threads", threads},
+          {"start_time", NowIso()},     {"seed", config.seed},
+          {"config", config.given}};
+}
+
+nlohmann::json AssembleReport(const SweepPlan& plan, const std::vector<nlohmann::json>& group_cells,
+                              nlohmann::json meta, double alpha) {
+  nlohmann::json cells = nlohmann::json::array();
+  for (const nlohmann::json& g : group_cells)
+    for (const nlohmann::json& c : g) cells.push_back(c);
   nlohmann::json report;
   report["schema"] = kReportSchema;
-  nlohmann::json meta = {{"version", PGVAR_VERSION},       {"git_commit", PGVAR_GIT_COMMIT},
-                         {"compiler", PGVAR_COMPILER},     {"flags", PGVAR_FLAGS},
-                         {"cpu", CpuModel()},              {"threads", options.threads},
-                         {"start_time", NowIso()},         {"seed", config.seed},
-                         {"config", config.given}};
-  nlohmann::json cells = nlohmann::json::array(), skipped = nlohmann::json::array();
-
-  size_t total = 0, done = 0;
-  for (size_t e = 0; e < config.envs.size(); ++e)
-    total += config.batch_sizes.size() * config.reward_offsets.size() * config.BaselinesOf(e).size() *
-             config.RewardToGoOf(e).size();
-  for (size_t e = 0; e < config.envs.size(); ++e) {
-    const auto& env = config.envs[e];
-    for (int n : config.batch_sizes) {
-      std::vector<Variant> variants;
-      for (double c : config.reward_offsets)
-        for (const Baseline& b : config.BaselinesOf(e))
-          for (bool rtg : config.RewardToGoOf(e)) {
-            if (n < MinBatchSize(b.kind)) {
-              nlohmann::json s = {{"env", env->Name()}, {"label", env->Label()},
-                                  {"batch_size", n}, {"reward_offset", c},
-                                  {"baseline", BaselineName(b.kind)}, {"reward_to_go", rtg},
-                                  {"reason", fmt::format("{} needs a batch of at least {} episodes",
-                                                         BaselineName(b.kind), MinBatchSize(b.kind))}};
-              skipped.push_back(s);
-              ++done;
-              continue;
-            }
-            variants.push_back({.baseline = b, .reward_to_go = rtg, .offset = c});
-          }
-      if (!variants.empty()) {
-        for (const CellMeasurement& m :
-             MeasureGroup(*env, n, config.ReplicatesOf(e), config.seed, options.threads, variants,
-                          config.SampleEstimatesOf(e)))
-          cells.push_back(CellJson(*env, m));
-      }
-      done += variants.size();
-      if (options.progress) options.progress(done, total);
-    }
-  }
-  meta["seconds"] = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-  report["meta"] = meta;
-  report["cells"] = cells;
-  report["skipped"] = skipped;
-  ApplyFamilyVerdicts(report, options.alpha);
+  report["meta"] = std::move(meta);
+  report["cells"] = std::move(cells);
+  report["skipped"] = plan.skipped;
+  ApplyFamilyVerdicts(report, alpha);
   return report;
+}
+
+std::optional<nlohmann::json> RunSweepStages(const SweepConfig& config, const SweepOptions& options) {
+  CheckSomeCellRuns(config);  // a report of skipped cells only would be no report
+  const auto start = std::chrono::steady_clock::now();
+  const SweepPlan plan = PlanSweep(config);
+  const bool part = options.shard_count > 1;
+  const std::vector<size_t> mine = ShardGroups(plan, options.shard_index, options.shard_count);
+  const nlohmann::json fingerprint = RunFingerprint(config);
+  std::optional<Checkpoint> checkpoint;
+  if (!options.checkpoint.empty()) checkpoint.emplace(options.checkpoint, fingerprint, options.resume);
+
+  std::vector<EnvTruths> truths;
+  for (const auto& env : config.envs) truths.emplace_back(*env);
+  std::vector<nlohmann::json> cells(plan.groups.size());
+  SweepProgress progress{.groups_done = 0, .groups_total = mine.size(), .cost_done = 0,
+                         .cost_total = 0, .cost_resumed = 0};
+  for (size_t g : mine) progress.cost_total += plan.groups[g].cost;
+  for (size_t g : mine) {
+    const GroupSpec& group = plan.groups[g];
+    std::optional<nlohmann::json> kept;
+    if (checkpoint) kept = checkpoint->Load(g, group.id);
+    if (kept) {
+      cells[g] = std::move(*kept);
+      progress.cost_resumed += group.cost;
+    } else {
+      if (options.stop && options.stop->load() != 0) return std::nullopt;
+      cells[g] = RunPlannedGroup(config, group, truths[group.env], options.threads);
+      if (checkpoint) checkpoint->Save(g, group.id, cells[g]);
+    }
+    ++progress.groups_done;
+    progress.cost_done += group.cost;
+    if (options.progress) options.progress(progress);
+  }
+  nlohmann::json meta = RunMeta(config, options.threads);
+  meta["seconds"] = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  if (checkpoint) meta["checkpoint"] = {{"dir", options.checkpoint}, {"resumed_groups", checkpoint->Loaded()}};
+  if (!part) return AssembleReport(plan, cells, std::move(meta), options.alpha);
+  nlohmann::json groups = nlohmann::json::array();
+  for (size_t g : mine) groups.push_back({{"id", plan.groups[g].id}, {"cells", std::move(cells[g])}});
+  nlohmann::json ids = nlohmann::json::array();
+  for (const GroupSpec& g : plan.groups) ids.push_back(g.id);
+  return nlohmann::json{{"schema", kPartSchema},
+                        {"shard", {{"index", options.shard_index}, {"count", options.shard_count}}},
+                        {"fingerprint", fingerprint},
+                        {"alpha", options.alpha},
+                        {"plan", {{"groups", ids}, {"cells", plan.cells}}},
+                        {"meta", meta},
+                        {"skipped", plan.skipped},
+                        {"groups", groups}};
+}
+
+nlohmann::json RunSweep(const SweepConfig& config, const SweepOptions& options) {
+  SweepOptions o = options;
+  o.stop = nullptr;
+  return *RunSweepStages(config, o);
 }
 
 }  // namespace pgvar

@@ -1,7 +1,10 @@
-// Running a sweep: the grid of a config, split into cell groups, measured, and reported.
+// Running a sweep, in stages: a plan of cell groups (sweep_plan.h), the truths, the groups run
+// (all, a shard's share, or what a checkpoint lacks), and the report assembled from their cells.
 #pragma once
 
+#include <atomic>
 #include <functional>
+#include <map>
 #include <optional>
 #include <string>
 #include <vector>
@@ -11,6 +14,7 @@
 #include "config.h"
 #include "env_model.h"
 #include "stats.h"
+#include "sweep_plan.h"
 #include "verdict.h"
 
 namespace pgvar {
@@ -45,24 +49,83 @@ struct CellMeasurement {
   BiasTest Test() const;
 };
 
+// The second stage: one env's truths, asked of the env and its oracle once per sweep, however many
+// groups (batch sizes) need them: the gradient at each offset, b* per weighting and offset, and
+// the oracle's covariance per estimator (Cov(g) and b* do not depend on N). Not thread-safe.
+class EnvTruths {
+ public:
+  explicit EnvTruths(const EnvModel& env) : env_(env) {}
+  const Truth& At(double offset);
+  double OptimalBaseline(bool reward_to_go, double offset);
+  // The oracle's Cov of one episode's estimate, or nullopt with the reason in `why`.
+  const std::optional<Eigen::MatrixXd>& EpisodeCovariance(const EpisodeEstimator& e, std::string* why);
+
+ private:
+  struct Cov {
+    EpisodeEstimator e;
+    std::optional<Eigen::MatrixXd> cov;
+    std::string why;
+  };
+  const EnvModel& env_;
+  std::map<double, Truth> truths_;
+  std::map<std::pair<bool, double>, double> optimal_b_;
+  std::vector<Cov> covariances_;
+};
+
 // Measures every variant of `env` at batch size n over `replicates` batches.
 // REQUIRES: n >= MinBatchSize of every variant's baseline.
 // The estimates of the first `sample_count` replicates are kept.
+std::vector<CellMeasurement> MeasureGroup(const EnvModel& env, EnvTruths& truths, int n,
+                                          int64_t replicates, uint64_t seed, int threads,
+                                          const std::vector<Variant>& variants,
+                                          int64_t sample_count = 0);
+// The same with truths of its own.
 std::vector<CellMeasurement> MeasureGroup(const EnvModel& env, int n, int64_t replicates,
                                           uint64_t seed, int threads,
                                           const std::vector<Variant>& variants,
                                           int64_t sample_count = 0);
 
-// One cell of the report (schema pgvar-report/1).
+// One cell of the report (schema pgvar-report/2).
 nlohmann::json CellJson(const EnvModel& env, const CellMeasurement& m);
+
+// The third stage: one planned group run, as the report's cells (JSON, which round-trips every
+// double exactly, so a group's cells can be stored, sent and merged without changing a bit).
+nlohmann::json RunPlannedGroup(const SweepConfig& config, const GroupSpec& group, EnvTruths& truths,
+                               int threads);
+
+struct SweepProgress {
+  size_t groups_done = 0, groups_total = 0;  // of this run (a shard's share), resumed ones too
+  double cost_done = 0, cost_total = 0;      // estimated steps (sweep_plan.h)
+  double cost_resumed = 0;                   // of the groups taken from the checkpoint
+};
 
 struct SweepOptions {
   int threads = 1;
   double alpha = 0.01;  // family-wise level of the bias verdicts (ApplyFamilyVerdicts)
-  // Called after each group with (cells done, cells total).
-  std::function<void(size_t, size_t)> progress;
+  // Run only shard `shard_index` of `shard_count` (ShardGroups); with more than one shard the
+  // result is a part (MergeParts), not a report.
+  int shard_index = 0, shard_count = 1;
+  std::string checkpoint;  // directory where each finished group is kept (checkpoint.h)
+  bool resume = false;     // take the groups already kept there
+  // Polled between groups: once nonzero, no further group starts (SIGINT, SIGTERM).
+  const std::atomic<int>* stop = nullptr;
+  // Called after each group.
+  std::function<void(const SweepProgress&)> progress;
 };
 
+// The fourth stage: a report from every group's cells (in plan order), with the family-wise
+// verdicts over all of them. `meta` goes into the report as it is.
+nlohmann::json AssembleReport(const SweepPlan& plan, const std::vector<nlohmann::json>& group_cells,
+                              nlohmann::json meta, double alpha);
+
+// What a build and a config are: the facts that must agree for groups to be merged or resumed.
+nlohmann::json RunFingerprint(const SweepConfig& config);
+// The report's meta for this run (build facts, machine, threads, seed, config).
+nlohmann::json RunMeta(const SweepConfig& config, int threads);
+
+// Runs the sweep, or the shard of it, and returns the report (or part); nullopt when options.stop
+// ended it early, every group finished by then kept in the checkpoint.
+std::optional<nlohmann::json> RunSweepStages(const SweepConfig& config, const SweepOptions& options);
 // Runs the whole grid and returns the report.
 nlohmann::json RunSweep(const SweepConfig& config, const SweepOptions& options);
 

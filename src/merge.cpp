@@ -1,0 +1,117 @@
+#include "merge.h"
+
+#include <fstream>
+#include <map>
+#include <sstream>
+
+#include <fmt/format.h>
+
+#include "checkpoint.h"
+#include "config.h"
+#include "json_check.h"
+#include "sweep.h"
+
+namespace pgvar {
+namespace {
+
+nlohmann::json ReadPart(const std::string& path) {
+  std::ifstream in(path);
+  if (!in) throw ConfigError(path, "cannot read the file");
+  std::stringstream ss;
+  ss << in.rdbuf();
+  nlohmann::json j = ParseJsonText(ss.str(), path);
+  if (!j.is_object() || j.value("schema", nlohmann::json()) != kPartSchema)
+    throw ConfigError(path + ": schema", fmt::format("not a shard of a sweep (expected \"{}\"; a "
+                                                     "whole report needs no merge)", kPartSchema));
+  for (const char* k : {"shard", "fingerprint", "alpha", "plan", "meta", "skipped", "groups"})
+    if (!j.contains(k)) throw ConfigError(path + ": " + k, "missing");
+  if (!j["shard"].contains("index") || !j["shard"]["index"].is_number_integer() ||
+      !j["shard"].contains("count") || !j["shard"]["count"].is_number_integer())
+    throw ConfigError(path + ": shard", "expected {\"index\": I, \"count\": N}");
+  if (!j["plan"].contains("groups") || !j["plan"]["groups"].is_array())
+    throw ConfigError(path + ": plan.groups", "expected the plan's group ids");
+  if (!j["groups"].is_array()) throw ConfigError(path + ": groups", "expected an array");
+  for (size_t i = 0; i < j["groups"].size(); ++i) {
+    const nlohmann::json& g = j["groups"][i];
+    if (!g.is_object() || !g.contains("id") || !g["id"].is_string() || !g.contains("cells") ||
+        !g["cells"].is_array())
+      throw ConfigError(fmt::format("{}: groups[{}]", path, i), "expected {\"id\": ..., \"cells\": [...]}");
+  }
+  return j;
+}
+
+}  // namespace
+
+std::pair<int, int> ParseShard(const std::string& text) {
+  int i = -1, n = 0;
+  char slash = 0, rest = 0;
+  std::istringstream in(text);
+  if (!(in >> i >> slash >> n) || slash != '/' || (in >> rest) || n < 1 || i < 0 || i >= n)
+    throw ConfigError("--shard", fmt::format("expected I/N with 0 <= I < N (as 0/4), got \"{}\"", text));
+  return {i, n};
+}
+
+nlohmann::json MergeParts(const std::vector<std::string>& paths) {
+  if (paths.empty()) throw ConfigError("merge", "no parts given");
+  std::vector<nlohmann::json> parts;
+  for (const std::string& p : paths) parts.push_back(ReadPart(p));
+  const nlohmann::json& first = parts[0];
+  const int count = first["shard"]["count"].get<int>();
+  std::map<int, std::string> shard_file;
+  for (size_t k = 0; k < parts.size(); ++k) {
+    const nlohmann::json& p = parts[k];
+    const std::string why = FingerprintMismatch(first["fingerprint"], p["fingerprint"]);
+    if (!why.empty())
+      throw ConfigError(paths[k], fmt::format("is a shard of another run than {}: they differ in {}",
+                                              paths[0], why));
+    if (p["shard"]["count"] != count)
+      throw ConfigError(paths[k] + ": shard.count",
+                        fmt::format("{} shards, {} has {}", p["shard"]["count"].dump(), paths[0], count));
+    if (p["alpha"] != first["alpha"] || p["plan"] != first["plan"])
+      throw ConfigError(paths[k], fmt::format("was run with another --alpha or plan than {}", paths[0]));
+    const int index = p["shard"]["index"].get<int>();
+    if (index < 0 || index >= count)
+      throw ConfigError(paths[k] + ": shard.index", fmt::format("{} is not a shard of {}", index, count));
+    if (const auto [it, fresh] = shard_file.emplace(index, paths[k]); !fresh)
+      throw ConfigError(paths[k], fmt::format("shard {}/{} is given twice (also {})", index, count, it->second));
+  }
+  for (int i = 0; i < count; ++i)
+    if (!shard_file.count(i)) throw ConfigError("merge", fmt::format("shard {}/{} is missing", i, count));
+
+  const nlohmann::json& ids = first["plan"]["groups"];
+  std::map<std::string, size_t> index_of;
+  for (size_t g = 0; g < ids.size(); ++g) index_of[ids[g].get<std::string>()] = g;
+  std::vector<nlohmann::json> cells(ids.size());
+  std::vector<std::string> from(ids.size());
+  double seconds = 0;
+  nlohmann::json sources = nlohmann::json::array();
+  for (size_t k = 0; k < parts.size(); ++k) {
+    for (nlohmann::json& g : parts[k]["groups"]) {
+      const std::string id = g["id"].get<std::string>();
+      const auto it = index_of.find(id);
+      if (it == index_of.end()) throw ConfigError(paths[k], "holds group " + id + ", which is not in the plan");
+      if (!from[it->second].empty())
+        throw ConfigError(paths[k], fmt::format("holds group {}, which {} holds too", id, from[it->second]));
+      from[it->second] = paths[k];
+      cells[it->second] = std::move(g["cells"]);
+    }
+    const nlohmann::json& m = parts[k]["meta"];
+    seconds += m.value("seconds", 0.0);
+    sources.push_back({{"file", paths[k]}, {"shard", parts[k]["shard"]},
+                       {"seconds", m.value("seconds", 0.0)}, {"threads", m.value("threads", 0)},
+                       {"start_time", m.value("start_time", "")}});
+  }
+  for (size_t g = 0; g < ids.size(); ++g)
+    if (from[g].empty())
+      throw ConfigError("merge", fmt::format("group {} is in no part (a shard that did not finish?)",
+                                             ids[g].get<std::string>()));
+  SweepPlan plan;
+  plan.skipped = first["skipped"];
+  nlohmann::json meta = first["meta"];
+  meta.erase("checkpoint");
+  meta["seconds"] = seconds;  // the shards' own times, added: the work, not the wall clock
+  meta["merged"] = {{"shards", count}, {"parts", sources}};
+  return AssembleReport(plan, cells, std::move(meta), first["alpha"].get<double>());
+}
+
+}  // namespace pgvar
