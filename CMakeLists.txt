@@ -76,6 +76,24 @@ target_compile_definitions(pgvar_core PRIVATE
 add_executable(pgvar src/main.cpp)
 target_link_libraries(pgvar PRIVATE pgvar::core CLI11::CLI11)
 
+# MPI (Debian libopenmpi-dev): `mpirun -n R pgvar sweep` spreads the groups over ranks. On when
+# Open MPI is found; without it pgvar and every other test build and run the same.
+option(PGVAR_MPI "Build pgvar with MPI when an MPI library is found" ON)
+set(PGVAR_HAVE_MPI OFF)
+if(PGVAR_MPI)
+  set(MPI_CXX_SKIP_MPICXX ON)  # the C API only: no libmpi_cxx
+  find_package(MPI COMPONENTS CXX)
+  if(MPI_CXX_FOUND)
+    set(PGVAR_HAVE_MPI ON)
+    target_sources(pgvar PRIVATE src/mpi/mpi_executor.cpp)
+    target_include_directories(pgvar PRIVATE src)
+    target_link_libraries(pgvar PRIVATE MPI::MPI_CXX)
+    target_compile_definitions(pgvar PRIVATE PGVAR_HAVE_MPI=1)
+  else()
+    message(STATUS "pgvar: no MPI found (apt-get install libopenmpi-dev): built without mpirun support")
+  endif()
+endif()
+
 if(PGVAR_BUILD_TESTS)
   enable_testing()
   find_package(GTest REQUIRED)
@@ -100,6 +118,9 @@ if(PGVAR_BUILD_TESTS)
   foreach(source ${PGVAR_TEST_SOURCES})
     pgvar_add_test(${source})
   endforeach()
+  if(PGVAR_HAVE_MPI)
+    pgvar_add_test(src/mpi/mpi_sweep_test.cpp)
+  endif()
   # The committed reference study: its tables and README findings regenerate identically.
   add_test(NAME docs_match_committed_report
            COMMAND bash ${CMAKE_SOURCE_DIR}/scripts/check-docs $<TARGET_FILE:pgvar>)

@@ -22,6 +22,9 @@
 #include "fdcheck.h"
 #include "json_check.h"
 #include "merge.h"
+#ifdef PGVAR_HAVE_MPI
+#include "mpi/mpi_executor.h"
+#endif
 #include "report_io.h"
 #include "report_schema.h"
 #include "sweep.h"
@@ -118,6 +121,21 @@ int Sweep(const SweepArgs& a, int argc, char** argv) {
   options.checkpoint = a.checkpoint;
   options.resume = a.resume;
   options.stop = &g_stop_signal;
+#ifdef PGVAR_HAVE_MPI
+  std::optional<pgvar::MpiSession> mpi;
+  std::optional<pgvar::MpiExecutor> mpi_executor;
+  if (pgvar::LaunchedAsMpiRanks()) {
+    if (options.shard_count > 1) throw pgvar::ConfigError("--shard", "is for separate processes; under mpirun the ranks share the groups already");
+    mpi.emplace(&argc, &argv);
+    if (mpi->Rank() > 0) {  // a worker: no progress, no files; rank 0 reports
+      pgvar::SweepGroups groups(config, a.threads);
+      pgvar::RunMpiWorker([&](size_t g) { return groups.Run(g); });
+      return 0;
+    }
+    mpi_executor.emplace(*mpi, a.threads);
+    options.executor = &*mpi_executor;
+  }
+#endif
   omp_set_num_threads(a.threads);  // for work outside the cell groups, e.g. a reference truth
   if (!a.quiet && ::isatty(STDERR_FILENO)) {
     const auto start = std::chrono::steady_clock::now();

@@ -312,44 +312,79 @@ nlohmann::json AssembleReport(const SweepPlan& plan, const std::vector<nlohmann:
   return report;
 }
 
+SweepGroups::SweepGroups(const SweepConfig& config, int threads)
+    : config_(config), plan_(PlanSweep(config)), threads_(threads) {
+  for (const auto& env : config.envs) truths_.emplace_back(*env);
+}
+
+nlohmann::json SweepGroups::Run(size_t g) {
+  const GroupSpec& group = plan_.groups.at(g);
+  return RunPlannedGroup(config_, group, truths_[group.env], threads_);
+}
+
+bool SerialExecutor::RunAll(const std::vector<size_t>& todo, const std::function<nlohmann::json(size_t)>& run,
+                            const std::function<void(size_t, nlohmann::json)>& done,
+                            const std::atomic<int>* stop) {
+  for (size_t g : todo) {
+    if (stop && stop->load() != 0) return false;
+    done(g, run(g));
+  }
+  return true;
+}
+
 std::optional<nlohmann::json> RunSweepStages(const SweepConfig& config, const SweepOptions& options) {
   CheckSomeCellRuns(config);  // a report of skipped cells only would be no report
   const auto start = std::chrono::steady_clock::now();
-  const SweepPlan plan = PlanSweep(config);
+  SweepGroups groups(config, options.threads);
+  const SweepPlan& plan = groups.Plan();
   const bool part = options.shard_count > 1;
   const std::vector<size_t> mine = ShardGroups(plan, options.shard_index, options.shard_count);
   const nlohmann::json fingerprint = RunFingerprint(config);
   std::optional<Checkpoint> checkpoint;
   if (!options.checkpoint.empty()) checkpoint.emplace(options.checkpoint, fingerprint, options.resume);
 
-  std::vector<EnvTruths> truths;
-  for (const auto& env : config.envs) truths.emplace_back(*env);
   std::vector<nlohmann::json> cells(plan.groups.size());
   SweepProgress progress{.groups_done = 0, .groups_total = mine.size(), .cost_done = 0,
                          .cost_total = 0, .cost_resumed = 0};
-  for (size_t g : mine) progress.cost_total += plan.groups[g].cost;
+  std::vector<size_t> todo;  // dearest first: a dynamic queue then ends with the cheap ones
   for (size_t g : mine) {
     const GroupSpec& group = plan.groups[g];
+    progress.cost_total += group.cost;
     std::optional<nlohmann::json> kept;
     if (checkpoint) kept = checkpoint->Load(g, group.id);
-    if (kept) {
-      cells[g] = std::move(*kept);
-      progress.cost_resumed += group.cost;
-    } else {
-      if (options.stop && options.stop->load() != 0) return std::nullopt;
-      cells[g] = RunPlannedGroup(config, group, truths[group.env], options.threads);
-      if (checkpoint) checkpoint->Save(g, group.id, cells[g]);
+    if (!kept) {
+      todo.push_back(g);
+      continue;
     }
-    ++progress.groups_done;
+    cells[g] = std::move(*kept);
+    progress.cost_resumed += group.cost;
     progress.cost_done += group.cost;
-    if (options.progress) options.progress(progress);
+    ++progress.groups_done;
   }
+  SerialExecutor serial;
+  GroupExecutor& executor = options.executor ? *options.executor : serial;
+  if (options.executor)
+    std::stable_sort(todo.begin(), todo.end(),
+                     [&](size_t a, size_t b) { return plan.groups[a].cost > plan.groups[b].cost; });
+  const bool finished = executor.RunAll(
+      todo, [&](size_t g) { return groups.Run(g); },
+      [&](size_t g, nlohmann::json c) {
+        if (checkpoint) checkpoint->Save(g, plan.groups[g].id, c);
+        cells[g] = std::move(c);
+        ++progress.groups_done;
+        progress.cost_done += plan.groups[g].cost;
+        if (options.progress) options.progress(progress);
+      },
+      options.stop);
+  if (!finished) return std::nullopt;
   nlohmann::json meta = RunMeta(config, options.threads);
   meta["seconds"] = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   if (checkpoint) meta["checkpoint"] = {{"dir", options.checkpoint}, {"resumed_groups", checkpoint->Loaded()}};
+  const nlohmann::json how = executor.Describe();
+  if (!how.is_null()) meta["executor"] = how;
   if (!part) return AssembleReport(plan, cells, std::move(meta), options.alpha);
-  nlohmann::json groups = nlohmann::json::array();
-  for (size_t g : mine) groups.push_back({{"id", plan.groups[g].id}, {"cells", std::move(cells[g])}});
+  nlohmann::json part_groups = nlohmann::json::array();
+  for (size_t g : mine) part_groups.push_back({{"id", plan.groups[g].id}, {"cells", std::move(cells[g])}});
   nlohmann::json ids = nlohmann::json::array();
   for (const GroupSpec& g : plan.groups) ids.push_back(g.id);
   return nlohmann::json{{"schema", kPartSchema},
@@ -359,7 +394,7 @@ std::optional<nlohmann::json> RunSweepStages(const SweepConfig& config, const Sw
                         {"plan", {{"groups", ids}, {"cells", plan.cells}}},
                         {"meta", meta},
                         {"skipped", plan.skipped},
-                        {"groups", groups}};
+                        {"groups", part_groups}};
 }
 
 nlohmann::json RunSweep(const SweepConfig& config, const SweepOptions& options) {

@@ -93,6 +93,42 @@ nlohmann::json CellJson(const EnvModel& env, const CellMeasurement& m);
 nlohmann::json RunPlannedGroup(const SweepConfig& config, const GroupSpec& group, EnvTruths& truths,
                                int threads);
 
+// Stages one to three for one process: the plan and every env's truths, able to run any planned
+// group. Under MPI every rank holds one, so that any rank can run any group.
+class SweepGroups {
+ public:
+  SweepGroups(const SweepConfig& config, int threads);
+  const SweepPlan& Plan() const { return plan_; }
+  // The cells of plan group g. Not thread-safe (the truths are filled in as asked).
+  nlohmann::json Run(size_t g);
+
+ private:
+  const SweepConfig& config_;
+  SweepPlan plan_;
+  int threads_;
+  std::vector<EnvTruths> truths_;
+};
+
+// Where the groups run: in this process, one after the other (SerialExecutor), or spread over MPI
+// ranks (mpi_executor.h). RunAll runs `run` on each of `todo` somewhere and calls `done` with its
+// cells on the calling thread; it starts no group once *stop is nonzero and then returns false.
+class GroupExecutor {
+ public:
+  virtual ~GroupExecutor() = default;
+  virtual bool RunAll(const std::vector<size_t>& todo, const std::function<nlohmann::json(size_t)>& run,
+                      const std::function<void(size_t, nlohmann::json)>& done,
+                      const std::atomic<int>* stop) = 0;
+  // For the report's meta: how the groups were spread (null for one process).
+  virtual nlohmann::json Describe() const { return nullptr; }
+};
+
+class SerialExecutor final : public GroupExecutor {
+ public:
+  bool RunAll(const std::vector<size_t>& todo, const std::function<nlohmann::json(size_t)>& run,
+              const std::function<void(size_t, nlohmann::json)>& done,
+              const std::atomic<int>* stop) override;
+};
+
 struct SweepProgress {
   size_t groups_done = 0, groups_total = 0;  // of this run (a shard's share), resumed ones too
   double cost_done = 0, cost_total = 0;      // estimated steps (sweep_plan.h)
@@ -109,6 +145,9 @@ struct SweepOptions {
   bool resume = false;     // take the groups already kept there
   // Polled between groups: once nonzero, no further group starts (SIGINT, SIGTERM).
   const std::atomic<int>* stop = nullptr;
+  // Where the groups run; nullptr: here, one after the other. Given one, the groups are handed
+  // out dearest first, so that a dynamic queue ends on cheap groups.
+  GroupExecutor* executor = nullptr;
   // Called after each group.
   std::function<void(const SweepProgress&)> progress;
 };

@@ -1,0 +1,55 @@
+// Sweeps over MPI ranks (built with PGVAR_MPI): `mpirun -n R pgvar sweep CONFIG --out r.json`.
+// Every rank plans the same groups (sweep_plan.h); rank 0 hands them out from one queue, dearest
+// first, to whichever rank asks next (itself included, on a thread of its own), so that one slow
+// cart-pole group does not leave the other ranks idle at the end. Each rank runs its groups with
+// its own OpenMP threads; the cells travel back to rank 0 as JSON, which keeps every double, and
+// rank 0 keeps the checkpoint and writes the report, its cells bit-identical to one process's.
+#pragma once
+
+#include <functional>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "sweep.h"
+
+namespace pgvar {
+
+// Whether mpirun started this process as one of several ranks (Open MPI's OMPI_COMM_WORLD_SIZE,
+// or PMIx's): without it pgvar runs as a plain process and never initialises MPI.
+bool LaunchedAsMpiRanks();
+
+// MPI_Init_thread (funneled: only the main thread calls MPI) and, at the end, MPI_Finalize once
+// every rank is done: ranks wait at a non-blocking barrier, sleeping, so that a rank finished
+// early does not spin a core that the others' threads are using.
+class MpiSession {
+ public:
+  MpiSession(int* argc, char*** argv);
+  ~MpiSession();
+  MpiSession(const MpiSession&) = delete;
+  MpiSession& operator=(const MpiSession&) = delete;
+  int Rank() const { return rank_; }
+  int Size() const { return size_; }
+
+ private:
+  int rank_ = 0, size_ = 1;
+};
+
+// Rank 0's side of the queue.
+class MpiExecutor final : public GroupExecutor {
+ public:
+  explicit MpiExecutor(const MpiSession& session, int threads) : size_(session.Size()), threads_(threads) {}
+  bool RunAll(const std::vector<size_t>& todo, const std::function<nlohmann::json(size_t)>& run,
+              const std::function<void(size_t, nlohmann::json)>& done,
+              const std::atomic<int>* stop) override;
+  nlohmann::json Describe() const override;
+
+ private:
+  int size_, threads_;
+  std::vector<int> groups_by_rank_;
+};
+
+// The other ranks: ask rank 0 for a group, run it, send its cells, until told there are no more.
+void RunMpiWorker(const std::function<nlohmann::json(size_t)>& run);
+
+}  // namespace pgvar
