@@ -108,6 +108,11 @@ if(PGVAR_BUILD_TESTS)
   add_test(NAME bench_history_detector
            COMMAND /usr/bin/python3 ${CMAKE_SOURCE_DIR}/scripts/bench_history_test.py)
   set_tests_properties(bench_history_detector PROPERTIES TIMEOUT 120)
+  # Its `run` bookkeeping (skip, --force, failed builds, whole lines after a crash) on a
+  # throwaway git repository with a fake pgvar_bench: no build of pgvar.
+  add_test(NAME bench_history_run
+           COMMAND /usr/bin/python3 ${CMAKE_SOURCE_DIR}/scripts/bench_history_run_test.py)
+  set_tests_properties(bench_history_run PROPERTIES TIMEOUT 120)
 endif()
 
 if(PGVAR_BUILD_BENCH)
