@@ -113,6 +113,11 @@ if(PGVAR_BUILD_TESTS)
   add_test(NAME bench_history_run
            COMMAND /usr/bin/python3 ${CMAKE_SOURCE_DIR}/scripts/bench_history_run_test.py)
   set_tests_properties(bench_history_run PROPERTIES TIMEOUT 120)
+  # Its callgrind_counts under valgrind on a tiny Google Benchmark binary (skipped without
+  # valgrind): both shapes of benchmark function get an instruction count.
+  add_test(NAME bench_history_callgrind
+           COMMAND /usr/bin/python3 ${CMAKE_SOURCE_DIR}/scripts/bench_history_callgrind_test.py)
+  set_tests_properties(bench_history_callgrind PROPERTIES TIMEOUT 120)
 endif()
 
 if(PGVAR_BUILD_BENCH)

@@ -1,0 +1,88 @@
+#!/usr/bin/python3
+"""callgrind_counts of scripts/bench-history on a tiny Google Benchmark binary, under valgrind.
+
+The binary has the two shapes of pgvar's benchmark functions: BM_Plain(benchmark::State&), and
+BM_WithCase(benchmark::State&, const Case&) registered with RegisterBenchmark(name, fn, case)
+(as BM_Sweep is). Each must get its instruction count: callgrind collects only inside the
+function named by --toggle-collect, so a pattern that misses the second shape gives 0, and the
+benchmark silently has no Ir. The counts must be positive, grow with the work (BM_WithCase
+loops twice as long), and be the same on a second run (instruction counts are deterministic).
+Skipped (exit 0, said so) without valgrind or Google Benchmark.
+Run: /usr/bin/python3 scripts/bench_history_callgrind_test.py  (ctest: bench_history_callgrind).
+"""
+
+import importlib.machinery
+import importlib.util
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+
+SOURCE = r"""#include <cstring>
+#include <benchmark/benchmark.h>
+namespace fake {
+namespace {
+struct Case { int n; };
+void BM_Plain(benchmark::State& state) {
+  for (auto _ : state) { int t = 0; for (int i = 0; i < 1000; ++i) benchmark::DoNotOptimize(t += i); }
+}
+void BM_WithCase(benchmark::State& state, const Case& c) {
+  for (auto _ : state) { int t = 0; for (int i = 0; i < c.n; ++i) benchmark::DoNotOptimize(t += i); }
+}
+const Case kCase{2000};
+}  // namespace
+}  // namespace fake
+int main(int argc, char** argv) {  // --pgvar_fixed accepted, as pgvar_bench does
+  int n = 0;
+  for (int i = 0; i < argc; ++i) if (std::strcmp(argv[i], "--pgvar_fixed") != 0) argv[n++] = argv[i];
+  argc = n;
+  benchmark::RegisterBenchmark("BM_Plain", fake::BM_Plain)->Iterations(10);
+  benchmark::RegisterBenchmark("BM_WithCase/case:a", fake::BM_WithCase, fake::kCase)->Iterations(10);
+  benchmark::Initialize(&argc, argv);
+  benchmark::RunSpecifiedBenchmarks();
+}
+"""
+
+
+def main():
+    t0 = time.time()
+    if not shutil.which("valgrind"):
+        print("skipped: no valgrind")
+        return 0
+    loader = importlib.machinery.SourceFileLoader("bench_history", os.path.join(HERE, "bench-history"))
+    spec = importlib.util.spec_from_loader("bench_history", loader)
+    bh = importlib.util.module_from_spec(spec)
+    loader.exec_module(bh)
+    with tempfile.TemporaryDirectory(prefix="bench-history-cg-test.") as tmp:
+        src, binary = os.path.join(tmp, "b.cpp"), os.path.join(tmp, "b")
+        open(src, "w").write(SOURCE)
+        p = subprocess.run(["c++", "-std=c++20", "-O2", "-o", binary, src, "-lbenchmark", "-lpthread"],
+                           capture_output=True, text=True)
+        if p.returncode != 0:
+            print(f"skipped: cannot build a Google Benchmark binary:\n{p.stderr[-500:]}")
+            return 0
+        names = ["BM_Plain", "BM_WithCase/case:a"]
+        first = bh.callgrind_counts(binary, names)
+        second = bh.callgrind_counts(binary, names)
+    print(f"counts: {first}; again: {second}")
+    ok = True
+    for name in names:
+        good = first.get(name, 0) > 0
+        print(f"  {'ok  ' if good else 'FAIL'} {name}: an instruction count")
+        ok &= good
+    if ok:
+        more = first["BM_WithCase/case:a"] > 1.5 * first["BM_Plain"]
+        print(f"  {'ok  ' if more else 'FAIL'} BM_WithCase (2000 a loop) counts > 1.5 x BM_Plain (1000)")
+        same = first == second
+        print(f"  {'ok  ' if same else 'FAIL'} the same counts on a second run")
+        ok &= more and same
+    print(f"{'ok' if ok else 'FAILED'} ({time.time() - t0:.1f} s)")
+    return 0 if ok else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
