@@ -12,8 +12,9 @@ its Builder, measure, append and skip logic run unchanged. Checked:
     (ok / failed / no_bench) as the commit gives it, ratios to the reference as expected;
   - a second run over the same range records nothing (file byte-for-byte unchanged); the same
     commits on another machine are recorded; --force records a commit again;
-  - a crash mid-run (SIGKILL while measuring, and an uncaught exception from a benchmark's
-    garbage output) leaves the earlier lines intact and no half line, and the next run resumes;
+  - a crash mid-run (SIGKILL while measuring) and an exception (SIGINT: KeyboardInterrupt) leave
+    the earlier lines intact and no half line, and the next run resumes;
+  - a benchmark printing garbage is recorded as run_failed, and the run goes on;
   - append_record writes each record with one write(2) of the whole line, and gives a record
     its own line after a file whose last line has no newline.
 Run: /usr/bin/python3 scripts/bench_history_run_test.py  (ctest: bench_history_run).
@@ -201,32 +202,45 @@ def test_run(tmp):
     check(new and new[0]["machine"]["id"] != recs[-1]["machine"]["id"], "under another machine id")
     before = raw(hist)
 
-    print("a crash mid-run (machine-c, ..c4, SIGKILL while measuring c4):")
-    hang = os.path.join(tmp, "hanging")
-    p = run(repo, env, every, *base, machine="machine-c", background=True,
-            extra_env=dict(FAKE_BENCH_HANG="c4", FAKE_BENCH_HANG_FILE=hang))
-    deadline = time.time() + 30
-    while not os.path.exists(hang) and p.poll() is None and time.time() < deadline:
-        time.sleep(0.02)
-    hung = check(os.path.exists(hang), "the run reached c4")
-    os.killpg(p.pid, signal.SIGKILL)
-    p.wait()
-    data = raw(hist)
-    check(data.startswith(before) and lines_ok(data), "earlier lines intact, whole lines only")
-    check(hung and [r["commit"] for r in records(hist)[6:]] == [shas[c] for c in ("c1", "c2", "c3")],
-          "c1, c2, c3 recorded, c4 not")
-    before = data
-
-    print("an exception mid-run (c4's benchmark prints half a JSON document):")
-    p = run(repo, env, every, *base, machine="machine-c", extra_env=dict(FAKE_BENCH_GARBAGE="c4"))
-    check(p.returncode != 0 and "Traceback" in p.stderr, f"the run fails, a traceback (exit {p.returncode})")
-    check(raw(hist) == before, "nothing recorded, the file unchanged (c1-c3 skipped, c4 crashed)")
+    for sig, what in ((signal.SIGKILL, "a crash"), (signal.SIGINT, "an exception (Ctrl-C)")):
+        print(f"{what} mid-run (machine-c, ..c4, {sig.name} while measuring c4):")
+        hang = os.path.join(tmp, f"hanging-{sig.name}")
+        p = run(repo, env, every, *base, machine="machine-c", background=True,
+                extra_env=dict(FAKE_BENCH_HANG="c4", FAKE_BENCH_HANG_FILE=hang))
+        deadline = time.time() + 30
+        while not os.path.exists(hang) and p.poll() is None and time.time() < deadline:
+            time.sleep(0.02)
+        hung = check(os.path.exists(hang), "the run reached c4")
+        os.kill(p.pid, sig)  # bench-history alone: SIGINT raises KeyboardInterrupt in it
+        try:
+            rc = p.wait(timeout=20)
+        finally:
+            os.killpg(p.pid, signal.SIGKILL)  # the fake benchmark's sleep
+        check(rc != 0, f"the run died (exit {rc})")
+        data = raw(hist)
+        check(data.startswith(before) and lines_ok(data), "earlier lines intact, whole lines only")
+        check(hung and [r["commit"] for r in records(hist)[6:]] == [shas[c] for c in ("c1", "c2", "c3")],
+              "c1, c2, c3 recorded (by the first run), c4 not")
+        before = data
 
     print("the run resumed:")
     p = run(repo, env, every, *base, machine="machine-c")
     data = raw(hist)
     check(p.returncode == 0 and data.startswith(before) and lines_ok(data), "earlier lines intact")
     check([r["commit"] for r in records(hist)[9:]] == [shas["c4"]], "c4 recorded, c1-c3 skipped")
+    before = data
+
+    print("c2's benchmark prints half a JSON document (machine-d, c1..c4):")
+    p = run(repo, env, f"{shas['c1']}..{shas['c4']}", *base, machine="machine-d",
+            extra_env=dict(FAKE_BENCH_GARBAGE="c2"))
+    new = records(hist)[10:]
+    check(p.returncode == 0 and raw(hist).startswith(before) and lines_ok(raw(hist)),
+          f"the run goes on (exit {p.returncode}), earlier lines intact")
+    check([(r["commit"], r["build"]) for r in new] == [(shas["c2"], "run_failed"), (shas["c3"], "failed"),
+                                                        (shas["c4"], "ok")],
+          f"c2 recorded as run_failed, c3 failed, c4 ok (got {[r['build'] for r in new]})")
+    check(bool(new) and "JSON" in new[0].get("error", "") and new[0]["benchmarks"] == {},
+          "with the error, no benchmarks")
 
 
 def test_append(tmp):
