@@ -3,10 +3,13 @@
 
 The binary has the two shapes of pgvar's benchmark functions: BM_Plain(benchmark::State&), and
 BM_WithCase(benchmark::State&, const Case&) registered with RegisterBenchmark(name, fn, case)
-(as BM_Sweep is). Each must get its instruction count: callgrind collects only inside the
-function named by --toggle-collect, so a pattern that misses the second shape gives 0, and the
-benchmark silently has no Ir. The counts must be positive, grow with the work (BM_WithCase
-loops twice as long), and be the same on a second run (instruction counts are deterministic).
+(as BM_Sweep is), each doing its work in a lambda called through std::function (as the Group
+benchmarks do). Callgrind collects inside the function named by --toggle-collect, and toggles
+again on entering any other function that matches: a pattern that misses the second shape
+gives 0 (the benchmark silently has no Ir), one that also matches the lambda's symbols (which
+carry the enclosing function's name) stops counting inside the lambda. The counts must cover
+the lambda's loop (>= 1000 instructions an iteration), grow with the work (BM_WithCase loops
+twice as long), and be the same on a second run (instruction counts are deterministic).
 Skipped (exit 0, said so) without valgrind or Google Benchmark.
 Run: /usr/bin/python3 scripts/bench_history_callgrind_test.py  (ctest: bench_history_callgrind).
 """
@@ -23,15 +26,25 @@ import time
 HERE = os.path.dirname(os.path.abspath(__file__))
 
 SOURCE = r"""#include <cstring>
+#include <functional>
 #include <benchmark/benchmark.h>
 namespace fake {
 namespace {
 struct Case { int n; };
+// The work in a lambda called through std::function, as the Group benchmarks do: its symbols
+// (operator(), _M_invoke) carry the enclosing function's name.
+__attribute__((noinline)) void Call(const std::function<void()>& f) { f(); }
 void BM_Plain(benchmark::State& state) {
-  for (auto _ : state) { int t = 0; for (int i = 0; i < 1000; ++i) benchmark::DoNotOptimize(t += i); }
+  for (auto _ : state) {
+    int t = 0;
+    Call([&] { for (int i = 0; i < 1000; ++i) benchmark::DoNotOptimize(t += i); });
+  }
 }
 void BM_WithCase(benchmark::State& state, const Case& c) {
-  for (auto _ : state) { int t = 0; for (int i = 0; i < c.n; ++i) benchmark::DoNotOptimize(t += i); }
+  for (auto _ : state) {
+    int t = 0;
+    Call([&] { for (int i = 0; i < c.n; ++i) benchmark::DoNotOptimize(t += i); });
+  }
 }
 const Case kCase{2000};
 }  // namespace
@@ -71,8 +84,8 @@ def main():
     print(f"counts: {first}; again: {second}")
     ok = True
     for name in names:
-        good = first.get(name, 0) > 0
-        print(f"  {'ok  ' if good else 'FAIL'} {name}: an instruction count")
+        good = first.get(name, 0) >= 10 * 1000  # 10 iterations of >= 1000 instructions
+        print(f"  {'ok  ' if good else 'FAIL'} {name}: an instruction count, the lambda's work included")
         ok &= good
     if ok:
         more = first["BM_WithCase/case:a"] > 1.5 * first["BM_Plain"]
