@@ -2,8 +2,6 @@
 // EnvModel, whose truth, optimal baseline, value baseline and exact covariances come from the
 // exact oracle (lqr_oracle.h). Config and conventions: envs/LQR_NOTES.md.
 #include <cmath>
-#include <map>
-#include <mutex>
 #include <optional>
 #include <tuple>
 #include <stdexcept>
@@ -41,60 +39,11 @@ Eigen::VectorXd ThetaOf(const LqrDef& d) {
   return theta;
 }
 
-// The oracle as the sweep asks it. Cov(g) and b* do not depend on the batch size, but
-// MeasureGroup asks for them once per N (and the covariance of a 40-step double integrator
-// takes about a second): the answers are kept, per estimator, for the model's lifetime.
-class MemoOracle final : public ExactOracle {
- public:
-  explicit MemoOracle(const LqrOracle& o) : o_(o) {}
-  double Objective(double offset) const override { return o_.Objective(offset); }
-  Eigen::VectorXd Gradient(double offset) const override { return o_.Gradient(offset); }
-  double StateValue(int t, int state, double offset) const override { return o_.StateValue(t, state, offset); }
-  bool HasOptimalBaseline(std::string* why) const override { return o_.HasOptimalBaseline(why); }
-  double OptimalBaseline(bool reward_to_go, double offset) const override {
-    std::lock_guard<std::mutex> lock(mu_);
-    const auto key = std::make_pair(reward_to_go, offset);
-    auto it = bstar_.find(key);
-    if (it == bstar_.end()) {
-      const int eigen_threads = Eigen::nbThreads();  // as in EpisodeCovariance
-      Eigen::setNbThreads(1);
-      it = bstar_.emplace(key, o_.OptimalBaseline(reward_to_go, offset)).first;
-      Eigen::setNbThreads(eigen_threads);
-    }
-    return it->second;
-  }
-  std::optional<Eigen::MatrixXd> EpisodeCovariance(const EpisodeEstimator& e,
-                                                   std::string* why) const override {
-    std::lock_guard<std::mutex> lock(mu_);
-    const auto key = std::make_tuple(e.reward_to_go, static_cast<int>(e.baseline), e.constant, e.offset);
-    auto it = cov_.find(key);
-    if (it == cov_.end()) {
-      std::string w;
-      // Eigen splits its large products over OpenMP's threads, and the order of the partial
-      // sums then follows the thread count: one thread, so that the report does not.
-      const int eigen_threads = Eigen::nbThreads();
-      Eigen::setNbThreads(1);
-      std::optional<Eigen::MatrixXd> c = o_.EpisodeCovariance(e, &w);
-      Eigen::setNbThreads(eigen_threads);
-      it = cov_.emplace(key, std::make_pair(std::move(c), w)).first;
-    }
-    if (!it->second.first && why) *why = it->second.second;
-    return it->second.first;
-  }
-
- private:
-  const LqrOracle& o_;
-  mutable std::mutex mu_;
-  mutable std::map<std::pair<bool, double>, double> bstar_;
-  mutable std::map<std::tuple<bool, int, double, double>,
-                   std::pair<std::optional<Eigen::MatrixXd>, std::string>> cov_;
-};
-
 class LqrModel final : public EnvModel {
  public:
   // REQUIRES: ValidateLqrDef(def) passes (ParseLqr checks it first).
   explicit LqrModel(LqrDef def)
-      : def_(std::move(def)), oracle_(def_), memo_(oracle_), theta_(ThetaOf(def_)) {}
+      : def_(std::move(def)), oracle_(def_), theta_(ThetaOf(def_)) {}
 
  private:
   // Calls f(policy, make_env) with the policy at `params` and the env factory of the shape's
@@ -130,7 +79,7 @@ class LqrModel final : public EnvModel {
   int NumParams() const override { return def_.NumParams(); }
   int Horizon() const override { return def_.horizon; }
   double Discount() const override { return def_.discount; }
-  const ExactOracle* Oracle() const override { return &memo_; }
+  const ExactOracle* Oracle() const override { return &oracle_; }
   RolloutSupport Support() const override {
     return WithShape(theta_, [](const auto&, const auto& make_env) {
       using E = typename std::decay_t<decltype(make_env)>::result_type;
@@ -206,7 +155,6 @@ class LqrModel final : public EnvModel {
  private:
   LqrDef def_;
   LqrOracle oracle_;
-  MemoOracle memo_;
   Eigen::VectorXd theta_;
 };
 

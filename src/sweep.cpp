@@ -91,9 +91,26 @@ BiasTest CellMeasurement::Test() const {
   return TestBias(in);
 }
 
+namespace {
+
+// Eigen splits its large products (the lqr oracle's) over OpenMP's threads, in partial sums whose
+// order follows the thread count: every truth is computed on one, so that no report depends on
+// it, whether or not the caller is main() (which sets one for the whole process).
+template <class F>
+auto OnOneEigenThread(F f) {
+  const int eigen_threads = Eigen::nbThreads();
+  Eigen::setNbThreads(1);
+  auto result = f();
+  Eigen::setNbThreads(eigen_threads);
+  return result;
+}
+
+}  // namespace
+
 const Truth& EnvTruths::At(double offset) {
   auto it = truths_.find(offset);
-  if (it == truths_.end()) it = truths_.emplace(offset, env_.TruthAt(offset)).first;
+  if (it == truths_.end())
+    it = truths_.emplace(offset, OnOneEigenThread([&] { return env_.TruthAt(offset); })).first;
   return it->second;
 }
 
@@ -101,7 +118,9 @@ double EnvTruths::OptimalBaseline(bool reward_to_go, double offset) {
   const auto key = std::make_pair(reward_to_go, offset);
   auto it = optimal_b_.find(key);
   if (it == optimal_b_.end())
-    it = optimal_b_.emplace(key, env_.Oracle()->OptimalBaseline(reward_to_go, offset)).first;
+    it = optimal_b_.emplace(key, OnOneEigenThread([&] {
+                       return env_.Oracle()->OptimalBaseline(reward_to_go, offset);
+                     })).first;
   return it->second;
 }
 
@@ -114,7 +133,7 @@ const std::optional<Eigen::MatrixXd>& EnvTruths::EpisodeCovariance(const Episode
   auto it = std::find_if(covariances_.begin(), covariances_.end(), same);
   if (it == covariances_.end()) {
     Cov c{.e = e, .cov = std::nullopt, .why = {}};
-    c.cov = env_.Oracle()->EpisodeCovariance(e, &c.why);
+    c.cov = OnOneEigenThread([&] { return env_.Oracle()->EpisodeCovariance(e, &c.why); });
     covariances_.push_back(std::move(c));
     it = covariances_.end() - 1;
   }

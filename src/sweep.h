@@ -51,7 +51,8 @@ struct CellMeasurement {
 
 // The second stage: one env's truths, asked of the env and its oracle once per sweep, however many
 // groups (batch sizes) need them: the gradient at each offset, b* per weighting and offset, and
-// the oracle's covariance per estimator (Cov(g) and b* do not depend on N). Not thread-safe.
+// the oracle's covariance per estimator (Cov(g) and b* do not depend on N; a 40-step lqr's takes
+// about a second). Each is computed on one Eigen thread. Not thread-safe.
 class EnvTruths {
  public:
   explicit EnvTruths(const EnvModel& env) : env_(env) {}
