@@ -1,39 +1,22 @@
 #include "baseline.h"
 
-#include <array>
-#include <utility>
-
 #include <fmt/format.h>
 
+#include "baseline_spec.h"
+
 namespace pgvar {
-namespace {
 
-constexpr std::array<std::pair<BaselineKind, std::string_view>, 10> kNames = {{
-    {BaselineKind::kNone, "none"},
-    {BaselineKind::kConstant, "constant"},
-    {BaselineKind::kBatchMean, "batch_mean"},
-    {BaselineKind::kLoo, "loo"},
-    {BaselineKind::kOptimal, "optimal"},
-    {BaselineKind::kOptimalBatch, "optimal_batch"},
-    {BaselineKind::kTime, "time"},
-    {BaselineKind::kValue, "value"},
-    {BaselineKind::kFittedValue, "fitted_value"},
-    {BaselineKind::kFittedValueSameBatch, "fitted_value_same_batch"},
-}};
-
-}  // namespace
-
-std::string_view BaselineName(BaselineKind kind) {
-  for (const auto& [k, name] : kNames)
-    if (k == kind) return name;
-  return "?";
-}
+std::string_view BaselineName(BaselineKind kind) { return SpecOf(kind).name; }
 
 std::optional<BaselineKind> ParseBaselineName(std::string_view name) {
-  for (const auto& [k, n] : kNames)
-    if (n == name) return k;
+  for (const BaselineSpec& s : Baselines())
+    if (s.name == name) return s.kind;
   return std::nullopt;
 }
+
+bool NeedsOracle(BaselineKind k) { return SpecOf(k).needs_oracle; }
+bool IsPerStep(BaselineKind k) { return SpecOf(k).per_step; }
+int MinBatchSize(BaselineKind k) { return SpecOf(k).min_batch; }
 
 std::string BaselineLabel(const Baseline& b) {
   if (b.kind == BaselineKind::kConstant) return fmt::format("constant({:g})", b.value);
@@ -42,7 +25,7 @@ std::string BaselineLabel(const Baseline& b) {
 
 std::string AllBaselineNames() {
   std::string out;
-  for (const auto& [k, name] : kNames) out += (out.empty() ? "" : ", ") + std::string(name);
+  for (const BaselineSpec& s : Baselines()) out += (out.empty() ? "" : ", ") + std::string(s.name);
   return out;
 }
 

@@ -36,19 +36,12 @@ std::string BaselineLabel(const Baseline& b);
 // A list of every name, for error messages.
 std::string AllBaselineNames();
 
-// Baselines that need the environment's exact oracle.
-inline bool NeedsOracle(BaselineKind k) {
-  return k == BaselineKind::kOptimal || k == BaselineKind::kValue;
-}
-// Baselines that subtract a different number at each step (and so need the stored steps).
-inline bool IsPerStep(BaselineKind k) {
-  return k == BaselineKind::kTime || k == BaselineKind::kValue ||
-         k == BaselineKind::kFittedValue || k == BaselineKind::kFittedValueSameBatch;
-}
-// The smallest batch for which the baseline is defined (leave-one-out needs another episode).
-inline int MinBatchSize(BaselineKind k) {
-  return (k == BaselineKind::kLoo || k == BaselineKind::kTime) ? 2 : 1;
-}
+// From the baseline's row in baseline_spec.cpp: whether it needs the env's exact oracle, whether
+// it subtracts a different number at each step, and the smallest batch for which it is defined
+// (leave-one-out needs another episode).
+bool NeedsOracle(BaselineKind k);
+bool IsPerStep(BaselineKind k);
+int MinBatchSize(BaselineKind k);
 
 // Whether the batch estimate is identically 0, whatever the episodes:
 //   - with one episode, the batch mean return is the episode's own return R, and so is the batch

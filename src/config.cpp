@@ -5,6 +5,7 @@
 
 #include <fmt/format.h>
 
+#include "baseline_spec.h"
 #include "json_check.h"
 #include "rng.h"
 
@@ -153,25 +154,18 @@ void CheckBaselinesFor(const EnvModel& env, const std::vector<Baseline>& baselin
                        const std::string& baselines_path, const std::string& env_path) {
   // A baseline the env cannot provide is an error, never a silent fallback.
   for (size_t b = 0; b < baselines.size(); ++b) {
-    const BaselineKind k = baselines[b].kind;
+    const BaselineSpec& spec = SpecOf(baselines[b].kind);
     const std::string at = Index(baselines_path, b);
-    if (NeedsOracle(k) && env.Oracle() == nullptr)
+    if (spec.needs_oracle && env.Oracle() == nullptr)
       throw ConfigError(at, fmt::format("\"{}\" needs an exact oracle, which env \"{}\" ({}) does not have",
-                                        BaselineName(k), env.Label(), env_path));
-    if (k == BaselineKind::kValue && !env.SupportsValue())
-      throw ConfigError(at, fmt::format("\"value\" needs the oracle's V_t(s) (tabulated by integer state, "
-                                        "or quadratic in a vector state), which env \"{}\" ({}) does not have",
-                                        env.Label(), env_path));
+                                        spec.name, env.Label(), env_path));
     std::string why;
-    if (k == BaselineKind::kOptimal && !env.Oracle()->HasOptimalBaseline(&why))
-      throw ConfigError(at, fmt::format("\"optimal\" needs the oracle's b*, which env \"{}\" ({}) "
-                                        "cannot compute: {}",
-                                        env.Label(), env_path, why));
-    if ((k == BaselineKind::kFittedValue || k == BaselineKind::kFittedValueSameBatch) &&
-        !env.SupportsFittedValue())
-      throw ConfigError(at, fmt::format("\"{}\" needs tabular states or dense value features, which env "
-                                        "\"{}\" ({}) does not have",
-                                        BaselineName(k), env.Label(), env_path));
+    if (spec.available && !spec.available(env, &why))
+      throw ConfigError(at, why.empty()
+                                ? fmt::format("\"{}\" needs {}, which env \"{}\" ({}) does not have",
+                                              spec.name, spec.requirement, env.Label(), env_path)
+                                : fmt::format("\"{}\" needs {}, which env \"{}\" ({}) cannot compute: {}",
+                                              spec.name, spec.requirement, env.Label(), env_path, why));
   }
 }
 

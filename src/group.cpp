@@ -1,19 +1,13 @@
 #include "group.h"
 
+#include "baseline_spec.h"
+
 namespace pgvar {
 
 BatchNeeds NeedsOf(const std::vector<Variant>& variants) {
   BatchNeeds n;
-  for (const Variant& v : variants) {
-    switch (v.baseline.kind) {
-      case BaselineKind::kOptimalBatch: n.norms = true; break;
-      case BaselineKind::kTime: n.time = true; break;
-      case BaselineKind::kValue: n.value = true; break;
-      case BaselineKind::kFittedValue: n.fitted = true; break;
-      case BaselineKind::kFittedValueSameBatch: n.fitted_same = true; break;
-      default: break;
-    }
-  }
+  for (const Variant& v : variants)
+    if (bool BatchNeeds::*need = SpecOf(v.baseline.kind).need) n.*need = true;
   return n;
 }
 

@@ -9,22 +9,13 @@
 
 #include <fmt/format.h>
 
+#include "baseline_spec.h"
 #include "checkpoint.h"
 #include "merge.h"
 #include "report_io.h"
 
 namespace pgvar {
 namespace {
-
-std::optional<ExactBaseline> ExactKind(BaselineKind k) {
-  switch (k) {
-    case BaselineKind::kNone: return ExactBaseline::kNone;
-    case BaselineKind::kConstant: return ExactBaseline::kConstant;
-    case BaselineKind::kValue: return ExactBaseline::kValue;
-    case BaselineKind::kOptimal: return ExactBaseline::kOptimal;
-    default: return std::nullopt;
-  }
-}
 
 std::string CpuModel() {
   std::ifstream in("/proc/cpuinfo");
@@ -187,7 +178,7 @@ std::vector<CellMeasurement> MeasureGroup(const EnvModel& env, EnvTruths& truths
     m.truth = truths.At(v.offset);
     m.stats = run.variants[i].all;
     m.ci95 = TotalVarianceCI(m.stats.TotalVariance(), run.variants[i].block_totals);
-    const std::optional<ExactBaseline> ek = ExactKind(v.baseline.kind);
+    const std::optional<ExactBaseline> ek = SpecOf(v.baseline.kind).exact;
     if (!oracle) {
       m.exact_note = "this env has no exact oracle";
     } else if (!ek) {
