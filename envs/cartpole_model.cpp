@@ -13,6 +13,7 @@
 #include "cartpole_analytic.h"
 #include "cartpole_groups.h"
 #include "env_model.h"
+#include "episode.h"
 #include "json_check.h"
 #include "linear_policy.h"
 #include "reference.h"
@@ -123,26 +124,15 @@ class CartpoleModel final : public EnvModel {
                                 int threads) const override {
     return WithPolicy(params, [&](const auto& policy, const auto& make_env) {
       using E = typename std::decay_t<decltype(make_env)>::result_type;
-      threads = std::max(1, threads);
-      std::vector<E> envs;
-      envs.reserve(threads);
-      for (int t = 0; t < threads; ++t) envs.push_back(make_env());
+      EnvPool<E> envs(threads, make_env);
       std::vector<double> out(episodes);
-#pragma omp parallel num_threads(threads)
+#pragma omp parallel num_threads(envs.Threads())
       {
-        E& env = envs[omp_get_thread_num()];
+        E& env = envs.Mine();
 #pragma omp for schedule(dynamic, 64)
         for (int64_t i = 0; i < episodes; ++i) {
           Stream rng(key, Purpose::kFiniteDiff, 0, static_cast<uint64_t>(i));
-          CartpoleObs obs = env.Reset(rng);
-          double ret = 0.0;
-          for (int t = 0; t < env.MaxSteps(); ++t) {
-            const auto step = env.Step(policy.Sample(obs, rng), rng);
-            ret += step.reward;
-            obs = step.obs;
-            if (step.terminal) break;
-          }
-          out[i] = ret;
+          out[i] = EpisodeReturn(env, policy, rng);
         }
       }
       return out;
@@ -208,16 +198,14 @@ class CartpoleModel final : public EnvModel {
       for (uint64_t i = 0; i < 4; ++i) {
         // Replicate 2^32 - 1: the counter word this always was (it was ~0, truncated).
         Stream rng({seed, Hash64("fingerprint")}, Purpose::kReference, Stream::kIndexLimit - 1, i);
-        CartpoleObs obs = env.Reset(rng);
-        mix(obs);
-        for (int t = 0; t < std::min(env.MaxSteps(), 100); ++t) {
-          const auto a = policy.Sample(obs, rng);
-          mix(a);
-          const auto step = env.Step(a, rng);
-          obs = step.obs;
-          mix(obs);
-          if (step.terminal) break;
-        }
+        // obs_0, a_0, obs_1, a_1, ..., a_{T-1}, obs_T.
+        RunEpisode(
+            env, policy, rng, std::min(env.MaxSteps(), 100),
+            [&](int, const auto& obs, const auto& a, double, double) {
+              mix(obs);
+              mix(a);
+            },
+            [&](const auto& last) { mix(last); });
       }
       return hash;
     });

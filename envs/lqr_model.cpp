@@ -10,6 +10,7 @@
 #include <omp.h>
 
 #include "env_model.h"
+#include "episode.h"
 #include "json_check.h"
 #include "lqr.h"
 #include "lqr_env.h"
@@ -127,25 +128,15 @@ class LqrModel final : public EnvModel {
       throw std::invalid_argument(fmt::format("ReturnsAt: expected {} params", NumParams()));
     return WithShape(params, [&](const auto& policy, const auto& make_env) {
       using E = typename std::decay_t<decltype(make_env)>::result_type;
-      threads = std::max(1, threads);
-      std::vector<E> envs;
-      envs.reserve(threads);
-      for (int t = 0; t < threads; ++t) envs.push_back(make_env());
+      EnvPool<E> envs(threads, make_env);
       std::vector<double> out(episodes);
-#pragma omp parallel num_threads(threads)
+#pragma omp parallel num_threads(envs.Threads())
       {
-        E& env = envs[omp_get_thread_num()];
+        E& env = envs.Mine();
 #pragma omp for schedule(dynamic, 64)
         for (int64_t i = 0; i < episodes; ++i) {
           Stream rng(key, Purpose::kFiniteDiff, 0, static_cast<uint64_t>(i));
-          typename E::Observation x = env.Reset(rng);
-          double ret = 0.0, disc = 1.0;
-          for (int t = 0; t < env.MaxSteps(); ++t, disc *= env.Discount()) {
-            const auto step = env.Step(policy.Sample(x, rng), rng);
-            ret += disc * step.reward;
-            x = step.obs;
-          }
-          out[i] = ret;
+          out[i] = EpisodeReturn(env, policy, rng);
         }
       }
       return out;

@@ -14,6 +14,7 @@
 
 #include <Eigen/Core>
 
+#include "episode.h"
 #include "estimator.h"
 #include "rollout.h"
 #include "stats.h"
@@ -78,14 +79,7 @@ GroupResult RunGroup(const GroupPlan& plan, const P& policy, const std::function
   const int nv = static_cast<int>(plan.variants.size());
   const int blocks = BlockCount(plan.replicates);
   const int threads = std::max(1, plan.threads);
-  // Each thread's env on cache lines of its own: envs write their state every step, and two
-  // envs side by side in one vector made the threads fight over a line (false sharing).
-  struct alignas(64) OwnLines {
-    E env;
-  };
-  std::vector<OwnLines> envs;
-  envs.reserve(threads);
-  for (int t = 0; t < threads; ++t) envs.push_back(OwnLines{make_env()});
+  EnvPool<E> envs(threads, make_env);
 
   // acc[b * nv + v]: variant v in block b.
   std::vector<GradientAccumulator> acc;
@@ -101,7 +95,7 @@ GroupResult RunGroup(const GroupPlan& plan, const P& policy, const std::function
   const auto start = std::chrono::steady_clock::now();
 #pragma omp parallel num_threads(threads)
   {
-    E& env = envs[omp_get_thread_num()].env;
+    E& env = envs.Mine();
     RolloutScratch<Obs, Action> scratch;
     BatchSums sums;
     Eigen::VectorXd g(dim), u(dim), v(dim);

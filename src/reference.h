@@ -23,6 +23,7 @@
 #include <nlohmann/json.hpp>
 
 #include "concepts.h"
+#include "episode.h"
 #include "estimator.h"
 #include "rng.h"
 #include "rollout.h"
@@ -84,9 +85,7 @@ ReferenceEstimate EstimateReference(const P& policy, const std::function<E()>& m
   const int dim = policy.NumParams();
   const int n = s.batch_size;
   threads = std::max(1, threads);
-  std::vector<E> envs;
-  envs.reserve(threads);
-  for (int t = 0; t < threads; ++t) envs.push_back(make_env());
+  EnvPool<E> envs(threads, make_env);
   BatchNeeds needs;
   needs.time = true;
   const BatchRollout<E, P> rollout(policy, needs, nullptr, 0, Purpose::kReference);
@@ -105,7 +104,7 @@ ReferenceEstimate EstimateReference(const P& policy, const std::function<E()>& m
     steps.resize(target);
 #pragma omp parallel num_threads(threads)
     {
-      E& env = envs[omp_get_thread_num()];
+      E& env = envs.Mine();
       RolloutScratch<Obs, Action> scratch;
       BatchSums sums;
       Eigen::VectorXd q(dim);

@@ -24,6 +24,7 @@
 
 #include "batch_sums.h"
 #include "concepts.h"
+#include "episode.h"
 #include "rng.h"
 #include "value_fit.h"
 
@@ -103,11 +104,10 @@ class BatchRollout {
     Prepare(sc, p);
     sc.steps.clear();
     sc.episodes.clear();
-    const double gamma = env.Discount();
     const int horizon = env.MaxSteps();
     for (int i = 0; i < n; ++i) {
       Stream rng(key, purpose_, replicate, static_cast<uint64_t>(i));
-      RunEpisode(env, rng, gamma, horizon, sc, out);
+      ScoreEpisode(env, rng, horizon, sc, out);
     }
     out.episodes = n;
     if constexpr (kTabular) {
@@ -130,15 +130,12 @@ class BatchRollout {
     sc.yi.setZero(p);
   }
 
-  void RunEpisode(E& env, Stream& rng, double gamma, int horizon, RolloutScratch<Obs, Action>& sc,
-                  BatchSums& out) const {
-    Obs obs = env.Reset(rng);
-    double rb = 0.0, db = 0.0, disc = 1.0;
+  void ScoreEpisode(E& env, Stream& rng, int horizon, RolloutScratch<Obs, Action>& sc,
+                    BatchSums& out) const {
     const int begin = static_cast<int>(sc.steps.size());
     const bool dense_episode = !kTabular || needs_.norms;
-    int t = 0;
-    while (t < horizon) {
-      const Action a = policy_.Sample(obs, rng);
+    const auto end = RunEpisode(env, policy_, rng, horizon,
+                                [&](int t, const Obs& obs, const Action& a, double rb, double db) {
       if constexpr (kTabular) {
         const int idx = policy_.Index(obs, a);
         sc.visits.push_back(idx);
@@ -155,14 +152,9 @@ class BatchRollout {
         }
       }
       if (needs_.Steps()) sc.steps.push_back({.obs = obs, .action = a, .t = t, .rb = rb, .db = db});
-      const StepResult<Obs> step = env.Step(a, rng);
-      rb += disc * step.reward;
-      db += disc;
-      disc *= gamma;
-      obs = step.obs;
-      ++t;
-      if (step.terminal) break;
-    }
+    });
+    const int t = end.steps;
+    const double rb = end.r, db = end.d;
     out.steps += t;
     out.sum_r += rb;
     out.sum_d += db;
@@ -317,26 +309,17 @@ class BatchRollout {
     using Features = DenseValueFeatures<Obs>;
     const int horizon = env.MaxSteps();
     const double inv_horizon = 1.0 / horizon;
-    const double gamma = env.Discount();
     auto& fit = sc.dense;
     fit.Clear();
     for (int i = 0; i < n; ++i) {
       Stream rng(key, Purpose::kFitBatch, replicate, static_cast<uint64_t>(i));
-      Obs obs = env.Reset(rng);
-      double rb = 0.0, db = 0.0, disc = 1.0;
       fit.BeginEpisode();
-      for (int t = 0; t < horizon; ++t) {
-        const Action a = policy_.Sample(obs, rng);
+      const auto end = RunEpisode(env, policy_, rng, horizon,
+                                  [&](int t, const Obs& obs, const Action&, double rb, double db) {
         Features::Compute(obs, t, inv_horizon, fit.phi);
         fit.AddStep(fit.phi, rb, db);
-        const StepResult<Obs> step = env.Step(a, rng);
-        rb += disc * step.reward;
-        db += disc;
-        disc *= gamma;
-        obs = step.obs;
-        if (step.terminal) break;
-      }
-      fit.EndEpisode(rb, db);
+      });
+      fit.EndEpisode(end.r, end.d);
     }
     fit.Solve();
   }
@@ -356,24 +339,15 @@ class BatchRollout {
                              RolloutScratch<Obs, Action>& sc) const {
     const int horizon = env.MaxSteps();
     sc.fit.Clear(fit_states_ * horizon);
-    const double gamma = env.Discount();
     auto& visits = sc.fit_visits;
     for (int i = 0; i < n; ++i) {
       Stream rng(key, Purpose::kFitBatch, replicate, static_cast<uint64_t>(i));
-      Obs obs = env.Reset(rng);
-      double rb = 0.0, db = 0.0, disc = 1.0;
       visits.clear();
-      for (int t = 0; t < horizon; ++t) {
-        const Action a = policy_.Sample(obs, rng);
+      const auto end = RunEpisode(env, policy_, rng, horizon,
+                                  [&](int t, const Obs& obs, const Action&, double rb, double db) {
         visits.push_back({.cell = t * fit_states_ + obs, .rb = rb, .db = db});
-        const StepResult<Obs> step = env.Step(a, rng);
-        rb += disc * step.reward;
-        db += disc;
-        disc *= gamma;
-        obs = step.obs;
-        if (step.terminal) break;
-      }
-      for (const auto& v : visits) sc.fit.Add(v.cell, rb - v.rb, db - v.db);
+      });
+      for (const auto& v : visits) sc.fit.Add(v.cell, end.r - v.rb, end.d - v.db);
     }
   }
 
