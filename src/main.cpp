@@ -139,15 +139,14 @@ int Sweep(const SweepArgs& a, int argc, char** argv) {
   omp_set_num_threads(a.threads);  // for work outside the cell groups, e.g. a reference truth
   if (!a.quiet && ::isatty(STDERR_FILENO)) {
     const auto start = std::chrono::steady_clock::now();
-    // The ETA from the estimated cost (env steps) of the groups left, at the rate of the groups
-    // run so far: cart-pole groups take most of the time, bandit cells most of the count.
+    // The ETA from the estimated cost of the groups left, each env at its own measured rate
+    // (SweepProgress): cart-pole groups take most of the time, bandit cells most of the count.
     options.progress = [start](const pgvar::SweepProgress& p) {
       const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-      const double run = p.cost_done - p.cost_resumed;
-      const double eta = run > 0 ? s * (p.cost_total - p.cost_done) / run : 0.0;
-      fmt::print(stderr, "\r  groups {}/{} · {:.0f}% of the work · {:.1f} s · ETA {:.0f} s   ",
-                 p.groups_done, p.groups_total,
-                 p.cost_total > 0 ? 100.0 * p.cost_done / p.cost_total : 100.0, s, eta);
+      const std::string eta =
+          p.eta_seconds ? fmt::format("{:.0f}% · ETA {:.0f} s", 100.0 * s / (s + *p.eta_seconds), *p.eta_seconds)
+                        : std::string("ETA ?");
+      fmt::print(stderr, "\r  groups {}/{} · {:.1f} s · {}   ", p.groups_done, p.groups_total, s, eta);
       if (p.groups_done == p.groups_total) fmt::print(stderr, "\n");
     };
   }

@@ -376,13 +376,31 @@ std::optional<nlohmann::json> RunSweepStages(const SweepConfig& config, const Sw
   if (options.executor)
     std::stable_sort(todo.begin(), todo.end(),
                      [&](size_t a, size_t b) { return plan.groups[a].cost > plan.groups[b].cost; });
+  // Per env: the cost left, and the cost and seconds of its groups run so far (each cell records
+  // its group's seconds), for the ETA.
+  std::vector<double> cost_left(config.envs.size(), 0.0), cost_run(config.envs.size(), 0.0),
+      seconds_run(config.envs.size(), 0.0);
+  for (size_t g : todo) cost_left[plan.groups[g].env] += plan.groups[g].cost;
+  auto eta = [&]() -> std::optional<double> {
+    double all_cost = 0, all_seconds = 0, left = 0;
+    for (size_t e = 0; e < cost_run.size(); ++e) all_cost += cost_run[e], all_seconds += seconds_run[e];
+    if (all_cost <= 0) return std::nullopt;
+    for (size_t e = 0; e < cost_left.size(); ++e)
+      left += cost_left[e] * (cost_run[e] > 0 ? seconds_run[e] / cost_run[e] : all_seconds / all_cost);
+    return left / executor.Parallelism();
+  };
   const bool finished = executor.RunAll(
       todo, [&](size_t g) { return groups.Run(g); },
       [&](size_t g, nlohmann::json c) {
         if (checkpoint) checkpoint->Save(g, plan.groups[g].id, c);
+        const GroupSpec& group = plan.groups[g];
+        cost_left[group.env] -= group.cost;
+        cost_run[group.env] += group.cost;
+        if (!c.empty()) seconds_run[group.env] += c[0]["throughput"].value("seconds", 0.0);
         cells[g] = std::move(c);
         ++progress.groups_done;
-        progress.cost_done += plan.groups[g].cost;
+        progress.cost_done += group.cost;
+        progress.eta_seconds = eta();
         if (options.progress) options.progress(progress);
       },
       options.stop);

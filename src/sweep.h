@@ -121,6 +121,8 @@ class GroupExecutor {
                       const std::atomic<int>* stop) = 0;
   // For the report's meta: how the groups were spread (null for one process).
   virtual nlohmann::json Describe() const { return nullptr; }
+  // How many groups run at once (for the ETA).
+  virtual int Parallelism() const { return 1; }
 };
 
 class SerialExecutor final : public GroupExecutor {
@@ -134,6 +136,10 @@ struct SweepProgress {
   size_t groups_done = 0, groups_total = 0;  // of this run (a shard's share), resumed ones too
   double cost_done = 0, cost_total = 0;      // estimated steps (sweep_plan.h)
   double cost_resumed = 0;                   // of the groups taken from the checkpoint
+  // The groups left, each at the seconds per estimated step its env's finished groups took (a
+  // cart-pole step costs fifty bandit steps), over the executor's parallelism; nullopt before
+  // any group has run.
+  std::optional<double> eta_seconds;
 };
 
 struct SweepOptions {

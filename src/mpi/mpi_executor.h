@@ -43,6 +43,7 @@ class MpiExecutor final : public GroupExecutor {
               const std::function<void(size_t, nlohmann::json)>& done,
               const std::atomic<int>* stop) override;
   nlohmann::json Describe() const override;
+  int Parallelism() const override { return size_; }
 
  private:
   int size_, threads_;
