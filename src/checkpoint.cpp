@@ -64,27 +64,33 @@ std::string FingerprintMismatch(const nlohmann::json& there, const nlohmann::jso
   return there == here ? "" : "the fingerprint";
 }
 
+bool Checkpoint::Check(const std::string& dir, const nlohmann::json& fingerprint, bool resume) {
+  std::error_code ec;
+  if (fs::exists(dir, ec) && !fs::is_directory(dir, ec))
+    throw ConfigError(dir, "--checkpoint: is not a directory");
+  const std::string manifest = dir + "/manifest.json";
+  const std::optional<std::string> text = ReadWhole(manifest);
+  if (!text) return false;
+  if (!resume)
+    throw ConfigError(dir, "--checkpoint: this directory holds a checkpoint already; add --resume "
+                           "to continue it, or name an empty directory");
+  const nlohmann::json m = nlohmann::json::parse(*text, nullptr, false);
+  if (m.is_discarded() || !m.is_object() || m.value("schema", "") != kCheckpointSchema ||
+      !m.contains("fingerprint"))
+    throw ConfigError(manifest, fmt::format("not a {} manifest", kCheckpointSchema));
+  const std::string why = FingerprintMismatch(m["fingerprint"], fingerprint);
+  if (!why.empty())
+    throw ConfigError(dir, "--resume: this checkpoint is from another run; it differs in " + why);
+  return true;
+}
+
 Checkpoint::Checkpoint(std::string dir, const nlohmann::json& fingerprint, bool resume)
     : dir_(std::move(dir)), fingerprint_hash_(HashOf(fingerprint)), resume_(resume) {
+  if (Check(dir_, fingerprint, resume)) return;
   std::error_code ec;
-  if (fs::exists(dir_, ec) && !fs::is_directory(dir_, ec))
-    throw ConfigError(dir_, "--checkpoint: is not a directory");
   fs::create_directories(dir_, ec);
   if (ec) throw ConfigError(dir_, "--checkpoint: cannot create the directory: " + ec.message());
   const std::string manifest = dir_ + "/manifest.json";
-  if (const std::optional<std::string> text = ReadWhole(manifest)) {
-    if (!resume)
-      throw ConfigError(dir_, "--checkpoint: this directory holds a checkpoint already; add --resume "
-                              "to continue it, or name an empty directory");
-    const nlohmann::json m = nlohmann::json::parse(*text, nullptr, false);
-    if (m.is_discarded() || !m.is_object() || m.value("schema", "") != kCheckpointSchema ||
-        !m.contains("fingerprint"))
-      throw ConfigError(manifest, fmt::format("not a {} manifest", kCheckpointSchema));
-    const std::string why = FingerprintMismatch(m["fingerprint"], fingerprint);
-    if (!why.empty())
-      throw ConfigError(dir_, "--resume: this checkpoint is from another run; it differs in " + why);
-    return;
-  }
   CheckWritable(manifest);
   WriteFileAtomically(manifest, nlohmann::json{{"schema", kCheckpointSchema},
                                                {"fingerprint", fingerprint}}.dump(1) + "\n");

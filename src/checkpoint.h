@@ -29,6 +29,9 @@ class Checkpoint {
   // checkpoint and `resume` is false (it would be overwritten), or when the checkpoint there
   // was made by another config, seed or build (naming the first difference).
   Checkpoint(std::string dir, const nlohmann::json& fingerprint, bool resume);
+  // The same checks, writing nothing; true when DIR holds a checkpoint (of this run). For the
+  // command line to refuse a bad --checkpoint before anything starts (every MPI rank can call it).
+  static bool Check(const std::string& dir, const nlohmann::json& fingerprint, bool resume);
 
   // The cells kept for plan group `index` with this id, or nullopt: none, or a corrupt entry (said
   // on stderr).

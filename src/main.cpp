@@ -16,6 +16,7 @@
 #include <fmt/format.h>
 #include <omp.h>
 
+#include "checkpoint.h"
 #include "config.h"
 #include "diff.h"
 #include "exit_status.h"
@@ -102,6 +103,9 @@ struct SweepArgs {
   bool resume = false, quiet = false;
 };
 
+int RunAndWrite(const pgvar::SweepConfig& config, pgvar::SweepOptions& options, const SweepArgs& a,
+                int argc, char** argv);
+
 int Sweep(const SweepArgs& a, int argc, char** argv) {
   const bool embedded = a.config_path.empty();
   const std::string source = embedded ? "(default sweep)" : a.config_path;
@@ -115,6 +119,7 @@ int Sweep(const SweepArgs& a, int argc, char** argv) {
   if (a.resume && a.checkpoint.empty())
     throw pgvar::ConfigError("--resume", "needs --checkpoint DIR, the directory to resume from");
   pgvar::CheckWritable(a.out);  // before any work: an unwritable --out costs nothing
+  if (!a.checkpoint.empty()) pgvar::Checkpoint::Check(a.checkpoint, pgvar::RunFingerprint(config), a.resume);
 
   options.threads = a.threads;
   options.alpha = a.alpha;
@@ -122,20 +127,32 @@ int Sweep(const SweepArgs& a, int argc, char** argv) {
   options.resume = a.resume;
   options.stop = &g_stop_signal;
 #ifdef PGVAR_HAVE_MPI
-  std::optional<pgvar::MpiSession> mpi;
-  std::optional<pgvar::MpiExecutor> mpi_executor;
   if (pgvar::LaunchedAsMpiRanks()) {
-    if (options.shard_count > 1) throw pgvar::ConfigError("--shard", "is for separate processes; under mpirun the ranks share the groups already");
-    mpi.emplace(&argc, &argv);
-    if (mpi->Rank() > 0) {  // a worker: no progress, no files; rank 0 reports
-      pgvar::SweepGroups groups(config, a.threads);
-      pgvar::RunMpiWorker([&](size_t g) { return groups.Run(g); });
-      return 0;
-    }
-    mpi_executor.emplace(*mpi, a.threads);
-    options.executor = &*mpi_executor;
+    if (options.shard_count > 1)
+      throw pgvar::ConfigError("--shard", "is for separate processes; under mpirun the ranks share the groups already");
+    pgvar::MpiSession mpi(&argc, &argv);
+    // Past MPI_Init an error on one rank must end every rank (MPI_Abort): the others would wait
+    // for it forever.
+    const int status = pgvar::RunReportingErrors([&] {
+      if (mpi.Rank() > 0) {  // a worker: no progress, no files; rank 0 reports
+        pgvar::SweepGroups groups(config, a.threads);
+        pgvar::RunMpiWorker([&](size_t g) { return groups.Run(g); });
+        return 0;
+      }
+      pgvar::MpiExecutor executor(mpi, a.threads);
+      options.executor = &executor;
+      return RunAndWrite(config, options, a, argc, argv);
+    });
+    if (status == pgvar::kExitBadInput || status == pgvar::kExitInternalError) mpi.Abort(status);
+    return status;
   }
 #endif
+  return RunAndWrite(config, options, a, argc, argv);
+}
+
+// Runs the sweep (or its shard) and writes the report (or part), or says how to resume.
+int RunAndWrite(const pgvar::SweepConfig& config, pgvar::SweepOptions& options, const SweepArgs& a,
+                int argc, char** argv) {
   omp_set_num_threads(a.threads);  // for work outside the cell groups, e.g. a reference truth
   if (!a.quiet && ::isatty(STDERR_FILENO)) {
     const auto start = std::chrono::steady_clock::now();
@@ -283,7 +300,17 @@ int main(int argc, char** argv) {
     return code == 0 ? 0 : kExitBadInput;
   }
   return pgvar::RunReportingErrors([&] {
-    if (*sweep) return Sweep(sa, argc, argv);
+    if (*sweep) {
+#ifdef PGVAR_HAVE_MPI
+      // Under mpirun every rank checks the same input: rank 0 alone says what is wrong.
+      if (pgvar::LaunchedAsMpiRanks() && pgvar::MpiRankFromEnvironment() > 0) try {
+          return Sweep(sa, argc, argv);
+        } catch (const pgvar::ConfigError&) {
+          return pgvar::kExitBadInput;
+        }
+#endif
+      return Sweep(sa, argc, argv);
+    }
     if (*merge) {
       pgvar::CheckWritable(merge_out);
       WriteReport(pgvar::MergeParts(parts), merge_out);

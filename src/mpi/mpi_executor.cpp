@@ -3,6 +3,7 @@
 #include <chrono>
 #include <cstdlib>
 #include <deque>
+#include <exception>
 #include <mutex>
 #include <stdexcept>
 #include <string>
@@ -32,6 +33,12 @@ bool LaunchedAsMpiRanks() {
   return false;
 }
 
+int MpiRankFromEnvironment() {
+  for (const char* v : {"OMPI_COMM_WORLD_RANK", "PMIX_RANK", "PMI_RANK"})
+    if (const char* s = std::getenv(v)) return std::atoi(s);
+  return 0;
+}
+
 MpiSession::MpiSession(int* argc, char*** argv) {
   int provided = 0;
   Check(MPI_Init_thread(argc, argv, MPI_THREAD_FUNNELED, &provided), "MPI_Init_thread");
@@ -47,6 +54,11 @@ MpiSession::~MpiSession() {
   MPI_Finalize();
 }
 
+void MpiSession::Abort(int status) const {
+  MPI_Abort(MPI_COMM_WORLD, status);
+  std::_Exit(status);  // MPI_Abort does not return; if it did, nothing may go on
+}
+
 bool MpiExecutor::RunAll(const std::vector<size_t>& todo, const std::function<nlohmann::json(size_t)>& run,
                          const std::function<void(size_t, nlohmann::json)>& done,
                          const std::atomic<int>* stop) {
@@ -55,6 +67,7 @@ bool MpiExecutor::RunAll(const std::vector<size_t>& todo, const std::function<nl
   size_t next = 0;  // the queue: todo[next..]
   std::deque<std::pair<size_t, nlohmann::json>> local_done;
   bool local_finished = false;
+  std::exception_ptr local_failure;  // a group that threw on rank 0's own thread
   auto take = [&]() -> long long {  // REQUIRES: mu held
     if ((stop && stop->load() != 0) || next >= todo.size()) return -1;
     return static_cast<long long>(todo[next++]);
@@ -69,9 +82,15 @@ bool MpiExecutor::RunAll(const std::vector<size_t>& todo, const std::function<nl
         if (g < 0) break;
         ++groups_by_rank_[0];
       }
-      nlohmann::json cells = run(static_cast<size_t>(g));
-      std::lock_guard<std::mutex> lock(mu);
-      local_done.emplace_back(static_cast<size_t>(g), std::move(cells));
+      try {
+        nlohmann::json cells = run(static_cast<size_t>(g));
+        std::lock_guard<std::mutex> lock(mu);
+        local_done.emplace_back(static_cast<size_t>(g), std::move(cells));
+      } catch (...) {
+        std::lock_guard<std::mutex> lock(mu);
+        local_failure = std::current_exception();
+        break;
+      }
     }
     std::lock_guard<std::mutex> lock(mu);
     local_finished = true;
@@ -82,10 +101,16 @@ bool MpiExecutor::RunAll(const std::vector<size_t>& todo, const std::function<nl
     bool busy = false;
     std::deque<std::pair<size_t, nlohmann::json>> finished;
     bool local_over;
+    std::exception_ptr failure;
     {
       std::lock_guard<std::mutex> lock(mu);
       finished.swap(local_done);
       local_over = local_finished;
+      failure = local_failure;
+    }
+    if (failure) {  // the caller then aborts every rank (main.cpp)
+      local.join();
+      std::rethrow_exception(failure);
     }
     for (auto& [g, cells] : finished) done(g, std::move(cells));
     busy = !finished.empty();

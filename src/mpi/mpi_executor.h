@@ -18,6 +18,9 @@ namespace pgvar {
 // Whether mpirun started this process as one of several ranks (Open MPI's OMPI_COMM_WORLD_SIZE,
 // or PMIx's): without it pgvar runs as a plain process and never initialises MPI.
 bool LaunchedAsMpiRanks();
+// This process's rank as mpirun set it (OMPI_COMM_WORLD_RANK or PMIX_RANK), 0 if unset: known
+// before MPI_Init, so that only rank 0 reports a bad input every rank finds.
+int MpiRankFromEnvironment();
 
 // MPI_Init_thread (funneled: only the main thread calls MPI) and, at the end, MPI_Finalize once
 // every rank is done: ranks wait at a non-blocking barrier, sleeping, so that a rank finished
@@ -28,6 +31,8 @@ class MpiSession {
   ~MpiSession();
   MpiSession(const MpiSession&) = delete;
   MpiSession& operator=(const MpiSession&) = delete;
+  // Ends every rank with this status (an error on one rank that the others would wait on).
+  [[noreturn]] void Abort(int status) const;
   int Rank() const { return rank_; }
   int Size() const { return size_; }
 

@@ -40,8 +40,9 @@ class MpiSweep : public pgvar::BinaryTest {
   }
   Outcome Mpi(int ranks, const std::string& args) {
     const std::string out = (dir_ / "mpi.out").string(), err = (dir_ / "mpi.err").string();
-    const std::string cmd = "mpirun --allow-run-as-root --oversubscribe -n " + std::to_string(ranks) + " " +
-                            PGVAR_BINARY + " " + args + " >" + out + " 2>" + err;
+    // timeout: a rank that waits forever for another fails the test instead of hanging it.
+    const std::string cmd = "timeout 300 mpirun --allow-run-as-root --oversubscribe -n " +
+                            std::to_string(ranks) + " " + PGVAR_BINARY + " " + args + " >" + out + " 2>" + err;
     const int raw = std::system(cmd.c_str());
     return {WIFEXITED(raw) ? WEXITSTATUS(raw) : -1, Read(out), Read(err)};
   }
@@ -79,6 +80,19 @@ TEST_F(MpiSweep, ACheckpointOfRanksResumes) {
   ASSERT_EQ(o.status, 0) << o.err;
   EXPECT_EQ(CellsOf(Read(P("b.json"))), CellsOf(Read(P("one.json"))));
   EXPECT_EQ(nlohmann::json::parse(Read(P("b.json")))["meta"]["checkpoint"]["resumed_groups"], 10);
+}
+
+TEST_F(MpiSweep, ARefusedResumeEndsEveryRankWithStatus2) {
+  const std::string ckpt = P("ckpt");
+  ASSERT_EQ(Mpi(2, "sweep " + config_ + " --quiet --threads 1 --checkpoint " + ckpt + " --out " + P("a.json")).status, 0);
+  const Outcome o = Mpi(2, "sweep " + config_ + " --quiet --threads 1 --seed 6 --checkpoint " + ckpt +
+                              " --resume --out " + P("b.json"));
+  EXPECT_EQ(o.status, 2) << o.err;
+  const std::string message = "--resume: this checkpoint is from another run; it differs in the seed: 5 there, 6 here";
+  const size_t first = o.err.find(message);
+  EXPECT_NE(first, std::string::npos) << o.err;
+  EXPECT_EQ(o.err.find(message, first + 1), std::string::npos) << "said once, by rank 0: " << o.err;
+  EXPECT_FALSE(std::filesystem::exists(P("b.json")));
 }
 
 }  // namespace
