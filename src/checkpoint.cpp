@@ -38,6 +38,11 @@ void SyncDirectory(const std::string& dir) {
   ::close(fd);
 }
 
+// j[key] if it is a string, else "" (never throws, whatever the file holds).
+std::string StringAt(const nlohmann::json& j, const char* key) {
+  return j.is_object() && j.contains(key) && j[key].is_string() ? j[key].get<std::string>() : "";
+}
+
 std::string Short(const nlohmann::json& j) {
   std::string s = j.dump();
   return s.size() > 60 ? s.substr(0, 57) + "..." : s;
@@ -45,7 +50,12 @@ std::string Short(const nlohmann::json& j) {
 
 }  // namespace
 
-std::string FingerprintMismatch(const nlohmann::json& there, const nlohmann::json& here) {
+std::string FingerprintHash(const nlohmann::json& fingerprint) { return HashOf(fingerprint); }
+
+std::string FingerprintMismatch(const nlohmann::json& there_any, const nlohmann::json& here_any) {
+  const nlohmann::json empty = nlohmann::json::object();
+  const nlohmann::json& there = there_any.is_object() ? there_any : empty;
+  const nlohmann::json& here = here_any.is_object() ? here_any : empty;
   if (there.value("seed", nlohmann::json()) != here.value("seed", nlohmann::json()))
     return fmt::format("the seed: {} there, {} here", Short(there.value("seed", nlohmann::json())),
                        Short(here.value("seed", nlohmann::json())));
@@ -55,8 +65,10 @@ std::string FingerprintMismatch(const nlohmann::json& there, const nlohmann::jso
     const std::string at = patch.empty() ? "" : patch[0].value("path", "");
     return fmt::format("the config (first difference at \"{}\")", at.empty() ? "/" : at);
   }
-  const nlohmann::json ba = there.value("build", nlohmann::json::object()),
-                       bb = here.value("build", nlohmann::json::object());
+  nlohmann::json ba = there.value("build", nlohmann::json::object()),
+                 bb = here.value("build", nlohmann::json::object());
+  if (!ba.is_object()) ba = nlohmann::json::object();
+  if (!bb.is_object()) bb = nlohmann::json::object();
   for (const char* k : {"stream_version", "version", "git_commit", "compiler", "flags", "binary"})
     if (ba.value(k, nlohmann::json()) != bb.value(k, nlohmann::json()))
       return fmt::format("the build's {}: {} there, {} here", k, Short(ba.value(k, nlohmann::json())),
@@ -75,8 +87,8 @@ bool Checkpoint::Check(const std::string& dir, const nlohmann::json& fingerprint
     throw ConfigError(dir, "--checkpoint: this directory holds a checkpoint already; add --resume "
                            "to continue it, or name an empty directory");
   const nlohmann::json m = nlohmann::json::parse(*text, nullptr, false);
-  if (m.is_discarded() || !m.is_object() || m.value("schema", "") != kCheckpointSchema ||
-      !m.contains("fingerprint"))
+  if (m.is_discarded() || StringAt(m, "schema") != kCheckpointSchema || !m.contains("fingerprint") ||
+      !m["fingerprint"].is_object())
     throw ConfigError(manifest, fmt::format("not a {} manifest", kCheckpointSchema));
   const std::string why = FingerprintMismatch(m["fingerprint"], fingerprint);
   if (!why.empty())
@@ -86,11 +98,18 @@ bool Checkpoint::Check(const std::string& dir, const nlohmann::json& fingerprint
 
 Checkpoint::Checkpoint(std::string dir, const nlohmann::json& fingerprint, bool resume)
     : dir_(std::move(dir)), fingerprint_hash_(HashOf(fingerprint)), resume_(resume) {
-  if (Check(dir_, fingerprint, resume)) return;
+  const std::string manifest = dir_ + "/manifest.json";
+  if (Check(dir_, fingerprint, resume)) {
+    CheckWritable(manifest);  // now, not after the first group has run
+    // The temporary files of writes that a kill cut short: never renamed, so never entries.
+    std::error_code ec;
+    for (const fs::directory_entry& e : fs::directory_iterator(dir_, ec))
+      if (e.path().filename().string().find(".json.tmp.") != std::string::npos) fs::remove(e.path(), ec);
+    return;
+  }
   std::error_code ec;
   fs::create_directories(dir_, ec);
   if (ec) throw ConfigError(dir_, "--checkpoint: cannot create the directory: " + ec.message());
-  const std::string manifest = dir_ + "/manifest.json";
   CheckWritable(manifest);
   WriteFileAtomically(manifest, nlohmann::json{{"schema", kCheckpointSchema},
                                                {"fingerprint", fingerprint}}.dump(1) + "\n");
@@ -110,11 +129,11 @@ std::optional<nlohmann::json> Checkpoint::Load(size_t index, const std::string& 
   };
   nlohmann::json j = nlohmann::json::parse(*text, nullptr, false);
   if (j.is_discarded() || !j.is_object()) return corrupt("not whole JSON (truncated?)");
-  if (j.value("schema", "") != kCheckpointSchema) return corrupt("not a checkpoint entry");
-  if (j.value("id", "") != id) return corrupt("holds another group (" + Short(j.value("id", nlohmann::json())) + ")");
-  if (j.value("fingerprint", "") != fingerprint_hash_) return corrupt("written by another run");
+  if (StringAt(j, "schema") != kCheckpointSchema) return corrupt("not a checkpoint entry");
+  if (StringAt(j, "id") != id) return corrupt("holds another group (" + Short(j.value("id", nlohmann::json())) + ")");
+  if (StringAt(j, "fingerprint") != fingerprint_hash_) return corrupt("written by another run");
   if (!j.contains("cells") || !j["cells"].is_array()) return corrupt("has no cells");
-  if (j.value("checksum", "") != HashOf(j["cells"])) return corrupt("its checksum does not match its cells");
+  if (StringAt(j, "checksum") != HashOf(j["cells"])) return corrupt("its checksum does not match its cells");
   ++loaded_;
   return std::move(j["cells"]);
 }

@@ -23,6 +23,9 @@ inline constexpr const char* kCheckpointSchema = "pgvar-checkpoint/1";
 // or "" when they agree.
 std::string FingerprintMismatch(const nlohmann::json& there, const nlohmann::json& here);
 
+// A short hash of a run fingerprint (what checkpoint entries and MPI workers carry).
+std::string FingerprintHash(const nlohmann::json& fingerprint);
+
 class Checkpoint {
  public:
   // Opens (creating) DIR for a run with this fingerprint. Throws ConfigError when DIR holds a

@@ -79,6 +79,15 @@ void CatchStopSignals() {
   ::sigaction(SIGTERM, &sa, nullptr);
 }
 
+// A rank of mpirun's other than 0 (known before MPI_Init).
+bool IsMpiWorker() {
+#ifdef PGVAR_HAVE_MPI
+  return pgvar::LaunchedAsMpiRanks() && pgvar::MpiRankFromEnvironment() > 0;
+#else
+  return false;
+#endif
+}
+
 // The command line as a shell would take it back, with --resume added if it was not there.
 std::string ResumeCommand(int argc, char** argv) {
   std::string cmd;
@@ -116,10 +125,15 @@ int Sweep(const SweepArgs& a, int argc, char** argv) {
   pgvar::CheckSomeCellRuns(config);
   pgvar::SweepOptions options;
   if (!a.shard.empty()) std::tie(options.shard_index, options.shard_count) = pgvar::ParseShard(a.shard);
+  options.part = !a.shard.empty();
   if (a.resume && a.checkpoint.empty())
     throw pgvar::ConfigError("--resume", "needs --checkpoint DIR, the directory to resume from");
-  pgvar::CheckWritable(a.out);  // before any work: an unwritable --out costs nothing
-  if (!a.checkpoint.empty()) pgvar::Checkpoint::Check(a.checkpoint, pgvar::RunFingerprint(config), a.resume);
+  // Before any work: an unwritable --out or a checkpoint of another run costs nothing. Under
+  // mpirun only rank 0 writes, so only rank 0 checks (--out may exist on its node alone).
+  if (!IsMpiWorker()) {
+    pgvar::CheckWritable(a.out);
+    if (!a.checkpoint.empty()) pgvar::Checkpoint::Check(a.checkpoint, pgvar::RunFingerprint(config), a.resume);
+  }
 
   options.threads = a.threads;
   options.alpha = a.alpha;
@@ -135,11 +149,13 @@ int Sweep(const SweepArgs& a, int argc, char** argv) {
     // for it forever.
     const int status = pgvar::RunReportingErrors([&] {
       if (mpi.Rank() > 0) {  // a worker: no progress, no files; rank 0 reports
+        omp_set_num_threads(a.threads);  // for its truths, e.g. a reference
         pgvar::SweepGroups groups(config, a.threads);
-        pgvar::RunMpiWorker([&](size_t g) { return groups.Run(g); });
+        pgvar::RunMpiWorker([&](size_t g) { return groups.Run(g); },
+                            pgvar::FingerprintHash(pgvar::RunFingerprint(config)));
         return 0;
       }
-      pgvar::MpiExecutor executor(mpi, a.threads);
+      pgvar::MpiExecutor executor(mpi, a.threads, pgvar::FingerprintHash(pgvar::RunFingerprint(config)));
       options.executor = &executor;
       return RunAndWrite(config, options, a, argc, argv);
     });
@@ -181,7 +197,7 @@ int RunAndWrite(const pgvar::SweepConfig& config, pgvar::SweepOptions& options, 
     return 128 + sig;
   }
   const nlohmann::json& report = *result;
-  if (options.shard_count > 1) {
+  if (options.part) {
     pgvar::WriteFileAtomically(a.out, pgvar::ReportText(report));
     fmt::print(stderr, "wrote {} (shard {}/{}: {} groups, {:.1f} s); join the shards with pgvar merge\n",
                a.out, options.shard_index, options.shard_count, report["groups"].size(),
@@ -313,7 +329,9 @@ int main(int argc, char** argv) {
     }
     if (*merge) {
       pgvar::CheckWritable(merge_out);
-      WriteReport(pgvar::MergeParts(parts), merge_out);
+      const nlohmann::json report = pgvar::MergeParts(parts);
+      pgvar::ValidateReport(report, "the merged parts");  // cells from the parts: bad input, exit 2
+      WriteReport(report, merge_out);
       return 0;
     }
     if (*fdcheck) return FdCheck(fd_config, fd_out, fdopt, fd_seed);

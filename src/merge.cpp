@@ -25,11 +25,21 @@ nlohmann::json ReadPart(const std::string& path) {
                                                      "whole report needs no merge)", kPartSchema));
   for (const char* k : {"shard", "fingerprint", "alpha", "plan", "meta", "skipped", "groups"})
     if (!j.contains(k)) throw ConfigError(path + ": " + k, "missing");
-  if (!j["shard"].contains("index") || !j["shard"]["index"].is_number_integer() ||
-      !j["shard"].contains("count") || !j["shard"]["count"].is_number_integer())
+  const nlohmann::json& shard = j["shard"];
+  auto small_int = [](const nlohmann::json& x) {
+    return x.is_number_integer() && x.get<int64_t>() >= 0 && x.get<int64_t>() <= 1'000'000;
+  };
+  if (!shard.is_object() || !shard.contains("index") || !small_int(shard["index"]) ||
+      !shard.contains("count") || !small_int(shard["count"]))
     throw ConfigError(path + ": shard", "expected {\"index\": I, \"count\": N}");
-  if (!j["plan"].contains("groups") || !j["plan"]["groups"].is_array())
+  if (!j["plan"].is_object() || !j["plan"].contains("groups") || !j["plan"]["groups"].is_array())
     throw ConfigError(path + ": plan.groups", "expected the plan's group ids");
+  for (size_t g = 0; g < j["plan"]["groups"].size(); ++g)
+    if (!j["plan"]["groups"][g].is_string())
+      throw ConfigError(fmt::format("{}: plan.groups[{}]", path, g), "expected a group id");
+  if (!j["alpha"].is_number()) throw ConfigError(path + ": alpha", "expected a number");
+  if (!j["meta"].is_object()) throw ConfigError(path + ": meta", "expected an object");
+  if (!j["skipped"].is_array()) throw ConfigError(path + ": skipped", "expected an array");
   if (!j["groups"].is_array()) throw ConfigError(path + ": groups", "expected an array");
   for (size_t i = 0; i < j["groups"].size(); ++i) {
     const nlohmann::json& g = j["groups"][i];
@@ -96,10 +106,11 @@ nlohmann::json MergeParts(const std::vector<std::string>& paths) {
       cells[it->second] = std::move(g["cells"]);
     }
     const nlohmann::json& m = parts[k]["meta"];
-    seconds += m.value("seconds", 0.0);
-    sources.push_back({{"file", paths[k]}, {"shard", parts[k]["shard"]},
-                       {"seconds", m.value("seconds", 0.0)}, {"threads", m.value("threads", 0)},
-                       {"start_time", m.value("start_time", "")}});
+    auto field = [&](const char* key) { return m.contains(key) ? m[key] : nlohmann::json(); };
+    if (field("seconds").is_number()) seconds += field("seconds").get<double>();
+    sources.push_back({{"file", paths[k]}, {"shard", parts[k]["shard"]}, {"seconds", field("seconds")},
+                       {"threads", field("threads")}, {"cpu", field("cpu")},
+                       {"start_time", field("start_time")}, {"executor", field("executor")}});
   }
   for (size_t g = 0; g < ids.size(); ++g)
     if (from[g].empty())
@@ -108,7 +119,8 @@ nlohmann::json MergeParts(const std::vector<std::string>& paths) {
   SweepPlan plan;
   plan.skipped = first["skipped"];
   nlohmann::json meta = first["meta"];
-  meta.erase("checkpoint");
+  // What differs between parts is in merged.parts, not here as if it held for the whole run.
+  for (const char* k : {"checkpoint", "executor", "start_time", "cpu"}) meta.erase(k);
   meta["seconds"] = seconds;  // the shards' own times, added: the work, not the wall clock
   meta["merged"] = {{"shards", count}, {"parts", sources}};
   return AssembleReport(plan, cells, std::move(meta), first["alpha"].get<double>());

@@ -289,7 +289,9 @@ nlohmann::json RunPlannedGroup(const SweepConfig& config, const GroupSpec& group
                                                config.seed, threads, group.variants,
                                                group.sample_count))
     cells.push_back(CellJson(env, m));
-  return cells;
+  // Through text, as a checkpoint, a part or an MPI message carries it: every path then
+  // assembles the same numbers (a NaN, which JSON writes as null, included).
+  return nlohmann::json::parse(cells.dump());
 }
 
 nlohmann::json RunFingerprint(const SweepConfig& config) {
@@ -347,7 +349,7 @@ std::optional<nlohmann::json> RunSweepStages(const SweepConfig& config, const Sw
   const auto start = std::chrono::steady_clock::now();
   SweepGroups groups(config, options.threads);
   const SweepPlan& plan = groups.Plan();
-  const bool part = options.shard_count > 1;
+  const bool part = options.part || options.shard_count > 1;
   const std::vector<size_t> mine = ShardGroups(plan, options.shard_index, options.shard_count);
   const nlohmann::json fingerprint = RunFingerprint(config);
   std::optional<Checkpoint> checkpoint;
@@ -426,8 +428,11 @@ std::optional<nlohmann::json> RunSweepStages(const SweepConfig& config, const Sw
 }
 
 nlohmann::json RunSweep(const SweepConfig& config, const SweepOptions& options) {
-  SweepOptions o = options;
+  SweepOptions o = options;  // the whole grid, in one go
   o.stop = nullptr;
+  o.shard_index = 0;
+  o.shard_count = 1;
+  o.part = false;
   return *RunSweepStages(config, o);
 }
 

@@ -148,6 +148,7 @@ struct SweepOptions {
   // Run only shard `shard_index` of `shard_count` (ShardGroups); with more than one shard the
   // result is a part (MergeParts), not a report.
   int shard_index = 0, shard_count = 1;
+  bool part = false;  // write a part even for one shard (--shard 0/1), so that merge takes it
   std::string checkpoint;  // directory where each finished group is kept (checkpoint.h)
   bool resume = false;     // take the groups already kept there
   // Polled between groups: once nonzero, no further group starts (SIGINT, SIGTERM).

@@ -128,6 +128,7 @@ TEST_F(SweepStages, MergeRefusesMissingRepeatedAndForeignShards) {
 TEST_F(SweepStages, KilledAtRandomPointsThenResumedGivesTheSameCells) {
   const std::string whole = Whole();
   std::mt19937 rng(20261214);
+  int resumed = 0;  // groups taken from a checkpoint, over all rounds: the kills must have hit work
   for (int round = 0; round < 4; ++round) {
     const std::string ckpt = Path("ckpt-" + std::to_string(round));
     const std::string out = Path("resumed.json");
@@ -144,7 +145,9 @@ TEST_F(SweepStages, KilledAtRandomPointsThenResumedGivesTheSameCells) {
     const Outcome o = Run("sweep " + config_ + " --quiet --checkpoint " + ckpt + " --resume --out " + out);
     ASSERT_EQ(o.status, 0) << o.err;
     EXPECT_EQ(CellsOf(Read(out)), whole) << "round " << round;
+    resumed += nlohmann::json::parse(Read(out))["meta"]["checkpoint"]["resumed_groups"].get<int>();
   }
+  EXPECT_GT(resumed, 0) << "every kill landed before the first group was kept: nothing was resumed";
 }
 
 TEST_F(SweepStages, ATruncatedEntryIsRunAgain) {
@@ -188,7 +191,9 @@ TEST_F(SweepStages, SigtermStopsBetweenGroupsAndSaysHowToResume) {
   ::kill(pid, SIGTERM);
   const int status = WaitFor(pid);
   const std::string err = Read(Path("spawn.err"));
-  if (status == 0) GTEST_SKIP() << "the sweep finished before the signal arrived";
+  // It may finish before the signal arrives; a signal it took must not end in status 0.
+  if (status == 0 && err.find("stopping after the groups") == std::string::npos)
+    GTEST_SKIP() << "the sweep finished before the signal arrived";
   EXPECT_EQ(status, 143) << err;
   EXPECT_FALSE(fs::exists(out));
   const std::string resume = std::string(PGVAR_BINARY) + " sweep " + config_ + " --quiet --checkpoint " +

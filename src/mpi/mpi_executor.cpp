@@ -9,12 +9,16 @@
 #include <string>
 #include <thread>
 
+#include <fmt/format.h>
 #include <mpi.h>
+#include <omp.h>
+
+#include "json_check.h"
 
 namespace pgvar {
 namespace {
 
-// A worker sends kTagResult ("ready", or "<group>\n<cells>"); rank 0 answers kTagAssign with a
+// A worker sends kTagResult ("ready <fingerprint hash>" first, then "<group>\n<cells>"); rank 0 answers kTagAssign with a
 // group index, or -1 for "no more".
 constexpr int kTagResult = 1;
 constexpr int kTagAssign = 2;
@@ -74,6 +78,7 @@ bool MpiExecutor::RunAll(const std::vector<size_t>& todo, const std::function<nl
   };
   // Rank 0's own share, on a thread of its own, so that this thread can answer the others.
   std::thread local([&] {
+    omp_set_num_threads(threads_);  // a new thread starts from OpenMP's default
     for (;;) {
       long long g;
       {
@@ -97,6 +102,9 @@ bool MpiExecutor::RunAll(const std::vector<size_t>& todo, const std::function<nl
   });
   int workers = size_ - 1;
   std::string buffer;
+  // Anything thrown here (a checkpoint write, a worker of another run) stops the queue and waits
+  // for rank 0's own group before it leaves: the caller then aborts every rank (main.cpp).
+  try {
   for (;;) {
     bool busy = false;
     std::deque<std::pair<size_t, nlohmann::json>> finished;
@@ -125,7 +133,13 @@ bool MpiExecutor::RunAll(const std::vector<size_t>& todo, const std::function<nl
         buffer.resize(count);
         Check(MPI_Recv(buffer.data(), count, MPI_CHAR, status.MPI_SOURCE, kTagResult, MPI_COMM_WORLD,
                        MPI_STATUS_IGNORE), "MPI_Recv");
-        if (buffer != "ready") {
+        if (buffer.rfind("ready ", 0) == 0) {
+          if (buffer.substr(6) != fingerprint_)
+            throw ConfigError(fmt::format("rank {}", status.MPI_SOURCE),
+                              "runs another config, seed or build than rank 0 (run fingerprint " +
+                                  buffer.substr(6) + ", rank 0's " + fingerprint_ +
+                                  "): every rank must read the same config with the same pgvar");
+        } else {
           const size_t nl = buffer.find('\n');
           const size_t g = std::stoull(buffer.substr(0, nl));
           done(g, nlohmann::json::parse(buffer.begin() + nl + 1, buffer.end()));
@@ -146,6 +160,14 @@ bool MpiExecutor::RunAll(const std::vector<size_t>& todo, const std::function<nl
     }
     if (!busy) Idle();
   }
+  } catch (...) {
+    {
+      std::lock_guard<std::mutex> lock(mu);
+      next = todo.size();  // rank 0's thread takes no further group
+    }
+    local.join();
+    throw;
+  }
   local.join();
   return next >= todo.size();  // every group handed out (and so done): not stopped early
 }
@@ -155,8 +177,8 @@ nlohmann::json MpiExecutor::Describe() const {
           {"groups_by_rank", groups_by_rank_}};
 }
 
-void RunMpiWorker(const std::function<nlohmann::json(size_t)>& run) {
-  std::string message = "ready";
+void RunMpiWorker(const std::function<nlohmann::json(size_t)>& run, const std::string& fingerprint) {
+  std::string message = "ready " + fingerprint;
   for (;;) {
     Check(MPI_Send(message.data(), static_cast<int>(message.size()), MPI_CHAR, 0, kTagResult, MPI_COMM_WORLD),
           "MPI_Send");

@@ -7,6 +7,7 @@
 #pragma once
 
 #include <functional>
+#include <string>
 #include <vector>
 
 #include <nlohmann/json.hpp>
@@ -43,7 +44,10 @@ class MpiSession {
 // Rank 0's side of the queue.
 class MpiExecutor final : public GroupExecutor {
  public:
-  explicit MpiExecutor(const MpiSession& session, int threads) : size_(session.Size()), threads_(threads) {}
+  // `fingerprint`: the hash of this run's fingerprint (checkpoint.h); a worker that reports another
+  // (another config file or binary on its node) ends the run with exit status 2.
+  MpiExecutor(const MpiSession& session, int threads, std::string fingerprint)
+      : size_(session.Size()), threads_(threads), fingerprint_(std::move(fingerprint)) {}
   bool RunAll(const std::vector<size_t>& todo, const std::function<nlohmann::json(size_t)>& run,
               const std::function<void(size_t, nlohmann::json)>& done,
               const std::atomic<int>* stop) override;
@@ -52,10 +56,12 @@ class MpiExecutor final : public GroupExecutor {
 
  private:
   int size_, threads_;
+  std::string fingerprint_;
   std::vector<int> groups_by_rank_;
 };
 
 // The other ranks: ask rank 0 for a group, run it, send its cells, until told there are no more.
-void RunMpiWorker(const std::function<nlohmann::json(size_t)>& run);
+// Its first message carries `fingerprint`, which rank 0 checks against its own.
+void RunMpiWorker(const std::function<nlohmann::json(size_t)>& run, const std::string& fingerprint);
 
 }  // namespace pgvar

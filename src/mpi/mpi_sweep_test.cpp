@@ -95,4 +95,21 @@ TEST_F(MpiSweep, ARefusedResumeEndsEveryRankWithStatus2) {
   EXPECT_FALSE(std::filesystem::exists(P("b.json")));
 }
 
+TEST_F(MpiSweep, ARankWithAnotherConfigEndsTheRun) {
+  std::string other = kConfig;
+  other.replace(other.find("\"replicates\": 400"), 17, "\"replicates\": 401");
+  const std::string b = Write("other.json", other);
+  // mpirun's MPMD form: rank 0 reads one config, rank 1 another.
+  const std::string out = (dir_ / "mpmd.out").string(), err = (dir_ / "mpmd.err").string();
+  const std::string cmd = "timeout 300 mpirun --allow-run-as-root --oversubscribe -n 1 " + std::string(PGVAR_BINARY) +
+                          " sweep " + config_ + " --quiet --threads 1 --out " + P("r.json") + " : -n 1 " +
+                          PGVAR_BINARY + " sweep " + b + " --quiet --threads 1 --out " + P("r.json") + " >" +
+                          out + " 2>" + err;
+  const int raw = std::system(cmd.c_str());
+  const std::string text = Read(err);
+  EXPECT_EQ(WIFEXITED(raw) ? WEXITSTATUS(raw) : -1, 2) << text;
+  EXPECT_NE(text.find("rank 1: runs another config, seed or build than rank 0"), std::string::npos) << text;
+  EXPECT_FALSE(std::filesystem::exists(P("r.json")));
+}
+
 }  // namespace
