@@ -6,6 +6,7 @@
 #include <ctime>
 #include <fstream>
 #include <map>
+#include <sstream>
 
 #include <fmt/format.h>
 
@@ -34,11 +35,17 @@ std::string NowIso() {
 
 // The code that computes the numbers, as the bytes of this executable: two builds from the same
 // commit with other compilers or flags can round differently, and must not be merged.
-std::string BinaryFingerprint() {
-  std::ifstream in("/proc/self/exe", std::ios::binary);
-  if (!in) return "unknown";
-  std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-  return fmt::format("{:016x}", Hash64(bytes));
+// Read once per process, in one read: it cost pgvar_bench's BM_Sweep 30-90% when it was read a
+// character at a time on every sweep (bench-history caught it).
+const std::string& BinaryFingerprint() {
+  static const std::string fingerprint = [] {
+    std::ifstream in("/proc/self/exe", std::ios::binary);
+    if (!in) return std::string("unknown");
+    std::ostringstream bytes;
+    bytes << in.rdbuf();
+    return fmt::format("{:016x}", Hash64(bytes.str()));
+  }();
+  return fingerprint;
 }
 
 nlohmann::json Vec(const Eigen::VectorXd& v) { return std::vector<double>(v.data(), v.data() + v.size()); }
@@ -351,7 +358,9 @@ std::optional<nlohmann::json> RunSweepStages(const SweepConfig& config, const Sw
   const SweepPlan& plan = groups.Plan();
   const bool part = options.part || options.shard_count > 1;
   const std::vector<size_t> mine = ShardGroups(plan, options.shard_index, options.shard_count);
-  const nlohmann::json fingerprint = RunFingerprint(config);
+  // Only a checkpoint and a part need the fingerprint (it hashes the executable, once).
+  const nlohmann::json fingerprint =
+      (part || !options.checkpoint.empty()) ? RunFingerprint(config) : nlohmann::json();
   std::optional<Checkpoint> checkpoint;
   if (!options.checkpoint.empty()) checkpoint.emplace(options.checkpoint, fingerprint, options.resume);
 
