@@ -75,6 +75,13 @@ class SweepStages : public pgvar::BinaryTest {
     posix_spawn_file_actions_destroy(&fa);
     return pid;
   }
+  static int KeptGroups(const std::string& dir) {
+    int n = 0;
+    std::error_code ec;
+    for (const fs::directory_entry& e : fs::directory_iterator(dir, ec))
+      n += e.path().filename().string().rfind("group-", 0) == 0 && e.path().extension() == ".json";
+    return n;
+  }
   static int WaitFor(pid_t pid) {
     int raw = 0;
     ::waitpid(pid, &raw, 0);
@@ -137,8 +144,18 @@ TEST_F(SweepStages, KilledAtRandomPointsThenResumedGivesTheSameCells) {
     for (int k = 0; k < kills; ++k) {
       std::vector<std::string> args = {"sweep", config_, "--quiet", "--checkpoint", ckpt, "--out", out};
       if (k > 0) args.push_back("--resume");
+      // A random point in the work, not in time (a sanitizer build starts ten times slower): once
+      // `target` groups are kept, then a random few milliseconds more, mid-group or mid-write.
+      const int target = std::uniform_int_distribution<int>(1, 16)(rng);
       const pid_t pid = Spawn(args);
-      std::this_thread::sleep_for(std::chrono::milliseconds(std::uniform_int_distribution<int>(5, 400)(rng)));
+      bool finished = false;  // before the target: reaped here, not killed
+      for (int i = 0; i < 12000 && !finished && KeptGroups(ckpt) < target; ++i) {
+        int raw = 0;
+        finished = ::waitpid(pid, &raw, WNOHANG) == pid;
+        if (!finished) std::this_thread::sleep_for(std::chrono::milliseconds(5));
+      }
+      if (finished) continue;
+      std::this_thread::sleep_for(std::chrono::milliseconds(std::uniform_int_distribution<int>(0, 30)(rng)));
       ::kill(pid, SIGKILL);
       WaitFor(pid);
     }
