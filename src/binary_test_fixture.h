@@ -8,10 +8,19 @@
 #include <string>
 
 #include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
 #include <sys/wait.h>
 #include <unistd.h>
 
 namespace pgvar {
+
+// A report's cells as text, their wall-clock throughput left out: two runs of the same sweep,
+// however it was spread or interrupted, must match in everything else, bit for bit.
+inline std::string CellsOf(const std::string& report_text) {
+  nlohmann::json r = nlohmann::json::parse(report_text);
+  for (nlohmann::json& c : r["cells"]) c.erase("throughput");
+  return r["cells"].dump() + r["skipped"].dump();
+}
 
 struct Outcome {
   int status;  // exit status, -1 if the binary did not exit normally

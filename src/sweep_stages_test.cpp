@@ -35,12 +35,7 @@ const char* kConfig = R"({"seed": 11, "replicates": 600, "batch_sizes": [1, 2, 4
      "W": [[1e-3, 0], [0, 1e-3]], "x0_mean": [1, 0], "x0_cov": [[0.1, 0], [0, 0.1]],
      "K": [[0.8, 1.2]], "log_std": -1, "baselines": ["none", "optimal"]}]})";
 
-// The cells as text, their wall-clock throughput left out: everything else must match exactly.
-std::string CellsOf(const std::string& report_text) {
-  nlohmann::json r = nlohmann::json::parse(report_text);
-  for (nlohmann::json& c : r["cells"]) c.erase("throughput");
-  return r["cells"].dump() + r["skipped"].dump();
-}
+using pgvar::CellsOf;
 
 class SweepStages : public pgvar::BinaryTest {
  protected:

@@ -21,11 +21,7 @@ const char* kConfig = R"({"seed": 5, "replicates": 400, "batch_sizes": [1, 2, 4,
            {"name": "chain", "label": "c", "baselines": ["none", "time", "value"]},
            {"name": "cartpole", "label": "cp", "max_steps": 40, "replicates": 100}]})";
 
-std::string CellsOf(const std::string& text) {
-  nlohmann::json r = nlohmann::json::parse(text);
-  for (nlohmann::json& c : r["cells"]) c.erase("throughput");
-  return r["cells"].dump() + r["skipped"].dump();
-}
+using pgvar::CellsOf;
 
 class MpiSweep : public pgvar::BinaryTest {
  protected:
