@@ -84,6 +84,15 @@ void BM_BanditReferenceMt19937(benchmark::State& state) {
   state.counters["samples_per_second"] = benchmark::Counter(samples, benchmark::Counter::kIsRate);
 }
 
+// The floor: an episode's random numbers, 64 bits for the policy's arm (alias sampling) and one
+// normal for the reward, in its own stream (one Philox block almost always).
+void BM_BanditRandomFloor(benchmark::State& state) {
+  RandomFloor(state, "pgvar_bench|bandit floor", 1, [](Stream& rng) {
+    const uint64_t arm_bits = rng.Bits();
+    return static_cast<double>(arm_bits & 1) + rng.Normal();
+  });
+}
+
 // Layer 1: the env step alone (one Gaussian reward draw), arms in turn.
 void BM_BanditEnvStep(benchmark::State& state) {
   BanditEnv env(Def());
@@ -147,6 +156,7 @@ void RegisterBanditBenchmarks(const Options& o) {
       ->Arg(2)
       ->UseRealTime()
       ->Unit(benchmark::kMillisecond);
+  Iters(benchmark::RegisterBenchmark("BM_BanditRandomFloor", BM_BanditRandomFloor), o, 4096);
   Iters(benchmark::RegisterBenchmark("BM_BanditEnvStep", BM_BanditEnvStep), o, 1 << 18);
   Iters(benchmark::RegisterBenchmark("BM_BanditPolicySampleScore", BM_BanditPolicySampleScore), o,
         1 << 18);

@@ -116,6 +116,31 @@ inline void GroupBody(benchmark::State& state, const std::string& what, int64_t 
                              batch, threads));
 }
 
+// The floor of an env: exactly the random numbers one batch of 64 episodes draws, from one stream
+// per episode made as BatchRollout::Run makes them (EpisodeStreams), and nothing else.
+// `draw(rng)` draws one episode's numbers and returns something of them to keep; items are the
+// episode's `steps` env steps.
+template <class Draw>
+void RandomFloor(benchmark::State& state, const char* what, int steps, Draw draw) {
+  constexpr int n = 64;
+  const StreamKey key{7, Hash64(what)};
+  uint64_t replicate = 0;
+  double sum = 0.0;
+  for (auto _ : state) {
+    EpisodeStreams streams(key, Purpose::kBatch, replicate++);
+    for (int first = 0; first < n; first += EpisodeStreams::kWidth) {
+      streams.Fill(static_cast<uint64_t>(first), EpisodeStreams::kWidth);
+      for (int j = 0; j < EpisodeStreams::kWidth; ++j) {
+        Stream rng(streams, j);
+        sum += draw(rng);
+      }
+    }
+    benchmark::DoNotOptimize(sum);
+  }
+  ReportRates(state, static_cast<double>(state.iterations()) * n * steps,
+              static_cast<double>(state.iterations()) * n);
+}
+
 // Registration functions, one per file, called by main() in this order.
 void RegisterBanditBenchmarks(const Options& o);
 void RegisterChainBenchmarks(const Options& o);

@@ -18,6 +18,20 @@ Stream BenchStream(const char* what) {
   return Stream(StreamKey{1, Hash64(what)}, Purpose::kTest, 0, 0);
 }
 
+// The floor: an episode's random numbers, per step 64 bits for the action (alias sampling) and
+// one uniform for the slip, in its own stream.
+void BM_ChainRandomFloor(benchmark::State& state) {
+  const int horizon = Def().horizon;
+  RandomFloor(state, "pgvar_bench|chain floor", horizon, [horizon](Stream& rng) {
+    double sum = 0.0;
+    for (int t = 0; t < horizon; ++t) {
+      const uint64_t action_bits = rng.Bits();
+      sum += static_cast<double>(action_bits & 1) + rng.Uniform();
+    }
+    return sum;
+  });
+}
+
 // Layer 1: the env step alone (one uniform draw for the slip), actions from a fixed bit
 // pattern, Reset at the horizon as the rollout does.
 void BM_ChainEnvStep(benchmark::State& state) {
@@ -93,6 +107,7 @@ void BM_ChainGroup(benchmark::State& state) {
 }  // namespace
 
 void RegisterChainBenchmarks(const Options& o) {
+  Iters(benchmark::RegisterBenchmark("BM_ChainRandomFloor", BM_ChainRandomFloor), o, 256);
   Iters(benchmark::RegisterBenchmark("BM_ChainEnvStep", BM_ChainEnvStep), o, 1 << 18);
   Iters(benchmark::RegisterBenchmark("BM_ChainPolicySampleScore", BM_ChainPolicySampleScore), o,
         1 << 18);

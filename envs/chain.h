@@ -69,11 +69,14 @@ struct ChainMove {
   double reward;
 };
 
-// The deterministic effect of the applied (post-slip) action in state s.
+// The deterministic effect of the applied (post-slip) action in state s. Selects, not branches:
+// the applied action is random, so a branch on it was mispredicted about every other step.
 inline ChainMove ChainApply(const ChainDef& def, int s, int applied) {
-  if (applied == kChainBack) return {0, def.small};
-  if (s < def.states - 1) return {s + 1, def.step_reward};
-  return {s, def.large};
+  const bool forward = applied != kChainBack;
+  const bool at_end = s == def.states - 1;
+  const int forward_next = at_end ? s : s + 1;
+  const double forward_reward = at_end ? def.large : def.step_reward;
+  return {forward ? forward_next : 0, forward ? forward_reward : def.small};
 }
 
 class ChainEnv {
@@ -98,7 +101,7 @@ class ChainEnv {
   // slip = 0 and exactly 1 for slip = 1, since u is never 0). Never terminal.
   StepResult<int> Step(int a, Stream& rng) {
     const double u = rng.Uniform();
-    const int applied = (u <= def_.slip) ? 1 - a : a;
+    const int applied = a ^ static_cast<int>(u <= def_.slip);  // flipped with probability slip
     const ChainMove m = ChainApply(def_, state_, applied);
     state_ = m.next;
     return {state_, m.reward, false};

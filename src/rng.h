@@ -48,6 +48,8 @@ constexpr uint64_t Mix64(uint64_t x) {
 // Throws std::out_of_range for a stream index past the 32-bit counter (Stream's constructor).
 [[noreturn, gnu::cold, gnu::noinline]] void ThrowIndexOutOfRange(uint64_t replicate, uint64_t episode);
 
+class EpisodeStreams;
+
 // One random stream. Not copyable, so a stream cannot be repeated by accident.
 //
 // Philox4x32-10: the key is a 64-bit mix of (seed, group); the 128-bit counter is (block,
@@ -64,11 +66,13 @@ class Stream {
     // string-building throw there cost the bandit 60% of its speed (code size and inlining).
     if (replicate >= kIndexLimit || episode >= kIndexLimit) [[unlikely]]
       ThrowIndexOutOfRange(replicate, episode);
-    const uint64_t k = Mix64(Mix64(key.seed) ^ key.group);
-    key_ = {{static_cast<uint32_t>(k), static_cast<uint32_t>(k >> 32)}};
+    key_ = KeyOf(key);
     ctr_ = {{0, static_cast<uint32_t>(episode), static_cast<uint32_t>(replicate),
              static_cast<uint32_t>(purpose)}};
   }
+  // Episode `first + j` of `batch` (EpisodeStreams::Fill(first, count), j < count): the same
+  // stream as the constructor above gives, with its first block already computed.
+  inline Stream(const EpisodeStreams& batch, int j);
   Stream(const Stream&) = delete;
   Stream& operator=(const Stream&) = delete;
 
@@ -80,10 +84,9 @@ class Stream {
 
   // The next 64 random bits.
   uint64_t Bits() {
-    if (used_ == available_) Refill();
-    const uint64_t hi = words_[2 * used_], lo = words_[2 * used_ + 1];
+    const uint64_t bits = Peek();
     ++used_;
-    return (hi << 32) | lo;
+    return bits;
   }
 
   // Uniform in (0, 1]: never 0, so log() of it is finite.
@@ -91,9 +94,37 @@ class Stream {
 
   // Standard normal, by Boost's ziggurat: one 64-bit draw almost always, and no state kept
   // between calls. (Random123's own Box-Muller was half the cost of a bandit step here: sincos.)
-  double Normal() { return boost::random::normal_distribution<double>()(*this); }
+  // Boost's draw ends at its first word ~99% of the time, in the ziggurat's layer test; that case
+  // is done here, inline, on a word only peeked at, and any other goes to Boost from that same
+  // word. The result is Boost's, bit for bit (rng_test), without a call per normal: out of line,
+  // Boost's operator() was half of the bandit's random-number floor.
+  double Normal() {
+    const uint64_t u = Peek();
+    // Boost's generate_int_float_pair<double, 8> of one 64-bit word: the low 8 bits pick the
+    // layer and the sign, the next 56 (bit 11 cleared) make the uniform.
+    const int bucket = static_cast<int>(u & 0xff);
+    const double r = static_cast<double>((u & ~(uint64_t{1} << 11)) >> 8) * 0x1p-56;
+    const double* layer_x = boost::random::detail::normal_table<double>::table_x;
+    const int layer = bucket >> 1;
+    const double x = r * layer_x[layer];
+    if (x < layer_x[layer + 1]) [[likely]] {
+      ++used_;
+      // As Boost: x * sign, then normal_distribution's sigma * x + mean (which makes -0 +0).
+      return 1.0 * (x * static_cast<double>((bucket & 1) * 2 - 1)) + 0.0;
+    }
+    return boost::random::normal_distribution<double>()(*this);
+  }
 
  private:
+  // The next 64 bits, not consumed.
+  uint64_t Peek() {
+    // Unlikely, so that the refill's SIMD loop is laid out of the hot path, yet inline: out of
+    // line, the call made the chain's episode loop keep its doubles in memory (8% slower), and
+    // the bandit's one-block episodes never refill.
+    if (used_ == available_) [[unlikely]] Refill();
+    return (uint64_t{words_[2 * used_]} << 32) | words_[2 * used_ + 1];
+  }
+
   using Philox = r123::Philox4x32;
   static constexpr int kBlocks = 8;  // blocks per refill after the first
 
@@ -110,10 +141,60 @@ class Stream {
     used_ = 0;
   }
 
+  friend class EpisodeStreams;
+  static Philox::key_type KeyOf(StreamKey key) {
+    const uint64_t k = Mix64(Mix64(key.seed) ^ key.group);
+    return {{static_cast<uint32_t>(k), static_cast<uint32_t>(k >> 32)}};
+  }
+
   Philox::key_type key_;
   Philox::ctr_type ctr_;
   alignas(64) uint32_t words_[4 * kBlocks];
   int used_ = 0, available_ = 0;  // in 64-bit words
 };
+
+// The first blocks of the streams of kWidth consecutive episodes of one replicate, computed in
+// one SIMD loop. A one-step episode (the bandit) draws from its first block only, and computed
+// one stream at a time that block was the largest cost of the step; across episodes the counters
+// are independent, so kWidth of them cost about as much as one. The streams are unchanged: the
+// same bits as Stream(key, purpose, replicate, episode).
+class EpisodeStreams {
+ public:
+  static constexpr int kWidth = 8;
+
+  EpisodeStreams(StreamKey key, Purpose purpose, uint64_t replicate)
+      : key_(Stream::KeyOf(key)), replicate_(replicate), purpose_(purpose) {}
+
+  // Computes the first blocks of episodes first .. first + count - 1, count <= kWidth (all
+  // kWidth lanes are computed: a fixed trip count vectorises; the lanes past count go unused).
+  void Fill(uint64_t first, int count) {
+    if (replicate_ >= Stream::kIndexLimit || first + count > Stream::kIndexLimit) [[unlikely]]
+      ThrowIndexOutOfRange(replicate_, first + count - 1);
+    first_ = first;
+    for (int j = 0; j < kWidth; ++j) {  // independent counters: one SIMD loop
+      const Stream::Philox::ctr_type c = {{0, static_cast<uint32_t>(first + j),
+                                           static_cast<uint32_t>(replicate_),
+                                           static_cast<uint32_t>(purpose_)}};
+      const Stream::Philox::ctr_type r = Stream::Philox()(c, key_);
+      for (int w = 0; w < 4; ++w) words_[j][w] = r.v[w];
+    }
+  }
+
+ private:
+  friend class Stream;
+  Stream::Philox::key_type key_;
+  uint64_t replicate_;
+  Purpose purpose_;
+  uint64_t first_ = 0;
+  alignas(64) uint32_t words_[kWidth][4];
+};
+
+inline Stream::Stream(const EpisodeStreams& batch, int j)
+    : key_(batch.key_),
+      ctr_{{1, static_cast<uint32_t>(batch.first_ + static_cast<uint64_t>(j)),
+            static_cast<uint32_t>(batch.replicate_), static_cast<uint32_t>(batch.purpose_)}} {
+  for (int w = 0; w < 4; ++w) words_[w] = batch.words_[j][w];
+  available_ = 2;  // the first block: two 64-bit words; the next refill is kBlocks blocks
+}
 
 }  // namespace pgvar

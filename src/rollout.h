@@ -105,9 +105,14 @@ class BatchRollout {
     sc.steps.clear();
     sc.episodes.clear();
     const int horizon = env.MaxSteps();
-    for (int i = 0; i < n; ++i) {
-      Stream rng(key, purpose_, replicate, static_cast<uint64_t>(i));
-      ScoreEpisode(env, rng, horizon, sc, out);
+    EpisodeStreams streams(key, purpose_, replicate);
+    for (int first = 0; first < n; first += EpisodeStreams::kWidth) {
+      const int count = std::min(EpisodeStreams::kWidth, n - first);
+      streams.Fill(static_cast<uint64_t>(first), count);
+      for (int j = 0; j < count; ++j) {
+        Stream rng(streams, j);  // episode first + j's stream
+        ScoreEpisode(env, rng, horizon, sc, out);
+      }
     }
     out.episodes = n;
     if constexpr (kTabular) {
