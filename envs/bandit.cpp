@@ -1,5 +1,6 @@
 #include "bandit.h"
 
+#include <algorithm>
 #include <cmath>
 
 #include <fmt/format.h>
@@ -94,6 +95,28 @@ class BanditModel : public EnvModel {
   Truth TruthAt(double offset) const override {
     return {.source = "exact", .objective = oracle_.Objective(offset),
             .gradient = oracle_.Gradient(offset)};
+  }
+  Eigen::VectorXd PolicyParams() const override {
+    Eigen::VectorXd theta = Eigen::VectorXd::Zero(NumParams());
+    for (size_t a = 0; a < def_.logits.size(); ++a) theta[a] = def_.logits[a];
+    return theta;
+  }
+  std::unique_ptr<EnvModel> WithPolicyParams(const Eigen::VectorXd& params) const override {
+    BanditDef def = def_;
+    def.logits.assign(params.data(), params.data() + params.size());
+    auto out = std::make_unique<BanditModel>(std::move(def));
+    out->SetLabel(Label());
+    return out;
+  }
+  std::optional<double> BestObjective(std::string*) const override {
+    return *std::max_element(def_.means.begin(), def_.means.end());
+  }
+  // The entropy of the arm distribution.
+  std::optional<double> PolicyEntropy() const override {
+    double h = 0;
+    for (int a = 0; a < NumParams(); ++a)
+      if (const double p = policy_.Prob(0, a); p > 0) h -= p * std::log(p);
+    return h;
   }
   GroupResult Run(const GroupPlan& plan) const override {
     return RunGroup<BanditEnv>(plan, policy_, std::function<BanditEnv()>([this] {

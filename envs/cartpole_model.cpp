@@ -23,6 +23,9 @@ namespace {
 
 enum class PolicyKind { kSoftmax, kGaussian };
 
+// The entropy of a normal distribution with this log standard deviation.
+double GaussianEntropy(double log_std) { return 0.5 * std::log(2 * M_PI * M_E) + log_std; }
+
 constexpr const char* kFeatureNames[kCartpoleFeatures] = {"x", "x_dot", "theta", "theta_dot", "bias"};
 
 struct CartpoleSpec {
@@ -133,6 +136,51 @@ class CartpoleModel final : public EnvModel {
         for (int64_t i = 0; i < episodes; ++i) {
           Stream rng(key, Purpose::kFiniteDiff, 0, static_cast<uint64_t>(i));
           out[i] = EpisodeReturn(env, policy, rng);
+        }
+      }
+      return out;
+    });
+  }
+
+  std::unique_ptr<EnvModel> WithPolicyParams(const Eigen::VectorXd& params) const override {
+    CartpoleSpec spec = spec_;
+    spec.params = params;
+    auto out = std::make_unique<CartpoleModel>(std::move(spec));
+    out->SetLabel(Label());
+    return out;
+  }
+  // Every step pays 1, so no policy does better than lasting max_steps.
+  std::optional<double> BestObjective(std::string*) const override { return spec_.max_steps; }
+  // The Gaussian's entropy, 1/2 log(2 pi e) + log_std, the same in every state; the softmax's
+  // depends on the state, and only Evaluate() measures it.
+  std::optional<double> PolicyEntropy() const override {
+    if (spec_.policy != PolicyKind::kGaussian) return std::nullopt;
+    return GaussianEntropy(spec_.params[kCartpoleFeatures]);
+  }
+  bool SupportsEvaluate() const override { return true; }
+  EvaluationEpisodes Evaluate(StreamKey key, int64_t episodes, int threads) const override {
+    return WithPolicy(spec_.params, [&](const auto& policy, const auto& make_env) {
+      using E = typename std::decay_t<decltype(make_env)>::result_type;
+      EnvPool<E> envs(threads, make_env);
+      EvaluationEpisodes out{std::vector<double>(episodes), std::vector<double>(episodes)};
+      const std::optional<double> constant_entropy = PolicyEntropy();
+#pragma omp parallel num_threads(envs.Threads())
+      {
+        E& env = envs.Mine();
+#pragma omp for schedule(dynamic, 16)
+        for (int64_t i = 0; i < episodes; ++i) {
+          Stream rng(key, Purpose::kEvaluation, 0, static_cast<uint64_t>(i));
+          double entropy_sum = 0;
+          const EpisodeEnd end = RunEpisode(
+              env, policy, rng, env.MaxSteps(), [&](int, const auto& obs, const auto&, double, double) {
+                if constexpr (requires { policy.ProbRight(obs); }) {
+                  // The binary entropy -p log p - (1 - p) log(1 - p), from the stable log-probs.
+                  const double p = policy.ProbRight(obs);
+                  entropy_sum -= p * policy.LogProb(obs, 1) + (1 - p) * policy.LogProb(obs, 0);
+                }
+              });
+          out.returns[i] = end.r;
+          out.entropies[i] = constant_entropy ? *constant_entropy : entropy_sum / std::max(1, end.steps);
         }
       }
       return out;

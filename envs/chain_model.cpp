@@ -1,4 +1,7 @@
 // The chain as the sweep sees it: config parsing and the EnvModel.
+#include <algorithm>
+#include <cmath>
+
 #include <fmt/format.h>
 
 #include "chain.h"
@@ -34,6 +37,55 @@ class ChainModel : public EnvModel {
   Truth TruthAt(double offset) const override {
     return {.source = "exact", .objective = oracle_.Objective(offset),
             .gradient = oracle_.Gradient(offset)};
+  }
+  // The logits table row by row, as the policy's gradient is laid out.
+  Eigen::VectorXd PolicyParams() const override {
+    const Eigen::MatrixXd logits = ChainLogits(def_);
+    Eigen::VectorXd theta(logits.size());
+    for (int s = 0; s < logits.rows(); ++s)
+      for (int a = 0; a < kChainActions; ++a) theta[s * kChainActions + a] = logits(s, a);
+    return theta;
+  }
+  std::unique_ptr<EnvModel> WithPolicyParams(const Eigen::VectorXd& params) const override {
+    ChainDef def = def_;
+    def.logits.resize(def_.states, kChainActions);
+    for (int s = 0; s < def_.states; ++s)
+      for (int a = 0; a < kChainActions; ++a) def.logits(s, a) = params[s * kChainActions + a];
+    auto out = std::make_unique<ChainModel>(std::move(def));
+    out->SetLabel(Label());
+    return out;
+  }
+  // The optimal policy's value by dynamic programming over the finite horizon: V_H = 0 and
+  // V_t(s) = max_a E[r + gamma V_{t+1}(s')], the action flipped with probability slip; J* = V_0(0).
+  std::optional<double> BestObjective(std::string*) const override {
+    std::vector<double> next(def_.states, 0.0), v(def_.states);
+    for (int t = def_.horizon - 1; t >= 0; --t) {
+      for (int s = 0; s < def_.states; ++s) {
+        double best = -INFINITY;
+        for (int a = 0; a < kChainActions; ++a) {
+          const ChainMove kept = ChainApply(def_, s, a), flipped = ChainApply(def_, s, 1 - a);
+          const double q = (1 - def_.slip) * (kept.reward + def_.discount * next[kept.next]) +
+                           def_.slip * (flipped.reward + def_.discount * next[flipped.next]);
+          best = std::max(best, q);
+        }
+        v[s] = best;
+      }
+      next.swap(v);
+    }
+    return next[0];
+  }
+  // The mean over steps t < H of the expected entropy of pi(. | s_t), s_t from the oracle's
+  // exact state distribution d_t: the entropy of the states the policy visits.
+  std::optional<double> PolicyEntropy() const override {
+    double h = 0;
+    for (int t = 0; t < def_.horizon; ++t)
+      for (int s = 0; s < def_.states; ++s) {
+        double hs = 0;
+        for (int a = 0; a < kChainActions; ++a)
+          if (const double p = policy_.Prob(s, a); p > 0) hs -= p * std::log(p);
+        h += oracle_.StateProb(t, s) * hs;
+      }
+    return h / def_.horizon;
   }
   GroupResult Run(const GroupPlan& plan) const override {
     return RunGroup<ChainEnv>(plan, policy_, std::function<ChainEnv()>([this] { return ChainEnv(def_); }));

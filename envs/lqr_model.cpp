@@ -6,6 +6,7 @@
 #include <tuple>
 #include <stdexcept>
 
+#include <Eigen/Cholesky>
 #include <fmt/format.h>
 #include <omp.h>
 
@@ -113,6 +114,40 @@ class LqrModel final : public EnvModel {
     });
   }
 
+  std::unique_ptr<EnvModel> WithPolicyParams(const Eigen::VectorXd& params) const override {
+    LqrDef def = def_;
+    const int n = def.StateDim(), m = def.ActionDim();
+    for (int i = 0; i < m; ++i)
+      for (int j = 0; j < n; ++j) def.K(i, j) = params[i * n + j];
+    def.log_std = params[m * n];
+    auto out = std::make_unique<LqrModel>(std::move(def));
+    out->SetLabel(Label());
+    return out;
+  }
+  // J* of the best controller of any kind, the noise-free time-varying linear one of the Riccati
+  // recursion, with the terminal cost in the last reward (envs/LQR_NOTES.md): N_{H-1} = Q_final,
+  // N_t = gamma P_{t+1}, P_t = Q + A'N_t A - A'N_t B (R + B'N_t B)^-1 B'N_t A, and the noise W
+  // costs tr(N_t W) at each step. No stationary K reaches it exactly.
+  std::optional<double> BestObjective(std::string*) const override {
+    const LqrDef d = WithLqrDefaults(def_);
+    const Eigen::MatrixXd &A = d.A, &B = d.B;
+    Eigen::MatrixXd P = d.Q_final;
+    double v = 0;
+    for (int t = d.horizon - 1; t >= 0; --t) {
+      const bool last = t == d.horizon - 1;
+      const Eigen::MatrixXd N = last ? d.Q_final : Eigen::MatrixXd(d.discount * P);
+      const Eigen::MatrixXd gain =
+          (d.R + B.transpose() * N * B).ldlt().solve(B.transpose() * N * A);
+      const Eigen::MatrixXd p = d.Q + A.transpose() * N * A - A.transpose() * N * B * gain;
+      P = 0.5 * (p + p.transpose());
+      v = -(N * d.W).trace() + (last ? 0.0 : d.discount * v);
+    }
+    return -(P * d.x0_cov).trace() - d.x0_mean.dot(P * d.x0_mean) + v;
+  }
+  // The entropy of the action noise: m independent normals with one log_std.
+  std::optional<double> PolicyEntropy() const override {
+    return def_.ActionDim() * (0.5 * std::log(2 * M_PI * M_E) + def_.log_std);
+  }
   bool SupportsFiniteDiff() const override { return true; }
   Eigen::VectorXd PolicyParams() const override { return theta_; }
   std::vector<std::string> ParamNames() const override {

@@ -98,6 +98,32 @@ class EnvModel {
     throw std::logic_error("ReturnsAt: not supported by env " + std::string(Name()));
   }
 
+  // ---- Training (pgvar train, src/train.h; definitions in src/TRAIN_NOTES.md) ----
+  // This env with the policy parameters (the gradient's layout) set to `params`, the label kept;
+  // nullptr for an env that cannot (pgvar train refuses it).
+  virtual std::unique_ptr<EnvModel> WithPolicyParams(const Eigen::VectorXd& /*params*/) const {
+    return nullptr;
+  }
+  // J* at offset 0: the best objective any policy attains (bandit: the best arm; chain: dynamic
+  // programming; cart-pole: max_steps); nullopt, with `why`, where pgvar does not know it.
+  virtual std::optional<double> BestObjective(std::string* why) const {
+    if (why) *why = "pgvar does not know the best attainable objective of env " + std::string(Name());
+    return std::nullopt;
+  }
+  // The policy's entropy where it is known without sampling (tabular: exact; Gaussian: from
+  // log_std); nullopt where only Evaluate() measures it.
+  virtual std::optional<double> PolicyEntropy() const { return std::nullopt; }
+  // Monte Carlo evaluation of the policy, for envs with no oracle: per episode i, on stream
+  // (key, Purpose::kEvaluation, 0, i), its return at offset 0 and the mean entropy of the policy
+  // over the states it visited. The same numbers for any thread count.
+  virtual bool SupportsEvaluate() const { return false; }
+  struct EvaluationEpisodes {
+    std::vector<double> returns, entropies;
+  };
+  virtual EvaluationEpisodes Evaluate(StreamKey /*key*/, int64_t /*episodes*/, int /*threads*/) const {
+    throw std::logic_error("Evaluate: not supported by env " + std::string(Name()));
+  }
+
   const std::string& Label() const { return label_; }
   void SetLabel(std::string label) { label_ = std::move(label); }
 

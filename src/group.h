@@ -33,6 +33,7 @@ struct GroupPlan {
   const ValueTable* value = nullptr;
   int fit_states = 0;                    // states for the one-hot fitted value
   int64_t sample_count = 0;              // keep the estimates of replicates 0 .. sample_count-1
+  Purpose purpose = Purpose::kBatch;     // of the scored batches' streams (kTrain for training)
 };
 
 struct VariantResult {
@@ -90,7 +91,7 @@ GroupResult RunGroup(const GroupPlan& plan, const P& policy, const std::function
   std::vector<RawScale> block_full(blocks), block_rtg(blocks);
   const int64_t kept = std::min(plan.sample_count, plan.replicates);
   std::vector<Eigen::MatrixXd> samples(nv, Eigen::MatrixXd(dim, kept));
-  const BatchRollout<E, P> rollout(policy, plan.needs, plan.value, plan.fit_states);
+  const BatchRollout<E, P> rollout(policy, plan.needs, plan.value, plan.fit_states, plan.purpose);
 
   const auto start = std::chrono::steady_clock::now();
 #pragma omp parallel num_threads(threads)

@@ -30,6 +30,8 @@
 #include "report_schema.h"
 #include "sweep.h"
 #include "table.h"
+#include "train.h"
+#include "train_report.h"
 
 namespace {
 
@@ -222,6 +224,25 @@ int FdCheck(const std::string& config_path, const std::string& out, pgvar::FdChe
   return agree ? 0 : 1;
 }
 
+// pgvar train: every training of the config's runs, and its report (src/TRAIN_NOTES.md).
+int Train(const std::string& config_path, const std::string& out, int threads, std::optional<int64_t> seed) {
+  pgvar::TrainConfig config = pgvar::ParseTrainConfig(pgvar::ParseJsonText(ReadText(config_path), config_path));
+  if (seed) config.sweep.OverrideSeed(static_cast<uint64_t>(*seed));
+  pgvar::CheckWritable(out);
+  omp_set_num_threads(threads);
+  const auto start = std::chrono::steady_clock::now();
+  const std::vector<pgvar::TrainRun> runs = pgvar::PlanTraining(config);
+  const auto curves = pgvar::TrainAll(config, runs, threads);
+  nlohmann::json meta = pgvar::RunMeta(config.sweep, threads);
+  meta["seconds"] = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  const nlohmann::json report = pgvar::TrainReport(config, runs, curves, std::move(meta));
+  pgvar::WriteFileAtomically(out, report.dump(1) + "\n");
+  fmt::print("{}", pgvar::RenderTrainTable(report, "md"));
+  fmt::print(stderr, "wrote {} ({} runs x {} seeds, {:.1f} s)\n", out, runs.size(), config.train.seeds,
+             report["meta"]["seconds"].get<double>());
+  return 0;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -257,6 +278,20 @@ int main(int argc, char** argv) {
                     "Directory where each finished group is kept as it completes");
   sweep->add_flag("--resume", sa.resume, "Take the groups already kept in --checkpoint DIR");
   sweep->add_flag("--quiet", sa.quiet, "No progress line");
+
+  auto* train = app.add_subcommand(
+      "train", "Follow each run's gradient estimate: learning curves, iterations to target (pgvar-train/1)");
+  std::string train_config, train_out = "pgvar-train.json";
+  int train_threads = threads;
+  std::optional<int64_t> train_seed;
+  train->add_option("CONFIG", train_config, "Sweep config with a \"train\" object (JSON)")
+      ->required()
+      ->check(CLI::ExistingFile);
+  train->add_option("--out", train_out, "Report file, written atomically")->capture_default_str();
+  train->add_option("--threads", train_threads, "OpenMP threads (results do not depend on it)")
+      ->check(CLI::Range(1, 1024))
+      ->capture_default_str();
+  train->add_option("--seed", train_seed, "Override the config's seed")->check(CLI::NonNegativeNumber);
 
   auto* merge = app.add_subcommand("merge", "Join the parts of a sharded sweep into one report");
   std::vector<std::string> parts;
@@ -335,6 +370,7 @@ int main(int argc, char** argv) {
       return 0;
     }
     if (*fdcheck) return FdCheck(fd_config, fd_out, fdopt, fd_seed);
+    if (*train) return Train(train_config, train_out, train_threads, train_seed);
     if (*diff) {
       const pgvar::DiffResult r =
           pgvar::DiffReports(pgvar::ReadReport(diff_a), pgvar::ReadReport(diff_b), diff_z);
@@ -343,6 +379,11 @@ int main(int argc, char** argv) {
     }
     if (*env_opt) topt.env = env;
     if (*offset_opt) topt.offset = offset;
+    if (const nlohmann::json any = pgvar::ParseJsonText(ReadText(report_path), report_path);
+        pgvar::IsTrainReport(any)) {
+      fmt::print("{}", pgvar::RenderTrainTable(any, topt.format));
+      return 0;
+    }
     fmt::print("{}", pgvar::RenderTable(pgvar::ReadReport(report_path), topt));
     return 0;
   });

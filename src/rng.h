@@ -22,6 +22,8 @@ enum class Purpose : uint64_t {
   kReference = 2,  // episodes for a reference (Monte Carlo) truth
   kFiniteDiff = 3, // common random numbers for finite differences
   kTest = 4,       // unit tests and benchmarks that need a stream of their own
+  kTrain = 5,      // the batches `pgvar train` follows its gradient estimate on
+  kEvaluation = 6, // Monte Carlo evaluation of J along a training run (never a training sample)
 };
 
 struct StreamKey {

@@ -1,0 +1,341 @@
+#include "train_report.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <map>
+
+#include <fmt/format.h>
+
+#include "json_check.h"
+#include "stats.h"
+
+namespace pgvar {
+namespace {
+
+nlohmann::json Num(double x) { return std::isfinite(x) ? nlohmann::json(x) : nlohmann::json(); }
+
+struct MeanCi {
+  double mean = NAN, ci95 = NAN;
+  int count = 0;
+};
+
+// Mean and the half-width of its 95% Student-t interval, over the finite values.
+MeanCi MeanAndCi(const std::vector<double>& x) {
+  MeanCi m;
+  double sum = 0;
+  for (double v : x)
+    if (std::isfinite(v)) sum += v, ++m.count;
+  if (m.count == 0) return m;
+  m.mean = sum / m.count;
+  if (m.count < 2) return m;
+  double ss = 0;
+  for (double v : x)
+    if (std::isfinite(v)) ss += (v - m.mean) * (v - m.mean);
+  m.ci95 = StudentT975(m.count - 1) * std::sqrt(ss / (m.count - 1) / m.count);
+  return m;
+}
+
+double Median(std::vector<double> x) {  // +inf counts (a training that never reached the target)
+  if (x.empty()) return NAN;
+  std::sort(x.begin(), x.end());
+  const size_t n = x.size();
+  return n % 2 ? x[n / 2] : 0.5 * (x[n / 2 - 1] + x[n / 2]);
+}
+
+std::string VariantColumn(const Variant& v) {
+  return BaselineLabel(v.baseline) + (v.reward_to_go ? "+rtg" : "");
+}
+
+// Per env: J(theta_0), J* and the target J(theta_0) + target (J* - J(theta_0)).
+struct EnvTarget {
+  double start = NAN, best = NAN, value = NAN;
+  std::string why;  // when there is no J*
+};
+
+// B at theta_0 from the seeds' first estimates, where the oracle has no closed form:
+// N tr Cov / (|mean|^2 - tr Cov / S), |mean|^2 less its own noise estimating |grad J|^2.
+double NoiseScaleFromSeeds(const std::vector<TrainCurve>& seeds, int n) {
+  const int s = static_cast<int>(seeds.size());
+  if (s < 2 || seeds[0].first_estimate.size() == 0) return NAN;
+  Eigen::VectorXd mean = Eigen::VectorXd::Zero(seeds[0].first_estimate.size());
+  for (const TrainCurve& c : seeds) mean += c.first_estimate;
+  mean /= s;
+  double tr = 0;
+  for (const TrainCurve& c : seeds) tr += (c.first_estimate - mean).squaredNorm();
+  tr /= (s - 1);
+  const double g2 = mean.squaredNorm() - tr / s;
+  return g2 > 0 ? n * tr / g2 : NAN;
+}
+
+// Two-sided exact sign test: P(|X - n/2| >= |k - n/2|) for X ~ Binomial(n, 1/2).
+double SignTestP(int k, int n) {
+  if (n == 0) return 1.0;
+  const int lo = std::min(k, n - k);
+  double tail = 0;
+  for (int i = 0; i <= lo; ++i)
+    tail += std::exp(std::lgamma(n + 1.0) - std::lgamma(i + 1.0) - std::lgamma(n - i + 1.0) - n * std::log(2.0));
+  return std::min(1.0, 2 * tail);
+}
+
+// Iterations to target per seed, +inf for a seed that never reached it.
+std::vector<double> Censored(const nlohmann::json& per_seed) {
+  std::vector<double> out;
+  for (const auto& k : per_seed)
+    out.push_back(k.is_number() ? k.get<double>() : std::numeric_limits<double>::infinity());
+  return out;
+}
+
+// Adds `vs_none` to each run with a baseline: paired by seed against the run with no baseline and
+// otherwise the same keys (the two share their first batch), how many seeds reached the target
+// sooner and later (never reaching it counts as later than any iteration), and the exact sign
+// test of that split.
+void CompareWithNone(nlohmann::json& runs) {
+  for (nlohmann::json& r : runs) {
+    if (r["baseline"] == "none") continue;
+    for (const nlohmann::json& o : runs) {
+      if (o["baseline"] != "none" || o["label"] != r["label"] || o["batch_size"] != r["batch_size"] ||
+          o["reward_offset"] != r["reward_offset"] || o["reward_to_go"] != r["reward_to_go"] ||
+          o["learning_rate"] != r["learning_rate"])
+        continue;
+      const std::vector<double> a = Censored(r["iterations_to_target"]["per_seed"]),
+                                b = Censored(o["iterations_to_target"]["per_seed"]);
+      int sooner = 0, later = 0;
+      for (size_t s = 0; s < a.size() && s < b.size(); ++s) sooner += a[s] < b[s], later += a[s] > b[s];
+      r["vs_none"] = {{"sooner", sooner}, {"later", later},
+                      {"ties", static_cast<int>(a.size()) - sooner - later},
+                      {"sign_test_p", SignTestP(sooner, sooner + later)}};
+    }
+  }
+}
+
+}  // namespace
+
+int FirstReaching(const std::vector<int>& iteration, const std::vector<double>& objective, double target) {
+  for (size_t i = 0; i < iteration.size(); ++i)
+    if (objective[i] >= target) return iteration[i];
+  return -1;
+}
+
+bool IsTrainReport(const nlohmann::json& report) {
+  return report.is_object() && report.contains("schema") && report["schema"] == kTrainSchema;
+}
+
+nlohmann::json TrainReport(const TrainConfig& config, const std::vector<TrainRun>& runs,
+                           const std::vector<std::vector<TrainCurve>>& curves, nlohmann::json meta) {
+  const TrainSettings& ts = config.train;
+  // The targets: J(theta_0) is the same in every run of an env (its evaluation streams do not
+  // depend on the run), so the first run of each env gives it.
+  std::vector<EnvTarget> targets(config.sweep.envs.size());
+  std::vector<bool> have(config.sweep.envs.size(), false);
+  for (size_t r = 0; r < runs.size(); ++r) {
+    const size_t e = runs[r].env;
+    if (have[e]) continue;
+    have[e] = true;
+    std::vector<double> j0;
+    for (const TrainCurve& c : curves[r]) j0.push_back(c.objective[0]);
+    EnvTarget& t = targets[e];
+    t.start = MeanAndCi(j0).mean;
+    if (const std::optional<double> best = config.sweep.envs[e]->BestObjective(&t.why)) {
+      t.best = *best;
+      t.value = t.start + ts.target * (t.best - t.start);
+    }
+  }
+  nlohmann::json envs = nlohmann::json::array();
+  for (size_t e = 0; e < config.sweep.envs.size(); ++e) {
+    const EnvModel& env = *config.sweep.envs[e];
+    nlohmann::json je = {{"env", env.Name()}, {"label", env.Label()}, {"env_params", env.Params()},
+                         {"evaluation", env.Oracle() ? "exact" : "monte_carlo"},
+                         {"objective_start", Num(targets[e].start)}, {"objective_best", Num(targets[e].best)},
+                         {"target_value", Num(targets[e].value)}};
+    if (!env.Oracle()) je["eval_episodes"] = ts.eval_episodes;
+    if (!std::isfinite(targets[e].best)) je["objective_best_note"] = targets[e].why;
+    envs.push_back(je);
+  }
+
+  nlohmann::json jruns = nlohmann::json::array();
+  for (size_t r = 0; r < runs.size(); ++r) {
+    const TrainRun& run = runs[r];
+    const EnvModel& env = *config.sweep.envs[run.env];
+    const std::vector<TrainCurve>& seeds = curves[r];
+    nlohmann::json j = {{"env", env.Name()}, {"label", env.Label()}, {"batch_size", run.batch_size},
+                        {"reward_offset", run.variant.offset},
+                        {"baseline", BaselineName(run.variant.baseline.kind)},
+                        {"reward_to_go", run.variant.reward_to_go}, {"learning_rate", run.learning_rate},
+                        {"optimizer", OptimizerName(ts.optimizer)}, {"iterations", run.iterations},
+                        {"eval_every", run.eval_every}, {"seeds", seeds.size()}};
+    if (run.variant.baseline.kind == BaselineKind::kConstant) j["baseline_value"] = run.variant.baseline.value;
+    // The curve, point by point over the seeds.
+    nlohmann::json curve = {{"iteration", seeds[0].iteration}, {"episodes", nlohmann::json::array()},
+                            {"objective_mean", nlohmann::json::array()}, {"objective_ci95", nlohmann::json::array()},
+                            {"entropy_mean", nlohmann::json::array()}, {"step_norm_mean", nlohmann::json::array()},
+                            {"noise_scale_mean", nlohmann::json::array()}};
+    if (!env.Oracle()) curve["objective_eval_se_mean"] = nlohmann::json::array();
+    for (size_t p = 0; p < seeds[0].iteration.size(); ++p) {
+      std::vector<double> obj, se, ent, step, b;
+      for (const TrainCurve& c : seeds) {
+        obj.push_back(c.objective[p]);
+        se.push_back(c.objective_se[p]);
+        ent.push_back(c.entropy[p]);
+        step.push_back(c.step_norm[p]);
+        b.push_back(c.noise_scale[p]);
+      }
+      const MeanCi o = MeanAndCi(obj);
+      curve["episodes"].push_back(static_cast<int64_t>(seeds[0].iteration[p]) * run.batch_size);
+      curve["objective_mean"].push_back(Num(o.mean));
+      curve["objective_ci95"].push_back(Num(o.ci95));
+      curve["entropy_mean"].push_back(Num(MeanAndCi(ent).mean));
+      curve["step_norm_mean"].push_back(Num(MeanAndCi(step).mean));
+      curve["noise_scale_mean"].push_back(Num(MeanAndCi(b).mean));
+      if (!env.Oracle()) curve["objective_eval_se_mean"].push_back(Num(MeanAndCi(se).mean));
+    }
+    j["curve"] = curve;
+    // Iterations to target, per seed from its own curve (evaluated points only).
+    const double target = targets[run.env].value;
+    std::vector<double> reached, episodes_all;
+    nlohmann::json per_seed = nlohmann::json::array();
+    for (const TrainCurve& c : seeds) {
+      const int k = std::isfinite(target) ? FirstReaching(c.iteration, c.objective, target) : -1;
+      per_seed.push_back(k >= 0 ? nlohmann::json(k) : nlohmann::json());
+      if (k >= 0) reached.push_back(k);
+      episodes_all.push_back(k >= 0 ? static_cast<double>(k) * run.batch_size
+                                    : std::numeric_limits<double>::infinity());
+    }
+    const MeanCi it = MeanAndCi(reached);
+    j["iterations_to_target"] = {
+        {"target_value", Num(target)}, {"mean", Num(it.mean)}, {"ci95", Num(it.ci95)},
+        {"reached_fraction", static_cast<double>(reached.size()) / seeds.size()},
+        {"per_seed", per_seed}, {"episodes_median", Num(Median(episodes_all))}};
+    std::vector<double> final_obj;
+    int diverged = 0;
+    int64_t episodes = 0;
+    for (const TrainCurve& c : seeds) {
+      final_obj.push_back(c.objective.back());
+      diverged += c.diverged;
+      episodes += c.train_episodes;
+    }
+    const MeanCi f = MeanAndCi(final_obj);
+    j["final_objective"] = {{"mean", Num(f.mean)}, {"ci95", Num(f.ci95)}};
+    const double b0 = seeds[0].noise_scale[0];
+    j["noise_scale_start"] =
+        std::isfinite(b0)
+            ? nlohmann::json({{"value", b0}, {"source", "exact"}})
+            : nlohmann::json({{"value", Num(NoiseScaleFromSeeds(seeds, run.batch_size))},
+                              {"source", "the seeds' first estimates"}});
+    j["train_episodes_per_seed"] = episodes / static_cast<int64_t>(seeds.size());
+    j["diverged_seeds"] = diverged;
+    jruns.push_back(j);
+  }
+
+  CompareWithNone(jruns);
+  nlohmann::json report = {{"schema", kTrainSchema}, {"meta", std::move(meta)}, {"envs", envs}, {"runs", jruns}};
+  if (ts.budget_episodes) {
+    // Per env, offset, variant and learning rate: the N whose median training reaches the target
+    // in the fewest episodes, next to B at theta_0 and along that N's curve.
+    std::map<std::tuple<std::string, double, std::string, double>, std::vector<size_t>> by;
+    std::vector<std::tuple<std::string, double, std::string, double>> order;
+    for (size_t r = 0; r < jruns.size(); ++r) {
+      const auto key = std::make_tuple(jruns[r]["label"].get<std::string>(), runs[r].variant.offset,
+                                       VariantColumn(runs[r].variant), runs[r].learning_rate);
+      if (!by.count(key)) order.push_back(key);
+      by[key].push_back(r);
+    }
+    nlohmann::json critical = nlohmann::json::array();
+    for (const auto& key : order) {
+      nlohmann::json per_n = nlohmann::json::array();
+      double best = std::numeric_limits<double>::infinity();
+      int best_n = -1;
+      double best_b_curve = NAN;
+      for (size_t r : by[key]) {
+        const nlohmann::json& j = jruns[r];
+        const double med = j["iterations_to_target"]["episodes_median"].is_number()
+                               ? j["iterations_to_target"]["episodes_median"].get<double>()
+                               : std::numeric_limits<double>::infinity();
+        std::vector<double> bs;
+        for (const auto& b : j["curve"]["noise_scale_mean"])
+          if (b.is_number()) bs.push_back(b.get<double>());
+        const double b_curve = Median(bs);
+        per_n.push_back({{"batch_size", runs[r].batch_size}, {"iterations", runs[r].iterations},
+                         {"episodes_to_target_median", Num(med)},
+                         {"reached_fraction", j["iterations_to_target"]["reached_fraction"]},
+                         {"noise_scale_start", j["noise_scale_start"]["value"]},
+                         {"noise_scale_curve_median", Num(b_curve)}});
+        if (med < best) best = med, best_n = runs[r].batch_size, best_b_curve = b_curve;
+      }
+      const nlohmann::json& first = jruns[by[key][0]];
+      critical.push_back({{"label", std::get<0>(key)}, {"reward_offset", std::get<1>(key)},
+                          {"variant", std::get<2>(key)}, {"learning_rate", std::get<3>(key)},
+                          {"best_batch_size", best_n > 0 ? nlohmann::json(best_n) : nlohmann::json()},
+                          {"best_episodes_median", Num(best)},
+                          {"noise_scale_start", first["noise_scale_start"]},
+                          {"noise_scale_curve_median_at_best", Num(best_b_curve)}, {"per_batch_size", per_n}});
+    }
+    report["budget"] = {{"episodes", *ts.budget_episodes}, {"critical_batch", critical}};
+  }
+  return report;
+}
+
+std::string RenderTrainTable(const nlohmann::json& report, const std::string& format) {
+  if (format != "md" && format != "csv")
+    throw ConfigError("--format", "unknown format \"" + format + "\" for a train report (known: md, csv)");
+  if (!report.contains("runs") || !report["runs"].is_array())
+    throw ConfigError("runs", "a train report needs its runs");
+  struct Block {
+    std::string label;
+    double offset, lr;
+    std::vector<std::string> columns;
+    std::map<int, std::map<std::string, std::string>> rows;
+  };
+  std::vector<Block> blocks;
+  std::string csv = "label,reward_offset,learning_rate,batch_size,variant,iterations_to_target_mean,ci95,reached_fraction\n";
+  for (const nlohmann::json& r : report["runs"]) {
+    const std::string label = r.at("label").get<std::string>();
+    const double offset = r.at("reward_offset").get<double>(), lr = r.at("learning_rate").get<double>();
+    std::string col = r.at("baseline").get<std::string>();
+    if (r.contains("baseline_value")) col = fmt::format("constant({:g})", r["baseline_value"].get<double>());
+    if (r.at("reward_to_go").get<bool>()) col += "+rtg";
+    auto it = std::find_if(blocks.begin(), blocks.end(), [&](const Block& b) {
+      return b.label == label && b.offset == offset && b.lr == lr;
+    });
+    Block& b = it != blocks.end() ? *it : blocks.emplace_back(Block{label, offset, lr, {}, {}});
+    if (std::find(b.columns.begin(), b.columns.end(), col) == b.columns.end()) b.columns.push_back(col);
+    const nlohmann::json& t = r.at("iterations_to_target");
+    const double frac = t.at("reached_fraction").get<double>();
+    std::string text = "never";
+    if (t["mean"].is_number()) {
+      text = fmt::format("{:.4g}", t["mean"].get<double>());
+      if (t["ci95"].is_number()) text += fmt::format(" ± {:.2g}", t["ci95"].get<double>());
+      if (frac < 1) text += fmt::format(" ({:.0f}%)", 100 * frac);
+    }
+    const int n = r.at("batch_size").get<int>();
+    b.rows[n][col] = text;
+    csv += fmt::format("{},{:g},{:g},{},{},{},{},{}\n", label, offset, lr, n, col,
+                       t["mean"].is_number() ? fmt::format("{:.17g}", t["mean"].get<double>()) : "",
+                       t["ci95"].is_number() ? fmt::format("{:.17g}", t["ci95"].get<double>()) : "", frac);
+  }
+  if (format == "csv") return csv;
+  std::string out;
+  for (const Block& b : blocks) {
+    out += fmt::format("### {} · offset {:g} · learning rate {:g} · iterations to target\n\n| N |", b.label,
+                       b.offset, b.lr);
+    for (const auto& c : b.columns) out += " " + c + " |";
+    out += "\n|---:|";
+    for (size_t k = 0; k < b.columns.size(); ++k) out += "---:|";
+    out += "\n";
+    for (const auto& [n, entries] : b.rows) {
+      out += fmt::format("| {} |", n);
+      for (const auto& c : b.columns) {
+        const auto e = entries.find(c);
+        out += " " + (e != entries.end() ? e->second : std::string()) + " |";
+      }
+      out += "\n";
+    }
+    out += "\n";
+  }
+  out += "Mean over the seeds that reached the target ± the half-width of its 95% interval (the share "
+         "of seeds that reached it, when not all did; never: none did), counted in iterations at the "
+         "evaluated points.\n";
+  return out;
+}
+
+}  // namespace pgvar
