@@ -55,9 +55,37 @@ class ChainModel : public EnvModel {
     out->SetLabel(Label());
     return out;
   }
-  // The optimal policy's value by dynamic programming over the finite horizon: V_H = 0 and
-  // V_t(s) = max_a E[r + gamma V_{t+1}(s')], the action flipped with probability slip; J* = V_0(0).
+  // J* of the best policy the stationary tabular softmax can come near: the best deterministic
+  // stationary policy, by exhaustive search with an exact forward pass for each (2^n of them, up to
+  // n = kMaxSearchStates). Past that, the time-dependent dynamic-programming optimum, an upper
+  // bound the policy class may not reach (on the default chain 62.57 against 60.43: near the end
+  // of the horizon, going back for the small reward beats going forward).
+  static constexpr int kMaxSearchStates = 16;
   std::optional<double> BestObjective(std::string*) const override {
+    if (def_.states > kMaxSearchStates) return TimeDependentOptimum();
+    double best = -INFINITY;
+    std::vector<double> d(def_.states), next(def_.states);
+    for (uint32_t forward = 0; forward < (1u << def_.states); ++forward) {
+      std::fill(d.begin(), d.end(), 0.0);
+      d[0] = 1;
+      double j = 0, disc = 1;
+      for (int t = 0; t < def_.horizon; ++t, disc *= def_.discount) {
+        std::fill(next.begin(), next.end(), 0.0);
+        for (int s = 0; s < def_.states; ++s) {
+          const int a = (forward >> s) & 1;
+          const ChainMove kept = ChainApply(def_, s, a), flipped = ChainApply(def_, s, 1 - a);
+          j += disc * d[s] * ((1 - def_.slip) * kept.reward + def_.slip * flipped.reward);
+          next[kept.next] += d[s] * (1 - def_.slip);
+          next[flipped.next] += d[s] * def_.slip;
+        }
+        d.swap(next);
+      }
+      best = std::max(best, j);
+    }
+    return best;
+  }
+  // V_0(0) of the optimal time-dependent policy: V_H = 0, V_t(s) = max_a E[r + gamma V_{t+1}(s')].
+  double TimeDependentOptimum() const {
     std::vector<double> next(def_.states, 0.0), v(def_.states);
     for (int t = def_.horizon - 1; t >= 0; --t) {
       for (int s = 0; s < def_.states; ++s) {
