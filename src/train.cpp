@@ -121,7 +121,7 @@ std::vector<TrainRun> PlanTraining(const TrainConfig& config) {
   std::vector<TrainRun> runs;
   for (const GroupSpec& g : plan.groups)
     for (const Variant& v : g.variants)
-      for (double lr : config.train.learning_rates)
+      for (double lr : config.train.LearningRatesOf(g.env))
         runs.push_back({.env = g.env, .batch_size = g.batch_size, .variant = v, .learning_rate = lr,
                         .iterations = config.train.IterationsAt(g.batch_size),
                         .eval_every = config.train.EvalEveryAt(g.batch_size, largest_n)});

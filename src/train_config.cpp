@@ -15,6 +15,18 @@ constexpr int64_t kMaxIterations = 10'000'000;
 constexpr int64_t kMaxSeeds = 100'000;
 constexpr int64_t kMaxEvalEpisodes = 10'000'000;
 
+std::vector<double> ParseLearningRates(const nlohmann::json& a, const std::string& path) {
+  std::vector<double> out = NumberArray(a, path);
+  if (out.empty()) throw ConfigError(path, "expected at least one learning rate");
+  for (size_t i = 0; i < out.size(); ++i) {
+    const std::string at = Index(path, i);
+    if (!(out[i] > 0)) throw ConfigError(at, fmt::format("expected a number > 0, got {}", out[i]));
+    if (std::find(out.begin(), out.begin() + i, out[i]) != out.begin() + i)
+      throw ConfigError(at, fmt::format("{} is listed twice", out[i]));
+  }
+  return out;
+}
+
 TrainSettings ParseSettings(const nlohmann::json& t, int largest_n) {
   const std::string path = "train";
   if (!t.is_object()) throw ConfigError(path, "expected an object, got " + Describe(t));
@@ -30,17 +42,7 @@ TrainSettings ParseSettings(const nlohmann::json& t, int largest_n) {
   }
   if (t.contains("iterations"))
     s.iterations = static_cast<int>(Integer(t["iterations"], "train.iterations", 1, kMaxIterations));
-  if (t.contains("learning_rates")) {
-    s.learning_rates = NumberArray(t["learning_rates"], "train.learning_rates");
-    if (s.learning_rates.empty()) throw ConfigError("train.learning_rates", "expected at least one learning rate");
-    for (size_t i = 0; i < s.learning_rates.size(); ++i) {
-      const std::string at = Index("train.learning_rates", i);
-      if (!(s.learning_rates[i] > 0)) throw ConfigError(at, fmt::format("expected a number > 0, got {}", s.learning_rates[i]));
-      if (std::find(s.learning_rates.begin(), s.learning_rates.begin() + i, s.learning_rates[i]) !=
-          s.learning_rates.begin() + i)
-        throw ConfigError(at, fmt::format("{} is listed twice", s.learning_rates[i]));
-    }
-  }
+  if (t.contains("learning_rates")) s.learning_rates = ParseLearningRates(t["learning_rates"], "train.learning_rates");
   if (t.contains("optimizer")) {
     const std::string o = String(t["optimizer"], "train.optimizer");
     if (o == "adam") s.optimizer = Optimizer::kAdam;
@@ -77,11 +79,22 @@ TrainConfig ParseTrainConfig(const nlohmann::json& j) {
     throw ConfigError("train", "required: {\"iterations\": ..., \"learning_rates\": [...], ...} (src/TRAIN_NOTES.md)");
   nlohmann::json sweep = j;
   sweep.erase("train");
+  // An env's own learning rates are the training's: taken out before the sweep's parser sees it.
+  std::vector<std::vector<double>> env_rates;
+  if (sweep.contains("envs") && sweep["envs"].is_array())
+    for (size_t e = 0; e < sweep["envs"].size(); ++e) {
+      nlohmann::json& spec = sweep["envs"][e];
+      env_rates.emplace_back();
+      if (!spec.is_object() || !spec.contains("learning_rates")) continue;
+      env_rates.back() = ParseLearningRates(spec["learning_rates"], Join(Index("envs", e), "learning_rates"));
+      spec.erase("learning_rates");
+    }
   TrainConfig c{ParseConfig(sweep), {}};
   c.sweep.given = j;
   CheckSomeCellRuns(c.sweep);
   const int largest_n = *std::max_element(c.sweep.batch_sizes.begin(), c.sweep.batch_sizes.end());
   c.train = ParseSettings(j["train"], largest_n);
+  c.train.env_learning_rates = std::move(env_rates);
   for (size_t e = 0; e < c.sweep.envs.size(); ++e) {
     const EnvModel& env = *c.sweep.envs[e];
     const std::string at = Index("envs", e);

@@ -109,6 +109,72 @@ void CompareWithNone(nlohmann::json& runs) {
   }
 }
 
+// The budget mode's answer, per env, offset and variant: at each N the learning rate whose median
+// training reaches the target in the fewest episodes; the N with the fewest of all; and
+// McCandlish et al.'s (2018) empirical critical batch from those points, E(N) = S_min (N + B_crit)
+// fitted by least squares (E episodes and S = E / N iterations to target: S = S_min (1 + B_crit / N)),
+// next to the noise scale B at theta_0 and along the curve before the target.
+nlohmann::json CriticalBatch(const std::vector<TrainRun>& runs, const nlohmann::json& jruns) {
+  using Key = std::tuple<std::string, double, std::string>;
+  std::map<Key, std::vector<size_t>> by;
+  std::vector<Key> order;
+  for (size_t r = 0; r < runs.size(); ++r) {
+    const Key key{jruns[r]["label"].get<std::string>(), runs[r].variant.offset, VariantColumn(runs[r].variant)};
+    if (!by.count(key)) order.push_back(key);
+    by[key].push_back(r);
+  }
+  const double inf = std::numeric_limits<double>::infinity();
+  nlohmann::json out = nlohmann::json::array();
+  for (const Key& key : order) {
+    std::map<int, size_t> best_at;  // N -> its best run
+    auto episodes = [&](size_t r) {
+      const nlohmann::json& m = jruns[r]["iterations_to_target"]["episodes_median"];
+      return m.is_number() ? m.get<double>() : inf;
+    };
+    for (size_t r : by[key]) {
+      const auto it = best_at.find(runs[r].batch_size);
+      if (it == best_at.end() || episodes(r) < episodes(it->second)) best_at[runs[r].batch_size] = r;
+    }
+    nlohmann::json per_n = nlohmann::json::array();
+    std::vector<double> ns, es;
+    int best_n = -1;
+    double best = inf;
+    for (const auto& [n, r] : best_at) {
+      const nlohmann::json& j = jruns[r];
+      const double target = j["iterations_to_target"]["target_value"].is_number()
+                                ? j["iterations_to_target"]["target_value"].get<double>() : inf;
+      std::vector<double> before;  // B at the curve's points below the target (it grows without bound at the optimum)
+      for (size_t p = 0; p < j["curve"]["iteration"].size(); ++p) {
+        const nlohmann::json &b = j["curve"]["noise_scale_median"][p], &o = j["curve"]["objective_mean"][p];
+        if (b.is_number() && o.is_number() && o.get<double>() < target) before.push_back(b.get<double>());
+      }
+      const double e = episodes(r);
+      per_n.push_back({{"batch_size", n}, {"learning_rate", runs[r].learning_rate},
+                       {"iterations", runs[r].iterations}, {"episodes_to_target_median", Num(e)},
+                       {"reached_fraction", j["iterations_to_target"]["reached_fraction"]},
+                       {"noise_scale_start", j["noise_scale_start"]["value"]},
+                       {"noise_scale_before_target_median", Num(Median(before))}});
+      if (std::isfinite(e)) ns.push_back(n), es.push_back(e);
+      if (e < best) best = e, best_n = n;
+    }
+    nlohmann::json fit;  // null with fewer than 3 points or a fit that is not S_min (N + B), both > 0
+    if (ns.size() >= 3) {
+      double mn = 0, me = 0, sxx = 0, sxy = 0;
+      for (size_t i = 0; i < ns.size(); ++i) mn += ns[i] / ns.size(), me += es[i] / ns.size();
+      for (size_t i = 0; i < ns.size(); ++i) sxx += (ns[i] - mn) * (ns[i] - mn), sxy += (ns[i] - mn) * (es[i] - me);
+      const double slope = sxx > 0 ? sxy / sxx : NAN, intercept = me - slope * mn;
+      if (slope > 0 && intercept > 0)
+        fit = {{"steps_min", slope}, {"critical_batch", intercept / slope}, {"points", ns.size()}};
+    }
+    const nlohmann::json& first = jruns[best_at.begin()->second];
+    out.push_back({{"label", std::get<0>(key)}, {"reward_offset", std::get<1>(key)}, {"variant", std::get<2>(key)},
+                   {"fewest_episodes_batch_size", best_n > 0 ? nlohmann::json(best_n) : nlohmann::json()},
+                   {"fewest_episodes_median", Num(best)}, {"critical_batch_fit", fit},
+                   {"noise_scale_start", first["noise_scale_start"]}, {"per_batch_size", per_n}});
+  }
+  return out;
+}
+
 }  // namespace
 
 int FirstReaching(const std::vector<int>& iteration, const std::vector<double>& objective, double target) {
@@ -169,7 +235,8 @@ nlohmann::json TrainReport(const TrainConfig& config, const std::vector<TrainRun
     nlohmann::json curve = {{"iteration", seeds[0].iteration}, {"episodes", nlohmann::json::array()},
                             {"objective_mean", nlohmann::json::array()}, {"objective_ci95", nlohmann::json::array()},
                             {"entropy_mean", nlohmann::json::array()}, {"step_norm_mean", nlohmann::json::array()},
-                            {"noise_scale_mean", nlohmann::json::array()}};
+                            {"noise_scale_mean", nlohmann::json::array()},
+                            {"noise_scale_median", nlohmann::json::array()}};
     if (!env.Oracle()) curve["objective_eval_se_mean"] = nlohmann::json::array();
     for (size_t p = 0; p < seeds[0].iteration.size(); ++p) {
       std::vector<double> obj, se, ent, step, b;
@@ -187,6 +254,10 @@ nlohmann::json TrainReport(const TrainConfig& config, const std::vector<TrainRun
       curve["entropy_mean"].push_back(Num(MeanAndCi(ent).mean));
       curve["step_norm_mean"].push_back(Num(MeanAndCi(step).mean));
       curve["noise_scale_mean"].push_back(Num(MeanAndCi(b).mean));
+      std::vector<double> finite_b;  // a seed stuck on a worse arm has grad J ~ 0 and B ~ inf: the median
+      for (double x : b)
+        if (std::isfinite(x)) finite_b.push_back(x);
+      curve["noise_scale_median"].push_back(Num(finite_b.size() == b.size() ? Median(finite_b) : NAN));
       if (!env.Oracle()) curve["objective_eval_se_mean"].push_back(Num(MeanAndCi(se).mean));
     }
     j["curve"] = curve;
@@ -229,49 +300,8 @@ nlohmann::json TrainReport(const TrainConfig& config, const std::vector<TrainRun
 
   CompareWithNone(jruns);
   nlohmann::json report = {{"schema", kTrainSchema}, {"meta", std::move(meta)}, {"envs", envs}, {"runs", jruns}};
-  if (ts.budget_episodes) {
-    // Per env, offset, variant and learning rate: the N whose median training reaches the target
-    // in the fewest episodes, next to B at theta_0 and along that N's curve.
-    std::map<std::tuple<std::string, double, std::string, double>, std::vector<size_t>> by;
-    std::vector<std::tuple<std::string, double, std::string, double>> order;
-    for (size_t r = 0; r < jruns.size(); ++r) {
-      const auto key = std::make_tuple(jruns[r]["label"].get<std::string>(), runs[r].variant.offset,
-                                       VariantColumn(runs[r].variant), runs[r].learning_rate);
-      if (!by.count(key)) order.push_back(key);
-      by[key].push_back(r);
-    }
-    nlohmann::json critical = nlohmann::json::array();
-    for (const auto& key : order) {
-      nlohmann::json per_n = nlohmann::json::array();
-      double best = std::numeric_limits<double>::infinity();
-      int best_n = -1;
-      double best_b_curve = NAN;
-      for (size_t r : by[key]) {
-        const nlohmann::json& j = jruns[r];
-        const double med = j["iterations_to_target"]["episodes_median"].is_number()
-                               ? j["iterations_to_target"]["episodes_median"].get<double>()
-                               : std::numeric_limits<double>::infinity();
-        std::vector<double> bs;
-        for (const auto& b : j["curve"]["noise_scale_mean"])
-          if (b.is_number()) bs.push_back(b.get<double>());
-        const double b_curve = Median(bs);
-        per_n.push_back({{"batch_size", runs[r].batch_size}, {"iterations", runs[r].iterations},
-                         {"episodes_to_target_median", Num(med)},
-                         {"reached_fraction", j["iterations_to_target"]["reached_fraction"]},
-                         {"noise_scale_start", j["noise_scale_start"]["value"]},
-                         {"noise_scale_curve_median", Num(b_curve)}});
-        if (med < best) best = med, best_n = runs[r].batch_size, best_b_curve = b_curve;
-      }
-      const nlohmann::json& first = jruns[by[key][0]];
-      critical.push_back({{"label", std::get<0>(key)}, {"reward_offset", std::get<1>(key)},
-                          {"variant", std::get<2>(key)}, {"learning_rate", std::get<3>(key)},
-                          {"best_batch_size", best_n > 0 ? nlohmann::json(best_n) : nlohmann::json()},
-                          {"best_episodes_median", Num(best)},
-                          {"noise_scale_start", first["noise_scale_start"]},
-                          {"noise_scale_curve_median_at_best", Num(best_b_curve)}, {"per_batch_size", per_n}});
-    }
-    report["budget"] = {{"episodes", *ts.budget_episodes}, {"critical_batch", critical}};
-  }
+  if (ts.budget_episodes) report["budget"] = {{"episodes", *ts.budget_episodes},
+                                                {"critical_batch", CriticalBatch(runs, jruns)}};
   return report;
 }
 

@@ -42,6 +42,10 @@ TEST(TrainConfig, EveryBadFieldIsNamedByItsPath) {
   EXPECT_EQ(ConfigErrorOf(Config(kBanditEnv, "", R"({"iterations": 10, "budget_episodes": 640})")).rfind("train.iterations:", 0), 0u);
   EXPECT_EQ(ConfigErrorOf(Config(kBanditEnv, R"("batch_sizes": [4, 64])", R"({"budget_episodes": 32})")).rfind("train.budget_episodes:", 0), 0u);
   EXPECT_EQ(ConfigErrorOf(Config(kBanditEnv, "", R"({"speed": 1})")).rfind("train", 0), 0u);
+  EXPECT_EQ(ConfigErrorOf(Config(R"({"name": "chain", "learning_rates": [0]})", "", "{}")).rfind("envs[0].learning_rates[0]:", 0), 0u);
+  const TrainConfig own = ParseTrainConfig(Config(R"({"name": "chain", "learning_rates": [0.3, 0.7]})", "", "{}"));
+  EXPECT_EQ(own.train.LearningRatesOf(0), (std::vector<double>{0.3, 0.7}));
+  EXPECT_EQ(PlanTraining(own).size(), 14u);  // the 7 default batch sizes x 2 learning rates
   EXPECT_EQ(ConfigErrorOf(Config(kBanditEnv, "", R"({"iterations": 10, "learning_rates": [0.5], "optimizer": "adam"})")), "");
 }
 
