@@ -11,8 +11,14 @@ Writes, per env label:
   scatter-LABEL.png                replicate estimates projected on the true gradient direction
                                    and on the orthogonal direction of largest spread, small and
                                    large N, with and without a baseline (cells that kept samples).
+A train report (schema pgvar-train/1, `pgvar train`) gets instead, per env label:
+  train-LABEL.png                  the exact (or Monte Carlo) objective J at offset 0 against the
+                                   iteration, one panel per offset, one line per variant and
+                                   learning rate, 95% bands over seeds, J(theta_0), the target and
+                                   J* dashed; in budget mode against the episodes, per N.
 Runs on Debian's python3 with python3-matplotlib (scripts/run installs it).
 """
+import json
 import argparse
 import os
 import sys
@@ -160,11 +166,62 @@ def scatter(cells, label, out):
     return path
 
 
+def train_curves(report, out):
+    """Learning curves of a train report, one figure per env label, one panel per offset."""
+    written = []
+    budget = "budget" in report
+    for env in report["envs"]:
+        label = env["label"]
+        runs = [r for r in report["runs"] if r["label"] == label]
+        offsets = sorted({r["reward_offset"] for r in runs})
+        fig, axes = plt.subplots(1, len(offsets), figsize=(6.5 * len(offsets), 4.8), squeeze=False)
+        for ax, offset in zip(axes[0], offsets):
+            chosen = [r for r in runs if r["reward_offset"] == offset]
+            ax.set_prop_cycle(color=plt.cm.tab20(np.linspace(0, 1, 20)))
+            for r in chosen:
+                c = r["curve"]
+                x = np.array(c["episodes"] if budget else c["iteration"], dtype=float)
+                y = np.array([np.nan if v is None else v for v in c["objective_mean"]], dtype=float)
+                ci = np.array([0 if v is None else v for v in c["objective_ci95"]], dtype=float)
+                name = column(r) + (" N=%d" % r["batch_size"] if budget else "")
+                if len({q["learning_rate"] for q in chosen}) > 1:
+                    name += " lr %g" % r["learning_rate"]
+                line, = ax.plot(x, y, lw=1.3, label=name)
+                ax.fill_between(x, y - ci, y + ci, color=line.get_color(), alpha=0.15, lw=0)
+            for value, what in ((env["objective_start"], "J(θ₀)"), (env["target_value"], "target"),
+                                (env["objective_best"], "J*")):
+                if value is not None:
+                    ax.axhline(value, color="gray", ls="--" if what != "target" else ":", lw=0.8)
+                    ax.annotate(what, (0, value), fontsize=7, color="gray", va="bottom")
+            ax.set_xlabel("episodes" if budget else "iteration")
+            ax.set_ylabel("J at offset 0 (%s)" % env["evaluation"])
+            ax.set_title("%s, trained at offset %g" % (label, offset))
+            ax.legend(fontsize=7, ncol=2)
+        fig.suptitle("Learning curves: mean over %d seeds, 95%% bands" % runs[0]["seeds"])
+        fig.tight_layout()
+        path = os.path.join(out, "train-%s%s.png" % ("budget-" if budget else "", safe(label)))
+        fig.savefig(path, dpi=110)
+        plt.close(fig)
+        written.append(path)
+    return written
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("report")
     parser.add_argument("--out", default="results/plots")
     args = parser.parse_args()
+    try:
+        with open(args.report) as f:
+            peek = json.load(f)
+    except (OSError, ValueError) as e:
+        print("plot_report: %s: %s" % (args.report, e), file=sys.stderr)
+        return 2
+    if isinstance(peek, dict) and peek.get("schema") == "pgvar-train/1":
+        os.makedirs(args.out, exist_ok=True)
+        for path in train_curves(peek, args.out):
+            print(path)
+        return 0
     report = load_report(args.report, "plot_report")  # exits 2, one message, on a bad report
     os.makedirs(args.out, exist_ok=True)
     by_label = defaultdict(list)

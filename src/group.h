@@ -94,7 +94,9 @@ GroupResult RunGroup(const GroupPlan& plan, const P& policy, const std::function
   const BatchRollout<E, P> rollout(policy, plan.needs, plan.value, plan.fit_states, plan.purpose);
 
   const auto start = std::chrono::steady_clock::now();
-#pragma omp parallel num_threads(threads)
+  // One thread (a training's batch of one replicate): no team to wake, which cost a train
+  // iteration more than its bandit rollout.
+#pragma omp parallel num_threads(threads) if (threads > 1)
   {
     E& env = envs.Mine();
     RolloutScratch<Obs, Action> scratch;
