@@ -238,6 +238,9 @@ nlohmann::json TrainReport(const TrainConfig& config, const std::vector<TrainRun
                             {"noise_scale_mean", nlohmann::json::array()},
                             {"noise_scale_median", nlohmann::json::array()}};
     if (!env.Oracle()) curve["objective_eval_se_mean"] = nlohmann::json::array();
+    // Each seed's own curve, which its iterations to target come from.
+    nlohmann::json per_seed_curves = nlohmann::json::array();
+    for (const TrainCurve& c : seeds) per_seed_curves.push_back(c.objective);
     for (size_t p = 0; p < seeds[0].iteration.size(); ++p) {
       std::vector<double> obj, se, ent, step, b;
       for (const TrainCurve& c : seeds) {
@@ -260,6 +263,7 @@ nlohmann::json TrainReport(const TrainConfig& config, const std::vector<TrainRun
       curve["noise_scale_median"].push_back(Num(finite_b.size() == b.size() ? Median(finite_b) : NAN));
       if (!env.Oracle()) curve["objective_eval_se_mean"].push_back(Num(MeanAndCi(se).mean));
     }
+    curve["objective_per_seed"] = per_seed_curves;
     j["curve"] = curve;
     // Iterations to target, per seed from its own curve (evaluated points only).
     const double target = targets[run.env].value;

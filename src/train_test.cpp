@@ -186,6 +186,7 @@ TEST(TrainReport, IterationsToTargetAgreeWithTheCurve) {
   for (size_t r = 0; r < runs.size(); ++r)
     for (size_t s = 0; s < curves[r].size(); ++s) {
       const nlohmann::json& k = report["runs"][r]["iterations_to_target"]["per_seed"][s];
+      EXPECT_EQ(report["runs"][r]["curve"]["objective_per_seed"][s].get<std::vector<double>>(), curves[r][s].objective);
       const TrainCurve& cv = curves[r][s];
       for (size_t p = 0; p < cv.iteration.size(); ++p) {
         if (k.is_number() && cv.iteration[p] == k.get<int>()) {
