@@ -236,7 +236,7 @@ int Train(const std::string& config_path, const std::string& out, int threads, s
   nlohmann::json meta = pgvar::RunMeta(config.sweep, threads);
   meta["seconds"] = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   const nlohmann::json report = pgvar::TrainReport(config, runs, curves, std::move(meta));
-  pgvar::WriteFileAtomically(out, report.dump(1) + "\n");
+  pgvar::WriteFileAtomically(out, pgvar::TrainReportText(report));
   fmt::print("{}", pgvar::RenderTrainTable(report, "md"));
   fmt::print(stderr, "wrote {} ({} runs x {} seeds, {:.1f} s)\n", out, runs.size(), config.train.seeds,
              report["meta"]["seconds"].get<double>());

@@ -183,6 +183,17 @@ int FirstReaching(const std::vector<int>& iteration, const std::vector<double>& 
   return -1;
 }
 
+std::string TrainReportText(const nlohmann::json& report) {
+  nlohmann::json head = report;
+  head.erase("runs");
+  std::string text = head.dump();
+  text.pop_back();  // the closing brace: the runs follow
+  text += std::string(head.empty() ? "" : ",") + "\n\"runs\": [\n";
+  const nlohmann::json& runs = report.at("runs");
+  for (size_t r = 0; r < runs.size(); ++r) text += runs[r].dump() + (r + 1 < runs.size() ? ",\n" : "\n");
+  return text + "]}\n";
+}
+
 bool IsTrainReport(const nlohmann::json& report) {
   return report.is_object() && report.contains("schema") && report["schema"] == kTrainSchema;
 }

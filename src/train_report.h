@@ -19,6 +19,9 @@ inline constexpr const char* kTrainSchema = "pgvar-train/1";
 nlohmann::json TrainReport(const TrainConfig& config, const std::vector<TrainRun>& runs,
                            const std::vector<std::vector<TrainCurve>>& curves, nlohmann::json meta);
 
+// The report as text: compact, one run per line, so that reports stay small and diff by run.
+std::string TrainReportText(const nlohmann::json& report);
+
 // The first evaluated iteration at which `objective` reaches `target`, or -1.
 int FirstReaching(const std::vector<int>& iteration, const std::vector<double>& objective, double target);
 

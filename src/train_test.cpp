@@ -196,6 +196,7 @@ TEST(TrainReport, IterationsToTargetAgreeWithTheCurve) {
         EXPECT_LT(cv.objective[p], target);  // before the crossing, or never reached
       }
     }
+  EXPECT_EQ(nlohmann::json::parse(TrainReportText(report)), report);  // the text round-trips
   EXPECT_EQ(FirstReaching({0, 5, 10}, {0.1, 0.5, 0.9}, 0.5), 5);
   EXPECT_EQ(FirstReaching({0, 5, 10}, {0.1, 0.5, 0.9}, 0.95), -1);
 }
