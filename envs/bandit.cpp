@@ -7,6 +7,7 @@
 #include "env_model.h"
 #include "tabular_groups.h"
 #include "json_check.h"
+#include "nested_mc.h"
 
 namespace pgvar {
 
@@ -99,6 +100,15 @@ class BanditModel : public EnvModel {
     return RunGroup<BanditEnv>(plan, policy_, std::function<BanditEnv()>([this] {
                                  return BanditEnv(def_);
                                }));
+  }
+  bool SupportsNestedDecomposition() const override { return true; }
+  std::vector<VarianceDecomposition> NestedDecomposition(const std::vector<NestedVariant>& variants,
+                                                         const DecomposeSpec& spec, StreamKey key,
+                                                         int threads) const override {
+    const bool value = std::any_of(variants.begin(), variants.end(), [](const auto& v) { return v.value; });
+    const ValueTable table = value ? ValueBaseline() : ValueTable{};
+    return NestedDecompose<BanditEnv>(policy_, std::function<BanditEnv()>([this] { return BanditEnv(def_); }),
+                                      variants, &table, spec, key, threads);
   }
 
  private:

@@ -43,6 +43,11 @@ class BanditEnv {
   int MaxSteps() const { return 1; }
   double Discount() const { return 1.0; }
 
+  // Snapshot and restore (envs/nested_mc.h): the bandit keeps no state.
+  struct Saved {};
+  Saved Snapshot() const { return {}; }
+  void Restore(const Saved&) {}
+
  private:
   std::vector<double> means_;
   std::vector<double> stddev_;
@@ -67,6 +72,10 @@ class BanditOracle : public ExactOracle {
   double OptimalBaseline(bool reward_to_go, double offset) const override;
   std::optional<Eigen::MatrixXd> EpisodeCovariance(const EpisodeEstimator& e,
                                                    std::string* why) const override;
+  // One step, one state (envs/bandit_decomposition.cpp): state = 0, cross_time = 0,
+  // trajectory = sum_a pi_a sigma_a^2 |s_a|^2, action = the rest of tr Cov.
+  std::optional<VarianceDecomposition> EpisodeDecomposition(const EpisodeEstimator& e,
+                                                            std::string* why) const override;
 
  private:
   Eigen::VectorXd pi_, mu_, var_;

@@ -114,6 +114,26 @@ CartpoleObs Box2DCartpole::State() const {
           -pole_->GetAngularVelocity()};
 }
 
+Box2DCartpole::Saved Box2DCartpole::Snapshot() const {
+  const b2Vec2 cp = cart_->GetPosition(), cv = cart_->GetLinearVelocity();
+  const b2Vec2 pp = pole_->GetPosition(), pv = pole_->GetLinearVelocity();
+  return {.cart_x = cp.x, .cart_y = cp.y, .cart_angle = cart_->GetAngle(), .cart_vx = cv.x,
+          .cart_vy = cv.y, .cart_w = cart_->GetAngularVelocity(), .pole_x = pp.x, .pole_y = pp.y,
+          .pole_angle = pole_->GetAngle(), .pole_vx = pv.x, .pole_vy = pv.y,
+          .pole_w = pole_->GetAngularVelocity()};
+}
+
+// With no local centre offset, SetTransform puts the sweep and the transform where a step leaves
+// them (b2Body::SynchronizeTransform); warm starting is off, so the joints keep no impulses.
+void Box2DCartpole::Restore(const Saved& s) {
+  cart_->SetTransform(b2Vec2(s.cart_x, s.cart_y), s.cart_angle);
+  cart_->SetLinearVelocity(b2Vec2(s.cart_vx, s.cart_vy));
+  cart_->SetAngularVelocity(s.cart_w);
+  pole_->SetTransform(b2Vec2(s.pole_x, s.pole_y), s.pole_angle);
+  pole_->SetLinearVelocity(b2Vec2(s.pole_vx, s.pole_vy));
+  pole_->SetAngularVelocity(s.pole_w);
+}
+
 CartpoleObs Box2DCartpole::Advance(double force) {
   cart_->ApplyForceToCenter(b2Vec2(static_cast<float>(force), 0.0f), true);
   world_->Step(static_cast<float>(cartpole::kTau), def_.velocity_iterations,

@@ -36,6 +36,14 @@ class Box2DCartpole {
 
   void SetState(const CartpoleObs& s);
   CartpoleObs State() const;
+  // The bodies' own single-precision state: SetState(State()) is not exact (the pole's centre
+  // and velocity are recomputed from the angle), Restore(Snapshot()) is, bit for bit (tested).
+  struct Saved {
+    float cart_x, cart_y, cart_angle, cart_vx, cart_vy, cart_w;
+    float pole_x, pole_y, pole_angle, pole_vx, pole_vy, pole_w;
+  };
+  Saved Snapshot() const;
+  void Restore(const Saved& s);
   CartpoleObs Advance(double force);
 
   // How many bodies and joints this instance has created (3 and 2, all in the constructor).

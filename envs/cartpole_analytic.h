@@ -27,6 +27,10 @@ class AnalyticCartpole {
 
   void SetState(const CartpoleObs& s) { s_ = s; }
   CartpoleObs State() const { return s_; }
+  // The state is s_ exactly (double precision): nothing else to save.
+  using Saved = CartpoleObs;
+  Saved Snapshot() const { return s_; }
+  void Restore(const Saved& s) { s_ = s; }
 
   CartpoleObs Advance(double force) {
     using namespace cartpole;

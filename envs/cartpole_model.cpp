@@ -16,6 +16,7 @@
 #include "episode.h"
 #include "json_check.h"
 #include "linear_policy.h"
+#include "nested_mc.h"
 #include "reference.h"
 
 namespace pgvar {
@@ -105,6 +106,18 @@ class CartpoleModel final : public EnvModel {
     return WithPolicy(spec_.params, [&](const auto& policy, const auto& make_env) {
       return RunGroup(plan, policy, make_env);
     });
+  }
+  bool SupportsNestedDecomposition() const override { return true; }
+  // Every reward is 1 + c, so the past return (1 + c) t is a function of the state being alive at
+  // t: conditioning on the history is conditioning on the state.
+  std::vector<VarianceDecomposition> NestedDecomposition(const std::vector<NestedVariant>& variants,
+                                                         const DecomposeSpec& spec, StreamKey key,
+                                                         int threads) const override {
+    std::vector<VarianceDecomposition> ds = WithPolicy(spec_.params, [&](const auto& policy, const auto& make_env) {
+      return NestedDecompose(policy, make_env, variants, nullptr, spec, key, threads);
+    });
+    for (VarianceDecomposition& d : ds) d.conditioning = Conditioning::kState;
+    return ds;
   }
 
   bool SupportsFiniteDiff() const override { return true; }

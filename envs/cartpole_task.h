@@ -92,6 +92,11 @@ class CartpoleTask {
   }
   Observation State() const { return physics_.State(); }
 
+  // Snapshot and restore (envs/nested_mc.h): the physics' whole state.
+  using Saved = typename Physics::Saved;
+  Saved Snapshot() const { return physics_.Snapshot(); }
+  void Restore(const Saved& s) { physics_.Restore(s); }
+
   Physics& physics() { return physics_; }
   const Physics& physics() const { return physics_; }
 

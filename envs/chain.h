@@ -107,6 +107,10 @@ class ChainEnv {
   int MaxSteps() const { return def_.horizon; }
   double Discount() const { return def_.discount; }
   int State() const { return state_; }
+  // Snapshot and restore (envs/nested_mc.h): the state is the current chain state.
+  using Saved = int;
+  Saved Snapshot() const { return state_; }
+  void Restore(Saved s) { state_ = s; }
   const ChainDef& Def() const { return def_; }  // without logits
 
  private:

@@ -6,6 +6,7 @@
 #include "env_model.h"
 #include "tabular_groups.h"
 #include "json_check.h"
+#include "nested_mc.h"
 #include "softmax.h"
 
 namespace pgvar {
@@ -37,6 +38,15 @@ class ChainModel : public EnvModel {
   }
   GroupResult Run(const GroupPlan& plan) const override {
     return RunGroup<ChainEnv>(plan, policy_, std::function<ChainEnv()>([this] { return ChainEnv(def_); }));
+  }
+  bool SupportsNestedDecomposition() const override { return true; }
+  std::vector<VarianceDecomposition> NestedDecomposition(const std::vector<NestedVariant>& variants,
+                                                         const DecomposeSpec& spec, StreamKey key,
+                                                         int threads) const override {
+    const bool value = std::any_of(variants.begin(), variants.end(), [](const auto& v) { return v.value; });
+    const ValueTable table = value ? ValueBaseline() : ValueTable{};
+    return NestedDecompose<ChainEnv>(policy_, std::function<ChainEnv()>([this] { return ChainEnv(def_); }),
+                                     variants, &table, spec, key, threads);
   }
 
  private:

@@ -41,6 +41,15 @@ class ChainOracle : public ExactOracle {
   // Exact E[g] from the same dynamic program as the covariance (equals Gradient() for every
   // baseline here, all being unbiased); nullopt with `why` as for EpisodeCovariance.
   std::optional<Eigen::VectorXd> EpisodeMean(const EpisodeEstimator& e, std::string* why) const;
+  // The exact variance decomposition (envs/chain_decomposition.cpp), conditioning on the state.
+  std::optional<VarianceDecomposition> EpisodeDecomposition(const EpisodeEstimator& e,
+                                                            std::string* why) const override {
+    return Decomposition(e, Conditioning::kState, why);
+  }
+  // The same conditioning on the state or on the whole history up to s_t (decomposition.h);
+  // nullopt with `why` past the work limit, as EpisodeCovariance.
+  std::optional<VarianceDecomposition> Decomposition(const EpisodeEstimator& e, Conditioning conditioning,
+                                                     std::string* why) const;
   // d_t(s) = P(s_t = s) for 0 <= t <= horizon; throws std::out_of_range.
   double StateProb(int t, int state) const;
   // The policy's parameter count, 2 * states.

@@ -185,6 +185,16 @@ class LqrEnv {
   int ResetNormals() const { return rank0_; }
   int StepNormals() const { return rank_w_; }
   bool PaysFinal() const { return pay_final_; }
+  // Snapshot and restore (envs/nested_mc.h): the state and the step count.
+  struct Saved {
+    Observation x;
+    int t;
+  };
+  Saved Snapshot() const { return {x_, t_}; }
+  void Restore(const Saved& s) {
+    x_ = s.x;
+    t_ = s.t;
+  }
 
  private:
   int n_, m_, horizon_;

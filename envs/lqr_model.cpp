@@ -16,6 +16,7 @@
 #include "lqr_env.h"
 #include "lqr_groups.h"
 #include "lqr_oracle.h"
+#include "nested_mc.h"
 
 namespace pgvar {
 namespace {
@@ -110,6 +111,16 @@ class LqrModel final : public EnvModel {
   GroupResult Run(const GroupPlan& plan) const override {
     return WithShape(theta_, [&](const auto& policy, const auto& make_env) {
       return RunGroup(plan, policy, make_env);
+    });
+  }
+  bool SupportsNestedDecomposition() const override { return true; }
+  std::vector<VarianceDecomposition> NestedDecomposition(const std::vector<NestedVariant>& variants,
+                                                         const DecomposeSpec& spec, StreamKey key,
+                                                         int threads) const override {
+    const bool value = std::any_of(variants.begin(), variants.end(), [](const auto& v) { return v.value; });
+    const ValueTable table = value ? ValueBaseline() : ValueTable{};
+    return WithShape(theta_, [&](const auto& policy, const auto& make_env) {
+      return NestedDecompose(policy, make_env, variants, &table, spec, key, threads);
     });
   }
 

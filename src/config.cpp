@@ -62,6 +62,52 @@ std::vector<bool> ParseRewardToGo(const nlohmann::json& a, const std::string& pa
   return out;
 }
 
+// "decompose": true, false, or {"method": "exact" | "nested_mc", "outer": n, "actions": M,
+// "continuations": L} (src/decomposition.h). Checked against what `env` can do.
+DecomposeSpec ParseDecompose(const nlohmann::json& j, const std::string& path, const EnvModel& env) {
+  DecomposeSpec d;
+  std::string method;
+  if (j.is_boolean()) {
+    d.on = j.get<bool>();
+  } else if (j.is_object()) {
+    CheckObject(j, path, {"method", "outer", "actions", "continuations"});
+    d.on = true;
+    if (j.contains("method")) {
+      method = String(j["method"], Join(path, "method"));
+      if (method != "exact" && method != "nested_mc")
+        throw ConfigError(Join(path, "method"), "expected \"exact\" or \"nested_mc\", got \"" + method + "\"");
+    }
+    if (j.contains("outer")) d.outer = Integer(j["outer"], Join(path, "outer"), 2, 10'000'000);
+    if (j.contains("actions")) d.actions = static_cast<int>(Integer(j["actions"], Join(path, "actions"), 2, 256));
+    if (j.contains("continuations"))
+      d.continuations = static_cast<int>(Integer(j["continuations"], Join(path, "continuations"), 2, 256));
+  } else {
+    throw ConfigError(path, "expected true, false or {\"method\": ..., \"outer\": ..., \"actions\": ..., "
+                            "\"continuations\": ...}, got " + Describe(j));
+  }
+  if (!d.on) return d;
+  std::string why;
+  const bool exact = env.Oracle() != nullptr &&
+                     env.Oracle()->EpisodeDecomposition(EpisodeEstimator{}, &why).has_value();
+  const bool nested = env.SupportsNestedDecomposition();
+  if (method == "exact" && !exact)
+    throw ConfigError(Join(path, "method"), fmt::format("env \"{}\" has no exact decomposition{}", env.Label(),
+                                                        why.empty() ? "" : ": " + why));
+  if (method == "nested_mc" && !nested)
+    throw ConfigError(Join(path, "method"),
+                      fmt::format("env \"{}\" cannot restore its state, which the nested Monte Carlo needs", env.Label()));
+  if (!exact && !nested)
+    throw ConfigError(path, fmt::format("env \"{}\" has neither an exact decomposition nor a restorable state "
+                                        "for the nested Monte Carlo", env.Label()));
+  d.force_nested = method == "nested_mc" || !exact;
+  // The branch streams' counter word (envs/nested_mc.h) must stay below 2^32.
+  const double words = 1.0 + (static_cast<double>(env.Horizon()) * d.actions + d.actions) * (d.continuations + 1);
+  if (d.force_nested && words >= static_cast<double>(Stream::kIndexLimit))
+    throw ConfigError(path, fmt::format("horizon {} x actions {} x continuations {} needs more branch streams than "
+                                        "the 32-bit counter holds", env.Horizon(), d.actions, d.continuations));
+  return d;
+}
+
 }  // namespace
 
 namespace {
@@ -229,6 +275,11 @@ SweepConfig ParseConfig(const nlohmann::json& j) {
           Integer(spec["sample_estimates"], Join(path, "sample_estimates"), 0, 100000);
       spec.erase("sample_estimates");
     }
+    nlohmann::json decompose;
+    if (spec.is_object() && spec.contains("decompose")) {
+      decompose = spec["decompose"];
+      spec.erase("decompose");
+    }
     std::string baselines_path = "baselines";
     if (spec.is_object() && spec.contains("replicates")) {
       axes.replicates = Integer(spec["replicates"], Join(path, "replicates"), 2, kMaxReplicates);
@@ -243,6 +294,7 @@ SweepConfig ParseConfig(const nlohmann::json& j) {
     if (!labels.insert(env->Label()).second)
       throw ConfigError(Join(path, "label"), "label \"" + env->Label() + "\" is used by another env");
     CheckBaselinesFor(*env, axes.baselines, baselines_path, path);
+    if (!decompose.is_null()) axes.decompose = ParseDecompose(decompose, Join(path, "decompose"), *env);
     c.envs.push_back(std::move(env));
     c.env_axes.push_back(std::move(axes));
   }

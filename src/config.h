@@ -38,6 +38,7 @@ struct SweepConfig {
     std::vector<Baseline> baselines;
     int64_t sample_estimates;
     std::vector<bool> reward_to_go;
+    DecomposeSpec decompose = {};  // "decompose": the variance decomposition (decomposition.h)
   };
   std::vector<EnvAxes> env_axes;
   int64_t ReplicatesOf(size_t e) const { return e < env_axes.size() ? env_axes[e].replicates : replicates; }
@@ -47,6 +48,7 @@ struct SweepConfig {
   int64_t SampleEstimatesOf(size_t e) const {
     return e < env_axes.size() ? env_axes[e].sample_estimates : sample_estimates;
   }
+  DecomposeSpec DecomposeOf(size_t e) const { return e < env_axes.size() ? env_axes[e].decompose : DecomposeSpec{}; }
   const std::vector<Baseline>& BaselinesOf(size_t e) const {
     return e < env_axes.size() ? env_axes[e].baselines : baselines;
   }

@@ -13,6 +13,7 @@
 #include <Eigen/Core>
 #include <nlohmann/json.hpp>
 
+#include "decomposition.h"
 #include "group.h"
 #include "oracle.h"
 
@@ -96,6 +97,18 @@ class EnvModel {
   virtual std::vector<double> ReturnsAt(const Eigen::VectorXd& /*params*/, StreamKey /*key*/,
                                         int64_t /*episodes*/, int /*threads*/) const {
     throw std::logic_error("ReturnsAt: not supported by env " + std::string(Name()));
+  }
+
+  // ---- The variance decomposition by nested Monte Carlo (envs/nested_mc.h) ----
+  // Whether the env's state can be saved and restored, so that NestedDecomposition can branch.
+  virtual bool SupportsNestedDecomposition() const { return false; }
+  // One episode's decomposition of each of `variants`, on streams (key, Purpose::kDecompose, ...)
+  // of its own; the same for any thread count.
+  // REQUIRES: SupportsNestedDecomposition(), SupportsValue() for a variant with .value.
+  virtual std::vector<VarianceDecomposition> NestedDecomposition(const std::vector<NestedVariant>& /*variants*/,
+                                                                 const DecomposeSpec& /*spec*/,
+                                                                 StreamKey /*key*/, int /*threads*/) const {
+    throw std::logic_error("NestedDecomposition: not supported by env " + std::string(Name()));
   }
 
   const std::string& Label() const { return label_; }

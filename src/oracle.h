@@ -16,6 +16,8 @@
 
 #include <Eigen/Core>
 
+#include "decomposition.h"
+
 namespace pgvar {
 
 // A baseline with a closed-form single-episode covariance.
@@ -48,6 +50,13 @@ class ExactOracle {
   // episodes has covariance Cov / N). nullopt, with `why` set, where no closed form is done.
   virtual std::optional<Eigen::MatrixXd> EpisodeCovariance(const EpisodeEstimator& e,
                                                            std::string* why) const = 0;
+  // The exact variance decomposition of g (decomposition.h): state, action, trajectory and
+  // cross-time terms of tr Cov(g). nullopt, with `why` set, where none is derived.
+  virtual std::optional<VarianceDecomposition> EpisodeDecomposition(const EpisodeEstimator& /*e*/,
+                                                                    std::string* why) const {
+    if (why) *why = "no closed form of the variance decomposition is derived for this env";
+    return std::nullopt;
+  }
 };
 
 }  // namespace pgvar

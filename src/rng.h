@@ -22,6 +22,7 @@ enum class Purpose : uint64_t {
   kReference = 2,  // episodes for a reference (Monte Carlo) truth
   kFiniteDiff = 3, // common random numbers for finite differences
   kTest = 4,       // unit tests and benchmarks that need a stream of their own
+  kDecompose = 5,  // the nested Monte Carlo of the variance decomposition (envs/nested_mc.h)
 };
 
 struct StreamKey {

@@ -12,6 +12,7 @@
 
 #include "baseline_spec.h"
 #include "checkpoint.h"
+#include "decomposition_report.h"
 #include "merge.h"
 #include "report_io.h"
 
@@ -139,18 +140,75 @@ const std::optional<Eigen::MatrixXd>& EnvTruths::EpisodeCovariance(const Episode
   return it->cov;
 }
 
+// Sets the decomposition of every cell of a group (or the reason it has none).
+void AddDecompositions(const EnvModel& env, EnvTruths& truths, const DecomposeSpec& spec, uint64_t seed,
+                       int threads, std::vector<CellMeasurement>& cells);
+
+std::vector<std::optional<VarianceDecomposition>> EnvTruths::Decompositions(
+    const std::vector<EpisodeEstimator>& es, const DecomposeSpec& spec, uint64_t seed, int threads,
+    std::vector<std::string>* why) {
+  auto same = [](const EpisodeEstimator& a, const EpisodeEstimator& b) {
+    return a.reward_to_go == b.reward_to_go && a.baseline == b.baseline && a.constant == b.constant &&
+           a.offset == b.offset;
+  };
+  auto find = [&](const EpisodeEstimator& e) {
+    return std::find_if(decompositions_.begin(), decompositions_.end(),
+                        [&](const Decomp& d) { return same(d.e, e); });
+  };
+  std::vector<EpisodeEstimator> nested;
+  for (const EpisodeEstimator& e : es) {
+    if (find(e) != decompositions_.end() ||
+        std::any_of(nested.begin(), nested.end(), [&](const EpisodeEstimator& n) { return same(n, e); }))
+      continue;
+    Decomp d{.e = e, .d = std::nullopt, .why = {}};
+    if (!spec.force_nested && env_.Oracle() != nullptr) {
+      const auto start = std::chrono::steady_clock::now();
+      d.d = OnOneEigenThread([&] { return env_.Oracle()->EpisodeDecomposition(e, &d.why); });
+      if (d.d) d.d->seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    }
+    if (!d.d && env_.SupportsNestedDecomposition()) {
+      nested.push_back(e);
+      continue;
+    }
+    decompositions_.push_back(std::move(d));
+  }
+  if (!nested.empty()) {
+    std::vector<NestedVariant> variants;
+    for (const EpisodeEstimator& e : nested)
+      variants.push_back({.reward_to_go = e.reward_to_go, .offset = e.offset,
+                          .constant = e.baseline == ExactBaseline::kConstant  ? e.constant
+                                      : e.baseline == ExactBaseline::kOptimal ? OptimalBaseline(e.reward_to_go, e.offset)
+                                                                              : 0.0,
+                          .value = e.baseline == ExactBaseline::kValue});
+    // Keyed by the env alone: every batch size's groups, wherever they run, get the same numbers.
+    const StreamKey key{seed, Hash64(fmt::format("decompose|{}|{}", env_.Name(), env_.Params().dump()))};
+    const std::vector<VarianceDecomposition> ds =
+        OnOneEigenThread([&] { return env_.NestedDecomposition(variants, spec, key, threads); });
+    for (size_t k = 0; k < nested.size(); ++k)
+      decompositions_.push_back({.e = nested[k], .d = ds[k], .why = {}});
+  }
+  std::vector<std::optional<VarianceDecomposition>> out;
+  if (why) why->clear();
+  for (const EpisodeEstimator& e : es) {
+    const auto it = find(e);
+    out.push_back(it->d);
+    if (why) why->push_back(it->why);
+  }
+  return out;
+}
+
 std::vector<CellMeasurement> MeasureGroup(const EnvModel& env, int n, int64_t replicates,
                                           uint64_t seed, int threads,
                                           const std::vector<Variant>& variants,
-                                          int64_t sample_count) {
+                                          int64_t sample_count, const DecomposeSpec& decompose) {
   EnvTruths truths(env);
-  return MeasureGroup(env, truths, n, replicates, seed, threads, variants, sample_count);
+  return MeasureGroup(env, truths, n, replicates, seed, threads, variants, sample_count, decompose);
 }
 
 std::vector<CellMeasurement> MeasureGroup(const EnvModel& env, EnvTruths& truths, int n,
                                           int64_t replicates, uint64_t seed, int threads,
                                           const std::vector<Variant>& variants,
-                                          int64_t sample_count) {
+                                          int64_t sample_count, const DecomposeSpec& decompose) {
   const ExactOracle* oracle = env.Oracle();
   GroupPlan plan;
   // The trajectories depend on the env spec and the batch size, and on nothing else.
@@ -220,7 +278,35 @@ std::vector<CellMeasurement> MeasureGroup(const EnvModel& env, EnvTruths& truths
     m.samples = std::move(run.variants[i].samples);
     out.push_back(std::move(m));
   }
+  if (decompose.on) AddDecompositions(env, truths, decompose, seed, threads, out);
   return out;
+}
+
+void AddDecompositions(const EnvModel& env, EnvTruths& truths, const DecomposeSpec& spec, uint64_t seed,
+                       int threads, std::vector<CellMeasurement>& cells) {
+  std::vector<EpisodeEstimator> es;
+  std::vector<size_t> which;
+  for (size_t i = 0; i < cells.size(); ++i) {
+    CellMeasurement& m = cells[i];
+    m.decompose = true;
+    const std::optional<ExactBaseline> ek = SpecOf(m.variant.baseline.kind).exact;
+    if (!ek) {
+      m.decomposition_note = fmt::format(
+          "the {} baseline is not a fixed function of the state: it is made from the batch or a fit, "
+          "so the batch is not N independent episodes of one estimator", BaselineName(m.variant.baseline.kind));
+      continue;
+    }
+    es.push_back({.reward_to_go = m.variant.reward_to_go, .baseline = *ek,
+                  .constant = m.variant.baseline.value, .offset = m.variant.offset});
+    which.push_back(i);
+  }
+  if (es.empty()) return;
+  std::vector<std::string> why;
+  const std::vector<std::optional<VarianceDecomposition>> ds = truths.Decompositions(es, spec, seed, threads, &why);
+  for (size_t k = 0; k < which.size(); ++k) {
+    cells[which[k]].decomposition = ds[k];
+    if (!ds[k]) cells[which[k]].decomposition_note = why[k];
+  }
 }
 
 nlohmann::json CellJson(const EnvModel& env, const CellMeasurement& m) {
@@ -262,6 +348,11 @@ nlohmann::json CellJson(const EnvModel& env, const CellMeasurement& m) {
   var["ci_method"] = "batch means over fixed blocks of replicates, Student t";
   var["exact_total"] = m.exact_total ? nlohmann::json(*m.exact_total) : nlohmann::json();
   if (!m.exact_total) var["exact_note"] = m.exact_note;
+  if (m.decompose) {
+    var["decomposition"] = m.decomposition ? DecompositionJson(*m.decomposition, m.batch_size, m.steps)
+                                           : nlohmann::json();
+    if (!m.decomposition) var["decomposition_note"] = m.decomposition_note;
+  }
   c["variance"] = var;
   const double g2 = m.truth.gradient.squaredNorm();
   c["relative_variance"] = Num(total / g2);
@@ -274,6 +365,7 @@ nlohmann::json CellJson(const EnvModel& env, const CellMeasurement& m) {
                      {"episodes_per_second", Num(m.episodes / m.seconds)},
                      {"steps_per_second", Num(m.steps / m.seconds)},
                      {"shared_by_cells", m.shared_by}};
+  if (m.decomposition) c["throughput"]["decomposition_seconds"] = m.decomposition->seconds;
   if (m.samples.cols() > 0) {
     nlohmann::json samples = nlohmann::json::array();
     // Replicate estimates 0, 1, ... for scatter plots, to 6 significant digits (they are for
@@ -294,7 +386,7 @@ nlohmann::json RunPlannedGroup(const SweepConfig& config, const GroupSpec& group
   nlohmann::json cells = nlohmann::json::array();
   for (const CellMeasurement& m : MeasureGroup(env, truths, group.batch_size, group.replicates,
                                                config.seed, threads, group.variants,
-                                               group.sample_count))
+                                               group.sample_count, config.DecomposeOf(group.env)))
     cells.push_back(CellJson(env, m));
   // Through text, as a checkpoint, a part or an MPI message carries it: every path then
   // assembles the same numbers (a NaN, which JSON writes as null, included).

@@ -30,6 +30,9 @@ struct CellMeasurement {
   std::optional<double> exact_total;  // tr(Cov) of the batch estimate from the oracle
   std::optional<Eigen::MatrixXd> exact_covariance;  // the oracle's Cov of one batch estimate
   std::string exact_note;             // why exact_total is null
+  bool decompose = false;             // the env asks for the variance decomposition
+  std::optional<VarianceDecomposition> decomposition;  // of one episode (decomposition.h)
+  std::string decomposition_note;     // why decomposition is null
   double rounding = 0;                // RoundingTolerance of one batch estimate
   bool deterministic = false;         // IdenticallyZero: the estimate is 0 whatever the batch
   double seconds = 0, episodes = 0, steps = 0;  // of the group's shared rollouts
@@ -60,6 +63,13 @@ class EnvTruths {
   double OptimalBaseline(bool reward_to_go, double offset);
   // The oracle's Cov of one episode's estimate, or nullopt with the reason in `why`.
   const std::optional<Eigen::MatrixXd>& EpisodeCovariance(const EpisodeEstimator& e, std::string* why);
+  // One episode's variance decomposition of each estimator (decomposition.h): the oracle's closed
+  // form, or else (or with spec.force_nested) the nested Monte Carlo, run once for every estimator
+  // not yet known, on streams keyed by the seed and the env alone: not by N, since a batch's
+  // terms are one episode's over N. nullopt, with the reason in (*why)[k], where neither exists.
+  std::vector<std::optional<VarianceDecomposition>> Decompositions(const std::vector<EpisodeEstimator>& es,
+                                                                   const DecomposeSpec& spec, uint64_t seed,
+                                                                   int threads, std::vector<std::string>* why);
 
  private:
   struct Cov {
@@ -71,6 +81,12 @@ class EnvTruths {
   std::map<double, Truth> truths_;
   std::map<std::pair<bool, double>, double> optimal_b_;
   std::vector<Cov> covariances_;
+  struct Decomp {
+    EpisodeEstimator e;
+    std::optional<VarianceDecomposition> d;
+    std::string why;
+  };
+  std::vector<Decomp> decompositions_;
 };
 
 // Measures every variant of `env` at batch size n over `replicates` batches.
@@ -79,12 +95,12 @@ class EnvTruths {
 std::vector<CellMeasurement> MeasureGroup(const EnvModel& env, EnvTruths& truths, int n,
                                           int64_t replicates, uint64_t seed, int threads,
                                           const std::vector<Variant>& variants,
-                                          int64_t sample_count = 0);
+                                          int64_t sample_count = 0, const DecomposeSpec& decompose = {});
 // The same with truths of its own.
 std::vector<CellMeasurement> MeasureGroup(const EnvModel& env, int n, int64_t replicates,
                                           uint64_t seed, int threads,
                                           const std::vector<Variant>& variants,
-                                          int64_t sample_count = 0);
+                                          int64_t sample_count = 0, const DecomposeSpec& decompose = {});
 
 // One cell of the report (schema pgvar-report/2).
 nlohmann::json CellJson(const EnvModel& env, const CellMeasurement& m);

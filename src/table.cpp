@@ -7,6 +7,7 @@
 
 #include <fmt/format.h>
 
+#include "decomposition_report.h"
 #include "json_check.h"
 #include "stats.h"
 
@@ -214,10 +215,11 @@ std::string TableColumn(const nlohmann::json& cell) {
 
 const char* TableMetrics() {
   return "total_variance, relative_variance, bias_norm, max_z, bias_p_value, detectable_bias, mse, "
-         "cosine, wrong_direction_fraction, noise_scale";
+         "cosine, wrong_direction_fraction, noise_scale, decomposition";
 }
 
 std::string RenderTable(const nlohmann::json& report, const TableOptions& o) {
+  if (o.metric == "decomposition") return RenderDecompositionTable(report, o);  // a layout of its own
   const Metric* metric = nullptr;
   for (const Metric& m : kMetrics)
     if (o.metric == m.name) metric = &m;
