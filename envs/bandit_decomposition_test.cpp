@@ -49,7 +49,8 @@ TEST(BanditDecomposition, AgreesWithNestedMonteCarloWithin4StandardErrors) {
       {.reward_to_go = false, .baseline = ExactBaseline::kNone, .constant = 0, .offset = 0},
       {.reward_to_go = false, .baseline = ExactBaseline::kNone, .constant = 0, .offset = 10},
       {.reward_to_go = false, .baseline = ExactBaseline::kOptimal, .constant = 0, .offset = 10}};
-  const DecomposeSpec spec{.on = true, .force_nested = true, .outer = 20000, .actions = 4, .continuations = 4};
+  const DecomposeSpec spec{.on = true, .force_nested = true, .outer = 20000, .actions = 4, .continuations = 4,
+                              .total_episodes = 20000};
   const auto nested = NestedDecompose<BanditEnv>(policy, std::function<BanditEnv()>([&] { return BanditEnv(def); }),
                                                  vs, nullptr, spec, {5, 6}, 2);
   for (size_t k = 0; k < es.size(); ++k) {

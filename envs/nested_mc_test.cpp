@@ -146,7 +146,7 @@ TEST(NestedDecomposition, LqrTermsAddUpToTheExactTotalAndAgreeWithALargerRun) {
     }
   const DecomposeSpec small{.on = true, .force_nested = true, .outer = 500, .actions = 3, .continuations = 3};
   DecomposeSpec large = small;
-  large.outer = 4000;
+  large.outer = 2000;
   const auto a = env->NestedDecomposition(vs, small, {7, 8}, 2);
   const auto b = env->NestedDecomposition(vs, large, {7, 9}, 2);
   for (size_t k = 0; k < vs.size(); ++k) {

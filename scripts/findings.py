@@ -54,6 +54,57 @@ def verdict(c):
     return "%s, p %s" % ("flagged" if b["significant"] else "not flagged", "—" if p is None else fmt(p))
 
 
+def decomposition_findings(r, say, n=16):
+    """Per env label with a decomposition: the shares with no baseline, what the best state
+    baseline removes of Σ_action, and what an ideal action-dependent baseline could still remove."""
+    labels = []
+    for c in r.cells:
+        if isinstance(c["variance"].get("decomposition"), dict) and c["label"] not in labels:
+            labels.append(c["label"])
+    for label in labels:
+        cells = [c for c in r.cells if c["label"] == label and c["batch_size"] == n
+                 and isinstance(c["variance"].get("decomposition"), dict)]
+        if not cells:
+            continue
+        rtg = any(c["reward_to_go"] for c in cells)
+        offsets = sorted({c["reward_offset"] for c in cells})
+        c0 = offsets[0]
+        same = [c for c in cells if c["reward_to_go"] == rtg and c["reward_offset"] == c0]
+        none = [c for c in same if c["baseline"] == "none"]
+        if not none:
+            continue
+        d = none[0]["variance"]["decomposition"]
+        share = lambda d, k: pct(d[k] / d["sum"])  # noqa: E731
+        method = d["method"] + ("" if d["method"] == "exact" else ", %d outer episodes × %d actions × %d "
+                                "continuations" % (d["cost"]["outer_episodes"], d["cost"]["actions"],
+                                                   d["cost"]["continuations"]))
+        text = ("**Where the variance comes from, %s `%s` (%s):** at N = %d, offset %g, %s, no baseline: "
+                "state %s, action %s, trajectory %s, cross-time %s of tr Cov %s"
+                % (none[0]["env"], label, method, n, c0, "reward-to-go" if rtg else "full return",
+                   share(d, "state"), share(d, "action"), share(d, "trajectory"), share(d, "cross_time"),
+                   fmt(d["sum"])))
+        if d["method"] != "exact":
+            se = math.hypot(d["stderr"]["sum"], none[0]["variance"]["stderr"] or 0)
+            text += " (measured total %s: z = %.2f)" % (fmt(total(none[0])), (d["sum"] - total(none[0])) / se)
+        hi = [c for c in cells if c["reward_to_go"] == rtg and c["reward_offset"] == offsets[-1]
+              and c["baseline"] == "none"]
+        if len(offsets) > 1 and hi:
+            text += "; at offset %g the action term is %s" % (offsets[-1], share(hi[0]["variance"]["decomposition"], "action"))
+        state_baselines = [c for c in same if c["baseline"] != "none"]
+        if state_baselines:
+            best = min(state_baselines, key=lambda c: c["variance"]["decomposition"]["sum"])
+            b = best["variance"]["decomposition"]
+            text += (". The best state baseline here, %s, removes %s of Σ_action (%s → %s); what an ideal "
+                     "action-dependent baseline could still remove is its own Σ_action, %s of its tr Cov %s"
+                     % (best["baseline"], pct(1 - b["action"] / d["action"]), fmt(d["action"]), fmt(b["action"]),
+                        share(b, "action"), fmt(b["sum"])))
+        if d["method"] != "exact":
+            text += ". Cost: %s env steps, %s× the plain cell group's %s" % (
+                fmt(d["cost"]["env_steps"]), fmt(d["cost"]["relative_to_cell_group"]),
+                fmt(d["cost"]["cell_group_env_steps"]))
+        say(text + ".")
+
+
 def pct(x):
     return "%.2g%%" % (100 * x)
 
@@ -205,6 +256,7 @@ def main():
                     % (fmt(c0["truth"]["objective"]), offsets[0], fmt(c1["truth"]["objective"]), offsets[-1]))
 
     lqr_findings(r, say)
+    decomposition_findings(r, say)
 
     exact = [c for c in r.cells if c["variance"].get("exact_total") is not None and c["variance"].get("stderr")]
     if exact:

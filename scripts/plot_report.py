@@ -10,7 +10,11 @@ Writes, per env label:
                                    without a baseline (the textbook offset trap);
   scatter-LABEL.png                replicate estimates projected on the true gradient direction
                                    and on the orthogonal direction of largest spread, small and
-                                   large N, with and without a baseline (cells that kept samples).
+                                   large N, with and without a baseline (cells that kept samples);
+  decomposition-LABEL.png          the variance decomposition (src/DECOMPOSITION_NOTES.md) at one
+                                   N: per offset, stacked bars per baseline of the shares of state,
+                                   action, trajectory and cross-time in tr Cov (envs with
+                                   "decompose": true).
 Runs on Debian's python3 with python3-matplotlib (scripts/run installs it).
 """
 import argparse
@@ -160,6 +164,49 @@ def scatter(cells, label, out):
     return path
 
 
+TERMS = (("state", "tab:blue"), ("action", "tab:orange"), ("trajectory", "tab:green"),
+         ("cross_time", "tab:gray"))
+
+
+def decomposition(cells, label, out, n=16):
+    cells = [c for c in cells if isinstance(c["variance"].get("decomposition"), dict)]
+    if not cells:
+        return None
+    sizes = sorted({c["batch_size"] for c in cells})
+    n = n if n in sizes else sizes[len(sizes) // 2]
+    cells = [c for c in cells if c["batch_size"] == n]
+    offsets = sorted({c["reward_offset"] for c in cells})
+    fig, axes = plt.subplots(1, len(offsets), figsize=(4.2 * len(offsets) + 1, 4.8), squeeze=False, sharey=True)
+    for ax, offset in zip(axes[0], offsets):
+        cs = [c for c in cells if c["reward_offset"] == offset]
+        names = [column(c) for c in cs]
+        up = np.zeros(len(cs))
+        down = np.zeros(len(cs))
+        for term, color in TERMS:
+            share = np.array([c["variance"]["decomposition"][term] / c["variance"]["decomposition"]["sum"]
+                              for c in cs])
+            bottom = np.where(share >= 0, up, down)
+            ax.bar(range(len(cs)), share * 100, bottom=bottom * 100, color=color, label=term.replace("_", "-"))
+            up += np.maximum(share, 0)
+            down += np.minimum(share, 0)
+        for k, c in enumerate(cs):
+            ax.text(k, up[k] * 100 + 2, "%.3g" % c["variance"]["decomposition"]["sum"], ha="center",
+                    va="bottom", fontsize=7, rotation=90)
+        ax.axhline(0, color="black", lw=0.6)
+        ax.set_xticks(range(len(cs)))
+        ax.set_xticklabels(names, rotation=45, ha="right", fontsize=8)
+        ax.set_title("offset %g" % offset)
+    method = cells[0]["variance"]["decomposition"]["method"]
+    axes[0][0].set_ylabel("share of tr Cov (%)")
+    axes[0][-1].legend(fontsize=8, loc="lower right")
+    fig.suptitle("%s: where the variance comes from, N = %d (%s; tr Cov above each bar)" % (label, n, method))
+    fig.tight_layout()
+    path = os.path.join(out, "decomposition-%s.png" % safe(label))
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("report")
@@ -176,6 +223,7 @@ def main():
             written.append(variance_vs_n([c for c in cells if c["reward_offset"] == offset], label, offset, args.out))
         written.append(offset_trap(cells, label, args.out))
         written.append(scatter(cells, label, args.out))
+        written.append(decomposition(cells, label, args.out))
     for path in filter(None, written):
         print(path)
     return 0

@@ -70,7 +70,7 @@ DecomposeSpec ParseDecompose(const nlohmann::json& j, const std::string& path, c
   if (j.is_boolean()) {
     d.on = j.get<bool>();
   } else if (j.is_object()) {
-    CheckObject(j, path, {"method", "outer", "actions", "continuations"});
+    CheckObject(j, path, {"method", "outer", "actions", "continuations", "total_episodes"});
     d.on = true;
     if (j.contains("method")) {
       method = String(j["method"], Join(path, "method"));
@@ -79,6 +79,8 @@ DecomposeSpec ParseDecompose(const nlohmann::json& j, const std::string& path, c
     }
     if (j.contains("outer")) d.outer = Integer(j["outer"], Join(path, "outer"), 2, 10'000'000);
     if (j.contains("actions")) d.actions = static_cast<int>(Integer(j["actions"], Join(path, "actions"), 2, 256));
+    if (j.contains("total_episodes"))
+      d.total_episodes = Integer(j["total_episodes"], Join(path, "total_episodes"), 2, 100'000'000);
     if (j.contains("continuations"))
       d.continuations = static_cast<int>(Integer(j["continuations"], Join(path, "continuations"), 2, 256));
   } else {
@@ -313,17 +315,18 @@ const char* DefaultSweepConfig() {
   "envs": [
     {"name": "bandit", "label": "bandit10", "means": [0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9],
      "stddev": 1.0, "sample_estimates": 200, "reward_to_go": [false],
-     "baselines": ["none", "batch_mean", "loo", "optimal", "optimal_batch", {"name": "constant", "value": 5}]},
+     "baselines": ["none", "batch_mean", "loo", "optimal", "optimal_batch", {"name": "constant", "value": 5}],
+     "decompose": true},
     {"name": "chain", "label": "chain5",
      "baselines": ["none", "batch_mean", "loo", "time", "value", "optimal", "fitted_value",
-                   "fitted_value_same_batch"]},
+                   "fitted_value_same_batch"], "decompose": true},
     {"name": "cartpole", "label": "cartpole", "policy": "softmax", "replicates": 1000,
-     "baselines": ["none", "batch_mean", "loo", "time", "fitted_value"]},
+     "baselines": ["none", "batch_mean", "loo", "time", "fitted_value"], "decompose": true},
     {"name": "lqr", "label": "di", "horizon": 20,
      "A": [[1, 0.1], [0, 1]], "B": [[0], [0.1]], "Q": [[1, 0], [0, 0.1]], "R": [[0.01]],
      "W": [[1e-3, 0], [0, 1e-3]], "x0_mean": [1, 0], "x0_cov": [[0.1, 0], [0, 0.1]],
      "K": [[0.8, 1.2]], "log_std": -1,
-     "baselines": ["none", "batch_mean", "loo", "time", "value", "optimal", "fitted_value"]},
+     "baselines": ["none", "batch_mean", "loo", "time", "value", "optimal", "fitted_value"], "decompose": true},
     {"name": "lqr", "label": "di-H5", "horizon": 5,
      "A": [[1, 0.1], [0, 1]], "B": [[0], [0.1]], "Q": [[1, 0], [0, 0.1]], "R": [[0.01]],
      "W": [[1e-3, 0], [0, 1e-3]], "x0_mean": [1, 0], "x0_cov": [[0.1, 0], [0, 0.1]],

@@ -33,7 +33,8 @@ struct VarianceDecomposition {
   // Nested Monte Carlo only: tr Cov(g) of the outer episodes (an independent estimate of the
   // total, which the four terms must match), its standard error, and the work done.
   double outer_total = 0, outer_total_se = 0;
-  int64_t outer_episodes = 0;
+  int64_t outer_episodes = 0;  // with branches
+  int64_t total_episodes = 0;  // all outer episodes: cross_time and outer_total use them all
   int actions = 0, continuations = 0;
   double env_steps = 0;  // env steps of the outer episodes and every branch
   double seconds = 0;    // wall time of the computation (not part of any compared result)
@@ -50,6 +51,10 @@ struct DecomposeSpec {
   int64_t outer = 1000;    // outer episodes
   int actions = 4;         // M action draws per visited state, >= 2
   int continuations = 4;   // L continuations per (state, action), >= 2
+  // Outer episodes without branches, for cross_time and the total (cheap: no branches), in all;
+  // 0 means 10 x outer. Never fewer than `outer` (the branched ones are among them).
+  int64_t total_episodes = 0;
+  int64_t TotalEpisodes() const { return total_episodes > 0 ? total_episodes : 10 * outer; }
 };
 
 struct ValueTable;  // batch_sums.h

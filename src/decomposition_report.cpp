@@ -29,6 +29,7 @@ nlohmann::json DecompositionJson(const VarianceDecomposition& d, int n, double c
     j["outer_total"] = k * d.outer_total;
     j["outer_total_stderr"] = k * d.outer_total_se;
     j["cost"] = {{"outer_episodes", d.outer_episodes},
+                 {"total_episodes", d.total_episodes},
                  {"actions", d.actions},
                  {"continuations", d.continuations},
                  {"env_steps", d.env_steps},
