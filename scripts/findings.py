@@ -74,7 +74,7 @@ def decomposition_findings(r, say, n=16):
         if not none:
             continue
         d = none[0]["variance"]["decomposition"]
-        share = lambda d, k: pct(d[k] / d["sum"])  # noqa: E731
+        share = lambda d, k: share_pct(d[k] / d["sum"])  # noqa: E731
         method = d["method"] + ("" if d["method"] == "exact" else ", %d outer episodes × %d actions × %d "
                                 "continuations" % (d["cost"]["outer_episodes"], d["cost"]["actions"],
                                                    d["cost"]["continuations"]))
@@ -96,13 +96,22 @@ def decomposition_findings(r, say, n=16):
             b = best["variance"]["decomposition"]
             text += (". The best state baseline here, %s, removes %s of Σ_action (%s → %s); what an ideal "
                      "action-dependent baseline could still remove is its own Σ_action, %s of its tr Cov %s"
-                     % (best["baseline"], pct(1 - b["action"] / d["action"]), fmt(d["action"]), fmt(b["action"]),
+                     % (best["baseline"], share_pct(1 - b["action"] / d["action"]), fmt(d["action"]),
+                        fmt(b["action"]) if abs(b["action"]) > 1e-9 * abs(d["action"]) else "0",
                         share(b, "action"), fmt(b["sum"])))
+            if abs(b["action"]) <= 1e-9 * abs(d["action"]):
+                text += " (all of it: with two equally likely actions, E[g_t | s, a] is the same for both once b = V_t(s))"
         if d["method"] != "exact":
-            text += ". Cost: %s env steps, %s× the plain cell group's %s" % (
-                fmt(d["cost"]["env_steps"]), fmt(d["cost"]["relative_to_cell_group"]),
-                fmt(d["cost"]["cell_group_env_steps"]))
+            text += (". Cost: %s env steps, %s× the plain cell group's %s at N = %d (%.1f s against %.2f s)"
+                     % (fmt(d["cost"]["env_steps"]), fmt(d["cost"]["relative_to_cell_group"]),
+                        fmt(d["cost"]["cell_group_env_steps"]), n, none[0]["throughput"]["decomposition_seconds"],
+                        none[0]["throughput"]["seconds"]))
         say(text + ".")
+
+
+def share_pct(x):
+    s = "%.1f%%" % (100 * x)
+    return "0.0%" if s == "-0.0%" else s
 
 
 def pct(x):

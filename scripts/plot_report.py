@@ -193,6 +193,7 @@ def decomposition(cells, label, out, n=16):
             ax.text(k, up[k] * 100 + 2, "%.3g" % c["variance"]["decomposition"]["sum"], ha="center",
                     va="bottom", fontsize=7, rotation=90)
         ax.axhline(0, color="black", lw=0.6)
+        ax.set_ylim(min(0.0, down.min() * 100) - 5, max(up.max() * 100, 100) + 30)
         ax.set_xticks(range(len(cs)))
         ax.set_xticklabels(names, rotation=45, ha="right", fontsize=8)
         ax.set_title("offset %g" % offset)
