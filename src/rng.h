@@ -24,6 +24,7 @@ enum class Purpose : uint64_t {
   kTest = 4,       // unit tests and benchmarks that need a stream of their own
   kTrain = 5,      // the batches `pgvar train` follows its gradient estimate on
   kEvaluation = 6, // Monte Carlo evaluation of J along a training run (never a training sample)
+  kDecompose = 7,  // the nested Monte Carlo of the variance decomposition (envs/nested_mc.h)
 };
 
 struct StreamKey {
