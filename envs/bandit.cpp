@@ -95,6 +95,10 @@ class BanditModel : public EnvModel {
     return {.source = "exact", .objective = oracle_.Objective(offset),
             .gradient = oracle_.Gradient(offset)};
   }
+  // One state, one step: Q_0(0, a) is the arm's mean.
+  std::optional<ActionValueTable> ActionValues() const override {
+    return ActionValueTable{.states = 1, .actions = static_cast<int>(def_.means.size()), .q = def_.means};
+  }
   GroupResult Run(const GroupPlan& plan) const override {
     return RunGroup<BanditEnv>(plan, policy_, std::function<BanditEnv()>([this] {
                                  return BanditEnv(def_);

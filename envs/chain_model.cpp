@@ -2,6 +2,7 @@
 #include <fmt/format.h>
 
 #include "chain.h"
+#include "chain_estimator_truth.h"
 #include "chain_oracle.h"
 #include "env_model.h"
 #include "tabular_groups.h"
@@ -34,6 +35,10 @@ class ChainModel : public EnvModel {
   Truth TruthAt(double offset) const override {
     return {.source = "exact", .objective = oracle_.Objective(offset),
             .gradient = oracle_.Gradient(offset)};
+  }
+  std::optional<ActionValueTable> ActionValues() const override { return ChainActionValues(def_); }
+  std::optional<Eigen::VectorXd> EstimatorMean(const Variant& v, int n, std::string* why) const override {
+    return ChainVariantMean(def_, v, n, why);
   }
   GroupResult Run(const GroupPlan& plan) const override {
     return RunGroup<ChainEnv>(plan, policy_, std::function<ChainEnv()>([this] { return ChainEnv(def_); }));

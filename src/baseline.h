@@ -55,11 +55,33 @@ inline bool IdenticallyZero(BaselineKind k, int batch_size, bool full_return, bo
   return reward_to_go && one_hot_fit && k == BaselineKind::kFittedValueSameBatch;
 }
 
-// One estimator variant of a cell.
+// How step t's weight is discounted inside the estimator (src/ESTIMATOR_NOTES.md):
+// textbook multiplies it by gamma'^t (the gradient of the gamma'-discounted objective), common
+// does not (what most implementations do; the gradient of no objective, Nota & Thomas 2020).
+enum class DiscountWeighting { kTextbook, kCommon };
+
+// The score-function estimator, or the all-action one, sum_t sum_a grad pi(a|s_t) Q_t(s_t, a),
+// which marginalises the action with the oracle's Q_t.
+enum class EstimatorKind { kScoreFunction, kAllAction };
+
+// One estimator variant of a cell. The fields after `offset` are the estimator axes of
+// estimator_axes.h; at their defaults the variant is computed from the batch sums
+// (estimator.h), otherwise from the stored steps (rollout.h, the direct path).
 struct Variant {
   Baseline baseline;
   bool reward_to_go = false;
   double offset = 0.0;
+  std::optional<double> gae_lambda = std::nullopt;          // GAE(lambda); nullopt: unused
+  std::optional<double> estimator_discount = std::nullopt;  // gamma' in the estimator; nullopt: the env's own
+  DiscountWeighting discount_weighting = DiscountWeighting::kTextbook;
+  bool normalize_advantages = false;         // per-batch standardised weights
+  EstimatorKind estimator = EstimatorKind::kScoreFunction;
+
+  // Whether every estimator axis is at its default: the variant is one of the batch-sums path.
+  bool OnSumsPath() const {
+    return !gae_lambda && !estimator_discount && discount_weighting == DiscountWeighting::kTextbook &&
+           !normalize_advantages && estimator == EstimatorKind::kScoreFunction;
+  }
 };
 
 }  // namespace pgvar

@@ -13,6 +13,8 @@
 
 #include <Eigen/Core>
 
+#include "baseline.h"
+
 namespace pgvar {
 
 // What a batch must gather beyond the basic sums.
@@ -22,7 +24,38 @@ struct BatchNeeds {
   bool value = false;            // the oracle value baseline
   bool fitted = false;           // fitted_value: a fit on an independent batch
   bool fitted_same = false;      // fitted_value_same_batch
-  bool Steps() const { return time || value || fitted || fitted_same; }
+  bool direct = false;           // estimators computed from the stored steps (DirectEstimator)
+  bool Steps() const { return time || value || fitted || fitted_same || direct; }
+};
+
+// The oracle's action values for the all-action estimator: gamma^t Q_t(s, a) at offset 0 (the
+// offset adds the same number to every action's Q, which sum_a grad pi(a|s) cancels), indexed
+// (t * states + s) * actions + a.
+struct ActionValueTable {
+  int states = 0, actions = 0;
+  std::vector<double> q;
+};
+
+// An estimator variant off the sums path (a Variant with an estimator axis away from its
+// default, baseline.h), computed by the rollout from the stored steps of the batch
+// (rollout.h, DirectEstimates; the formulas in src/ESTIMATOR_NOTES.md). Per step t of an
+// episode, with r_t the reward plus the offset c and gamma' the estimator's discount:
+//   G_t = sum_{k>=t} gamma'^{k-t} r_k,  b_t the baseline's value estimate (from-t units),
+//   A_t = G_t - b_t, or with GAE sum_k (gamma' lambda)^k delta_{t+k},
+//         delta_t = r_t + gamma' b_{t+1} - b_t (b = 0 past the episode's end);
+//   optionally A standardised over all the batch's steps; weight_t = gamma'^t A_t (textbook)
+//   or A_t (common). The batch sum is sum_{i,t} s_t weight_t.
+// all_action instead sums sum_a grad pi(a|s_t) gamma^t Q_t(s_t, a) over the visited steps.
+struct DirectEstimator {
+  double offset = 0;
+  double gamma = 1;          // gamma'
+  bool textbook = true;
+  bool gae = false;
+  double lambda = 1;
+  bool normalize = false;
+  BaselineKind baseline = BaselineKind::kNone;
+  double constant = 0;       // for the constant baseline
+  bool all_action = false;
 };
 
 // The value baseline beta_t = gamma^t V_t(s) at offset 0 (v0) and its offset coefficient (v1),
@@ -50,6 +83,7 @@ struct BatchSums {
   Eigen::VectorXd value0, value1;    // beta_t = gamma^t V_t(s_t)
   Eigen::VectorXd fit0, fit1;        // beta_t = fitted value, independent batch
   Eigen::VectorXd fitsb0, fitsb1;    // beta_t = fitted value, same batch
+  std::vector<Eigen::VectorXd> direct;  // per DirectEstimator: sum_{i,t} s_t weight_t
 
   void Resize(int params) {
     for (Eigen::VectorXd* v : {&a1, &a_r, &a_d, &x, &y, &time0, &time1, &value0, &value1, &fit0,

@@ -172,18 +172,31 @@ void CheckBaselinesFor(const EnvModel& env, const std::vector<Baseline>& baselin
 void CheckSomeCellRuns(const SweepConfig& c) {
   int largest = 0;
   for (int n : c.batch_sizes) largest = std::max(largest, n);
+  bool some_baseline = false;
   for (size_t e = 0; e < c.envs.size(); ++e)
-    for (const Baseline& b : c.BaselinesOf(e))
-      if (largest >= MinBatchSize(b.kind)) return;
-  throw ConfigError("batch_sizes",
-                    fmt::format("every cell would be skipped: the largest batch size is {}, and every "
-                                "baseline of every env needs a larger batch",
-                                largest));
+    for (const Baseline& b : c.BaselinesOf(e)) some_baseline |= largest >= MinBatchSize(b.kind);
+  if (!some_baseline)
+    throw ConfigError("batch_sizes",
+                      fmt::format("every cell would be skipped: the largest batch size is {}, and every "
+                                  "baseline of every env needs a larger batch",
+                                  largest));
+  std::string first_reason;
+  for (size_t e = 0; e < c.envs.size(); ++e)
+    for (int n : c.batch_sizes)
+      for (const Baseline& b : c.BaselinesOf(e))
+        for (bool rtg : c.RewardToGoOf(e))
+          for (const Variant& v : ExpandAxes({.baseline = b, .reward_to_go = rtg, .offset = 0.0}, c.AxesOf(e))) {
+            const std::string why = WhyImpossible(v, *c.envs[e], n);
+            if (why.empty()) return;
+            if (first_reason.empty()) first_reason = why;
+          }
+  throw ConfigError("", "every cell would be skipped; the first: " + first_reason);
 }
 
 SweepConfig ParseConfig(const nlohmann::json& j) {
   CheckObject(j, "", {"seed", "replicates", "batch_sizes", "reward_offsets", "baselines",
-                      "reward_to_go", "sample_estimates", "envs"});
+                      "reward_to_go", "sample_estimates", "envs", "gae_lambda", "estimator_discount",
+                      "discount_weighting", "normalize_advantages", "estimators"});
   SweepConfig c;
   c.given = j;
   if (j.contains("seed")) c.seed = static_cast<uint64_t>(Integer(j["seed"], "seed", 0, INT64_MAX));
@@ -209,6 +222,10 @@ SweepConfig ParseConfig(const nlohmann::json& j) {
   }
   if (j.contains("baselines")) c.baselines = ParseBaselines(j["baselines"], "baselines");
   if (j.contains("reward_to_go")) c.reward_to_go = ParseRewardToGo(j["reward_to_go"], "reward_to_go");
+  {
+    nlohmann::json top = j;
+    ParseAxisValues(top, "", false, c.axes);
+  }
   if (!j.contains("envs")) throw ConfigError("envs", "required: a non-empty array of envs");
   const auto& envs = j["envs"];
   if (!envs.is_array() || envs.empty()) throw ConfigError("envs", "expected a non-empty array of envs");
@@ -219,7 +236,16 @@ SweepConfig ParseConfig(const nlohmann::json& j) {
     // parser sees the object.
     nlohmann::json spec = envs[i];
     SweepConfig::EnvAxes axes{.replicates = c.replicates, .baselines = c.baselines,
-                               .sample_estimates = c.sample_estimates, .reward_to_go = c.reward_to_go};
+                               .sample_estimates = c.sample_estimates, .reward_to_go = c.reward_to_go,
+                               .axes = c.axes};
+    // The estimator axes an env gives replace the top-level ones, key by key; `axis_paths` says
+    // where each came from, for the messages of CheckAxesFor.
+    std::vector<std::string> axis_paths;
+    for (const EstimatorAxis& a : EstimatorAxes()) {
+      const std::string key(a.key);
+      axis_paths.push_back(spec.is_object() && spec.contains(key) ? Join(path, key) : key);
+    }
+    ParseAxisValues(spec, path, true, axes.axes);
     if (spec.is_object() && spec.contains("reward_to_go")) {
       axes.reward_to_go = ParseRewardToGo(spec["reward_to_go"], Join(path, "reward_to_go"));
       spec.erase("reward_to_go");
@@ -243,6 +269,7 @@ SweepConfig ParseConfig(const nlohmann::json& j) {
     if (!labels.insert(env->Label()).second)
       throw ConfigError(Join(path, "label"), "label \"" + env->Label() + "\" is used by another env");
     CheckBaselinesFor(*env, axes.baselines, baselines_path, path);
+    CheckAxesFor(*env, axes.axes, axis_paths, path);
     c.envs.push_back(std::move(env));
     c.env_axes.push_back(std::move(axes));
   }

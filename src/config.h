@@ -10,6 +10,7 @@
 
 #include "baseline.h"
 #include "env_model.h"
+#include "estimator_axes.h"
 
 namespace pgvar {
 
@@ -21,6 +22,7 @@ struct SweepConfig {
   std::vector<Baseline> baselines = {{BaselineKind::kNone}};
   std::vector<bool> reward_to_go = {false};
   int64_t sample_estimates = 0;  // replicate estimates kept per cell, for scatter plots
+  AxisValues axes = DefaultAxisValues();  // the estimator axes (estimator_axes.h)
   std::vector<std::unique_ptr<EnvModel>> envs;
   nlohmann::json given;  // the config as given, for the report (with the seed actually used)
 
@@ -38,6 +40,7 @@ struct SweepConfig {
     std::vector<Baseline> baselines;
     int64_t sample_estimates;
     std::vector<bool> reward_to_go;
+    AxisValues axes;
   };
   std::vector<EnvAxes> env_axes;
   int64_t ReplicatesOf(size_t e) const { return e < env_axes.size() ? env_axes[e].replicates : replicates; }
@@ -47,6 +50,7 @@ struct SweepConfig {
   int64_t SampleEstimatesOf(size_t e) const {
     return e < env_axes.size() ? env_axes[e].sample_estimates : sample_estimates;
   }
+  const AxisValues& AxesOf(size_t e) const { return e < env_axes.size() ? env_axes[e].axes : axes; }
   const std::vector<Baseline>& BaselinesOf(size_t e) const {
     return e < env_axes.size() ? env_axes[e].baselines : baselines;
   }

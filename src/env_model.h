@@ -74,6 +74,16 @@ class EnvModel {
     const RolloutSupport s = Support();
     return (s.state_tables && TabularStates() > 0) || s.dense_fit;
   }
+  // The oracle's gamma^t Q_t(s, a) for the all-action estimator (batch_sums.h), or nullopt where
+  // the env has none (only tabular envs with an exact oracle have one).
+  virtual std::optional<ActionValueTable> ActionValues() const { return std::nullopt; }
+  // The exact mean E[g] of one batch estimate of variant `v` at batch size n (truth_of_estimator),
+  // or nullopt with `why` set where it is not computed.
+  virtual std::optional<Eigen::VectorXd> EstimatorMean(const Variant& /*v*/, int /*n*/,
+                                                       std::string* why) const {
+    if (why) *why = "no exact estimator mean is implemented for this env (the chain has one)";
+    return std::nullopt;
+  }
   // The truth at reward offset c.
   virtual Truth TruthAt(double offset) const = 0;
   // Runs one group (see group.h).

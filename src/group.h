@@ -33,6 +33,11 @@ struct GroupPlan {
   const ValueTable* value = nullptr;
   int fit_states = 0;                    // states for the one-hot fitted value
   int64_t sample_count = 0;              // keep the estimates of replicates 0 .. sample_count-1
+  // The variants off the sums path (Variant::OnSumsPath), computed from the stored steps:
+  // direct_index[v] is variant v's entry in `direct`, or -1 for a variant of the sums path.
+  std::vector<DirectEstimator> direct;
+  std::vector<int> direct_index;
+  const ActionValueTable* action_values = nullptr;  // for all_action
 };
 
 struct VariantResult {
@@ -90,7 +95,9 @@ GroupResult RunGroup(const GroupPlan& plan, const P& policy, const std::function
   std::vector<RawScale> block_full(blocks), block_rtg(blocks);
   const int64_t kept = std::min(plan.sample_count, plan.replicates);
   std::vector<Eigen::MatrixXd> samples(nv, Eigen::MatrixXd(dim, kept));
-  const BatchRollout<E, P> rollout(policy, plan.needs, plan.value, plan.fit_states);
+  const BatchRollout<E, P> rollout(policy, plan.needs, plan.value, plan.fit_states, Purpose::kBatch,
+                                   &plan.direct, plan.action_values);
+  const double inv_n = 1.0 / plan.batch_size;
 
   const auto start = std::chrono::steady_clock::now();
 #pragma omp parallel num_threads(threads)
@@ -117,7 +124,12 @@ GroupResult RunGroup(const GroupPlan& plan, const P& policy, const std::function
         v = sums.a_d - sums.y;
         rtg.Add(RawScale::Of(u, v));
         for (int v = 0; v < nv; ++v) {
-          Estimate(sums, plan.variants[v], plan.optimal_b[v], g);
+          const int d = plan.direct_index.empty() ? -1 : plan.direct_index[v];
+          if (d >= 0) {
+            g = sums.direct[d] * inv_n;
+          } else {
+            Estimate(sums, plan.variants[v], plan.optimal_b[v], g);
+          }
           local[v].Add(g);
           if (r < kept) samples[v].col(r) = g;
         }

@@ -61,6 +61,10 @@ struct RolloutScratch {
   struct FitVisit { int cell; double rb, db; };
   std::vector<FitVisit> fit_visits;
   detail::DenseFitFor<Obs> dense;               // the dense value fit (vector observations)
+  // The direct path (DirectEstimates), per stored step: the per-step baselines' {b0, b1} as the
+  // channels computed them (value, fitted, fitted same batch), the reward, gamma^t, and scratch.
+  std::vector<double> dv0, dv1, df0, df1, dfs0, dfs1;
+  std::vector<double> rew, disc, g, b, adv, mt;
 };
 
 // Runs one batch of `n` episodes and fills `out`. Each episode i draws from its own stream
@@ -78,9 +82,26 @@ class BatchRollout {
 
   // Throws std::logic_error for a need this observation type (or a missing table) cannot meet:
   // the config rejects those first (ParseConfig), so reaching it is a bug.
+  // `direct` lists the variants computed from the stored steps (needs.direct), `action_values`
+  // the table their all-action estimators need.
   BatchRollout(const P& policy, BatchNeeds needs, const ValueTable* value, int fit_states,
-               Purpose purpose = Purpose::kBatch)
-      : policy_(policy), needs_(needs), value_(value), fit_states_(fit_states), purpose_(purpose) {
+               Purpose purpose = Purpose::kBatch, const std::vector<DirectEstimator>* direct = nullptr,
+               const ActionValueTable* action_values = nullptr)
+      : policy_(policy), needs_(needs), value_(value), fit_states_(fit_states), purpose_(purpose),
+        direct_(direct != nullptr && !direct->empty() ? direct : nullptr), q_(action_values) {
+    if (direct_ != nullptr) {
+      needs_.direct = true;
+      for (const DirectEstimator& d : *direct_) {
+        record_value_ |= d.baseline == BaselineKind::kValue;
+        record_fit_ |= d.baseline == BaselineKind::kFittedValue;
+        record_fit_same_ |= d.baseline == BaselineKind::kFittedValueSameBatch;
+        if (d.all_action && !(kAllAction && q_ != nullptr))
+          throw std::logic_error("BatchRollout: all_action needs a tabular softmax and Q_t(s, a)");
+      }
+      if ((record_value_ && !needs.value) || (record_fit_ && !needs.fitted) ||
+          (record_fit_same_ && !needs.fitted_same))
+        throw std::logic_error("BatchRollout: a direct estimator's baseline is not in the needs");
+    }
     if (needs.value && !(value != nullptr &&
                          ((kSupport.state_tables && value->states > 0) ||
                           (kSupport.vector_value && value->states == 0 && !value->quadratic.empty()))))
@@ -234,26 +255,43 @@ class BatchRollout {
         return std::pair{sc.m0[st.t], sc.m1[st.t]};
       });
     }
+    if (direct_ != nullptr) {
+      const size_t n_steps = steps.size();
+      if (record_value_) sc.dv0.resize(n_steps), sc.dv1.resize(n_steps);
+      if (record_fit_) sc.df0.resize(n_steps), sc.df1.resize(n_steps);
+      if (record_fit_same_) sc.dfs0.resize(n_steps), sc.dfs1.resize(n_steps);
+    }
+    // Keeps a channel's {b0, b1} of each step for the direct path, when it asks for them.
+    auto keep = [&](bool on, std::vector<double>& k0, std::vector<double>& k1, const auto& st,
+                    std::pair<double, double> b) {
+      if (on) {
+        const size_t k = static_cast<size_t>(&st - steps.data());
+        k0[k] = b.first;
+        k1[k] = b.second;
+      }
+      return b;
+    };
     if constexpr (kSupport.state_tables) {
       if (needs_.value) {
         const ValueTable& v = *value_;
         Channel(sc, out.value0, out.value1, [&](const auto& st) {
           const int cell = st.t * v.states + st.obs;
-          return std::pair{v.v0[cell], v.v1[cell]};
+          return keep(record_value_, sc.dv0, sc.dv1, st, std::pair{v.v0[cell], v.v1[cell]});
         });
       }
       if (needs_.fitted_same) {
         FitOn(sc, env.MaxSteps());
         Channel(sc, out.fitsb0, out.fitsb1, [&](const auto& st) {
           const int cell = st.t * fit_states_ + st.obs;
-          return std::pair{sc.fit.Fit0(cell), sc.fit.Fit1(cell)};
+          return keep(record_fit_same_, sc.dfs0, sc.dfs1, st,
+                      std::pair{sc.fit.Fit0(cell), sc.fit.Fit1(cell)});
         });
       }
       if (needs_.fitted) {
         FitOnIndependentBatch(env, key, replicate, n, sc);
         Channel(sc, out.fit0, out.fit1, [&](const auto& st) {
           const int cell = st.t * fit_states_ + st.obs;
-          return std::pair{sc.fit.Fit0(cell), sc.fit.Fit1(cell)};
+          return keep(record_fit_, sc.df0, sc.df1, st, std::pair{sc.fit.Fit0(cell), sc.fit.Fit1(cell)});
         });
       }
     } else {
@@ -268,11 +306,133 @@ class BatchRollout {
               for (Eigen::Index j = 0; j < q.cols(); ++j) row += q(i, j) * st.obs[j];
               x_qx += st.obs[i] * row;
             }
-            return std::pair{x_qx + v.v0[st.t], v.v1[st.t]};
+            return keep(record_value_, sc.dv0, sc.dv1, st, std::pair{x_qx + v.v0[st.t], v.v1[st.t]});
           });
         }
       }
       if constexpr (kSupport.dense_fit) PerStepDenseFits(env, key, replicate, n, sc, out);
+    }
+    if (direct_ != nullptr) DirectEstimates(sc, out, n, env.MaxSteps());
+  }
+
+  // The estimators off the sums path, from the stored steps (DirectEstimator, batch_sums.h).
+  // Never inlined: inlined, it grew Run() enough to change GCC's inlining (and so its FMA
+  // contractions) in the lqr's episode loop, and moved the existing cells' last bits.
+  [[gnu::noinline]] void DirectEstimates(RolloutScratch<Obs, Action>& sc, BatchSums& out, int n, int horizon) const {
+    out.direct.resize(direct_->size());
+    for (Eigen::VectorXd& d : out.direct) d.setZero(out.a1.size());
+    const auto& steps = sc.steps;
+    const size_t n_steps = steps.size();
+    // Each step's reward and gamma^t, from the running sums Rb_t, Db_t (exact for gamma = 1 and
+    // integer rewards; to rounding otherwise).
+    sc.rew.resize(n_steps);
+    sc.disc.resize(n_steps);
+    for (const auto& ep : sc.episodes)
+      for (int k = ep.begin; k < ep.end; ++k) {
+        const bool last = k + 1 == ep.end;
+        const double rb1 = last ? ep.r : steps[k + 1].rb, db1 = last ? ep.d : steps[k + 1].db;
+        sc.disc[k] = db1 - steps[k].db;
+        sc.rew[k] = (rb1 - steps[k].rb) / sc.disc[k];
+      }
+    sc.g.resize(n_steps);
+    sc.b.resize(n_steps);
+    sc.adv.resize(n_steps);
+    for (size_t j = 0; j < direct_->size(); ++j) {
+      const DirectEstimator& d = (*direct_)[j];
+      Eigen::VectorXd& acc = out.direct[j];
+      if (d.all_action) {
+        AllAction(sc, acc);
+        continue;
+      }
+      const double c = d.offset, gp = d.gamma;
+      for (const auto& ep : sc.episodes) {  // G_t, backwards
+        double g = 0.0;
+        for (int k = ep.end - 1; k >= ep.begin; --k) sc.g[k] = g = sc.rew[k] + c + gp * g;
+      }
+      std::fill(sc.b.begin(), sc.b.end(), 0.0);
+      const double others = n > 1 ? 1.0 / (n - 1) : 0.0;
+      switch (d.baseline) {
+        case BaselineKind::kConstant:
+          std::fill(sc.b.begin(), sc.b.end(), d.constant);
+          break;
+        case BaselineKind::kLoo: {  // the other episodes' mean gamma'-return from t = 0
+          double total = 0.0;
+          for (const auto& ep : sc.episodes) total += sc.g[ep.begin];
+          for (const auto& ep : sc.episodes)
+            for (int k = ep.begin; k < ep.end; ++k) sc.b[k] = (total - sc.g[ep.begin]) * others;
+          break;
+        }
+        case BaselineKind::kTime:  // the other episodes' mean G_t at step t (0 once ended)
+          sc.mt.assign(horizon, 0.0);
+          for (size_t k = 0; k < n_steps; ++k) sc.mt[steps[k].t] += sc.g[k];
+          for (size_t k = 0; k < n_steps; ++k) sc.b[k] = (sc.mt[steps[k].t] - sc.g[k]) * others;
+          break;
+        case BaselineKind::kValue:  // the channels hold gamma^t V: back to from-t units
+          for (size_t k = 0; k < n_steps; ++k) sc.b[k] = (sc.dv0[k] + c * sc.dv1[k]) / sc.disc[k];
+          break;
+        case BaselineKind::kFittedValue:
+          for (size_t k = 0; k < n_steps; ++k) sc.b[k] = (sc.df0[k] + c * sc.df1[k]) / sc.disc[k];
+          break;
+        case BaselineKind::kFittedValueSameBatch:
+          for (size_t k = 0; k < n_steps; ++k) sc.b[k] = (sc.dfs0[k] + c * sc.dfs1[k]) / sc.disc[k];
+          break;
+        default:
+          break;  // none (the plan skips the others: WhyImpossible)
+      }
+      if (d.gae) {
+        const double kappa = gp * d.lambda;
+        for (const auto& ep : sc.episodes) {
+          double a = 0.0, b_next = 0.0;  // b = 0 past the end
+          for (int k = ep.end - 1; k >= ep.begin; --k) {
+            a = (sc.rew[k] + c + gp * b_next - sc.b[k]) + kappa * a;
+            sc.adv[k] = a;
+            b_next = sc.b[k];
+          }
+        }
+      } else {
+        for (size_t k = 0; k < n_steps; ++k) sc.adv[k] = sc.g[k] - sc.b[k];
+      }
+      if (d.normalize) {  // (A - mean) / (sd + 1e-8) over the batch's steps, sd with n - 1
+        double mean = 0.0, ss = 0.0;
+        for (size_t k = 0; k < n_steps; ++k) mean += sc.adv[k];
+        mean /= static_cast<double>(n_steps);
+        for (size_t k = 0; k < n_steps; ++k) ss += (sc.adv[k] - mean) * (sc.adv[k] - mean);
+        const double sd = n_steps > 1 ? std::sqrt(ss / static_cast<double>(n_steps - 1)) : 0.0;
+        for (size_t k = 0; k < n_steps; ++k) sc.adv[k] = (sc.adv[k] - mean) / (sd + 1e-8);
+      }
+      if (d.textbook)
+        for (const auto& ep : sc.episodes) {
+          double f = 1.0;
+          for (int k = ep.begin; k < ep.end; ++k, f *= gp) sc.adv[k] *= f;
+        }
+      AddWeighted(sc, sc.adv, acc);
+    }
+  }
+
+  // acc += sum_k s_k w[k] over the stored steps.
+  void AddWeighted(RolloutScratch<Obs, Action>& sc, const std::vector<double>& w, Eigen::VectorXd& acc) const {
+    if constexpr (kTabular) {
+      sc.c0.setZero(acc.size());
+      for (size_t k = 0; k < sc.steps.size(); ++k) sc.c0[policy_.Index(sc.steps[k].obs, sc.steps[k].action)] += w[k];
+      policy_.ScatterToGradient(sc.c0, acc);
+    } else {
+      for (size_t k = 0; k < sc.steps.size(); ++k) policy_.AddScore(sc.steps[k].obs, sc.steps[k].action, w[k], acc);
+    }
+  }
+
+  // acc += sum_t sum_a grad pi(a|s_t) gamma^t Q_t(s_t, a): for a tabular softmax, entry (s, b) of
+  // sum_a grad pi(a|s) Q(a) is pi(b|s) (Q(b) - sum_a pi(a|s) Q(a)).
+  void AllAction(RolloutScratch<Obs, Action>& sc, Eigen::VectorXd& acc) const {
+    if constexpr (kAllAction) {
+      const ActionValueTable& q = *q_;
+      const int na = policy_.Actions();
+      for (const auto& st : sc.steps) {
+        const int s = st.obs;
+        const double* row = &q.q[static_cast<size_t>(st.t * q.states + s) * q.actions];
+        double v = 0.0;
+        for (int a = 0; a < na; ++a) v += policy_.Prob(s, a) * row[a];
+        for (int a = 0; a < na; ++a) acc[policy_.Index(s, a)] += policy_.Prob(s, a) * (row[a] - v);
+      }
     }
   }
 
@@ -286,6 +446,17 @@ class BatchRollout {
       Features::Compute(st.obs, st.t, inv_horizon, fit.phi);
       return std::pair{fit.Fit0(fit.phi), fit.Fit1(fit.phi)};
     };
+    auto fitted_kept = [&](bool on, std::vector<double>& k0, std::vector<double>& k1) {
+      return [&, on](const auto& st) {
+        const auto b = fitted(st);
+        if (on) {
+          const size_t k = static_cast<size_t>(&st - sc.steps.data());
+          k0[k] = b.first;
+          k1[k] = b.second;
+        }
+        return b;
+      };
+    };
     if (needs_.fitted_same) {
       fit.Clear();
       for (const auto& ep : sc.episodes)
@@ -295,11 +466,11 @@ class BatchRollout {
           fit.Add(fit.phi, ep.r - st.rb, ep.d - st.db);
         }
       fit.Solve();
-      Channel(sc, out.fitsb0, out.fitsb1, fitted);
+      Channel(sc, out.fitsb0, out.fitsb1, fitted_kept(record_fit_same_, sc.dfs0, sc.dfs1));
     }
     if (needs_.fitted) {
       DenseFitOnIndependentBatch(env, key, replicate, n, sc);
-      Channel(sc, out.fit0, out.fit1, fitted);
+      Channel(sc, out.fit0, out.fit1, fitted_kept(record_fit_, sc.df0, sc.df1));
     }
   }
 
@@ -351,11 +522,17 @@ class BatchRollout {
     }
   }
 
+  static constexpr bool kAllAction =
+      kTabular && std::is_same_v<Obs, int> && requires(const P& p) { p.Prob(0, 0); p.Actions(); };
+
   const P& policy_;
   BatchNeeds needs_;
   const ValueTable* value_;
   int fit_states_;
   Purpose purpose_;
+  const std::vector<DirectEstimator>* direct_;
+  const ActionValueTable* q_;
+  bool record_value_ = false, record_fit_ = false, record_fit_same_ = false;
 };
 
 }  // namespace pgvar

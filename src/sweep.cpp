@@ -12,6 +12,7 @@
 
 #include "baseline_spec.h"
 #include "checkpoint.h"
+#include "estimator_axes.h"
 #include "merge.h"
 #include "report_io.h"
 
@@ -173,6 +174,26 @@ std::vector<CellMeasurement> MeasureGroup(const EnvModel& env, EnvTruths& truths
     value = env.ValueBaseline();
     plan.value = &value;
   }
+  // The variants off the sums path, computed from the stored steps (rollout.h).
+  std::optional<ActionValueTable> action_values;
+  const bool any_direct =
+      std::any_of(variants.begin(), variants.end(), [](const Variant& v) { return !v.OnSumsPath(); });
+  for (const Variant& v : variants) {
+    if (!any_direct) break;  // direct_index empty: every variant on the sums path
+    if (v.OnSumsPath()) {
+      plan.direct_index.push_back(-1);
+      continue;
+    }
+    plan.direct_index.push_back(static_cast<int>(plan.direct.size()));
+    const bool all_action = v.estimator == EstimatorKind::kAllAction;
+    if (all_action && !action_values) action_values = env.ActionValues();
+    plan.direct.push_back({.offset = v.offset, .gamma = v.estimator_discount.value_or(env.Discount()),
+                           .textbook = v.discount_weighting == DiscountWeighting::kTextbook,
+                           .gae = v.gae_lambda.has_value(), .lambda = v.gae_lambda.value_or(1.0),
+                           .normalize = v.normalize_advantages, .baseline = v.baseline.kind,
+                           .constant = v.baseline.value, .all_action = all_action});
+  }
+  if (action_values) plan.action_values = &*action_values;
   GroupResult run = env.Run(plan);
 
   std::vector<CellMeasurement> out;
@@ -188,6 +209,10 @@ std::vector<CellMeasurement> MeasureGroup(const EnvModel& env, EnvTruths& truths
     const std::optional<ExactBaseline> ek = SpecOf(v.baseline.kind).exact;
     if (!oracle) {
       m.exact_note = "this env has no exact oracle";
+    } else if (!v.OnSumsPath()) {
+      m.exact_note = "no closed form of the covariance is implemented for gae_lambda, "
+                     "estimator_discount, discount_weighting \"common\", normalize_advantages or "
+                     "all_action (src/ESTIMATOR_NOTES.md)";
     } else if (!ek) {
       m.exact_note = fmt::format("no closed form is implemented for the {} baseline",
                                  BaselineName(v.baseline.kind));
@@ -211,8 +236,10 @@ std::vector<CellMeasurement> MeasureGroup(const EnvModel& env, EnvTruths& truths
         std::sqrt(m.stats.Mean().squaredNorm() + (r > 1 ? m.stats.TotalVariance() * (r - 1) / r : 0.0));
     m.rounding = RoundingTolerance(n, env.Horizon(), env.NumParams(), raw_scale + estimate_scale,
                                    m.truth.gradient.norm());
-    m.deterministic = IdenticallyZero(v.baseline.kind, n, !v.reward_to_go || env.Horizon() == 1,
+    m.deterministic = v.OnSumsPath() &&
+                      IdenticallyZero(v.baseline.kind, n, !v.reward_to_go || env.Horizon() == 1,
                                       v.reward_to_go, env.TabularStates() > 0);
+    m.estimator_mean = OnOneEigenThread([&] { return env.EstimatorMean(v, n, &m.estimator_mean_note); });
     m.seconds = run.seconds;
     m.episodes = run.episodes;
     m.steps = run.steps;
@@ -220,8 +247,47 @@ std::vector<CellMeasurement> MeasureGroup(const EnvModel& env, EnvTruths& truths
     m.samples = std::move(run.variants[i].samples);
     out.push_back(std::move(m));
   }
+  // Every cell's distance from the all-action estimator of its offset, on the same trajectories.
+  for (CellMeasurement& m : out)
+    for (const CellMeasurement& a : out)
+      if (a.variant.estimator == EstimatorKind::kAllAction && a.variant.offset == m.variant.offset)
+        m.all_action_total = a.Degenerate() ? 0.0 : a.stats.TotalVariance();
   return out;
 }
+
+namespace {
+
+// The angle between the mean estimate and grad J, in degrees, its standard error by the delta
+// method (the Monte Carlo covariance of the mean, and the reference truth's own), and the angle
+// that Monte Carlo noise alone gives an unbiased mean: sqrt(tr(P C P)) / |mean|, P the projection
+// off the mean, C = Cov / R. nullopt where the mean or the truth is 0.
+struct Angle {
+  double deg, stderr_deg, noise_deg;
+};
+std::optional<Angle> AngleOf(const Eigen::VectorXd& mean, const Eigen::MatrixXd& cov_of_mean,
+                             const Eigen::VectorXd& truth, const std::optional<Eigen::MatrixXd>& truth_cov) {
+  const double nm = mean.norm(), ng = truth.norm();
+  if (!(nm > 0) || !(ng > 0)) return std::nullopt;
+  const Eigen::VectorXd mh = mean / nm, gh = truth / ng;
+  const double cos = std::clamp(mh.dot(gh), -1.0, 1.0);
+  const double theta = std::acos(cos), sin = std::sqrt(std::max(0.0, 1.0 - cos * cos));
+  const Eigen::MatrixXd p = Eigen::MatrixXd::Identity(mean.size(), mean.size()) - mh * mh.transpose();
+  const double noise = std::sqrt(std::max(0.0, (p * cov_of_mean * p).trace())) / nm;
+  double se = noise;  // at theta = 0 the delta method has no direction: the noise scale instead
+  if (sin > 1e-9) {
+    const Eigen::VectorXd u = (gh - cos * mh) / (nm * sin);
+    double var = u.dot(cov_of_mean * u);
+    if (truth_cov) {
+      const Eigen::VectorXd w = (mh - cos * gh) / (ng * sin);
+      var += w.dot(*truth_cov * w);
+    }
+    se = std::sqrt(std::max(0.0, var));
+  }
+  constexpr double kDeg = 180.0 / 3.14159265358979323846;
+  return Angle{.deg = theta * kDeg, .stderr_deg = se * kDeg, .noise_deg = noise * kDeg};
+}
+
+}  // namespace
 
 nlohmann::json CellJson(const EnvModel& env, const CellMeasurement& m) {
   nlohmann::json c;
@@ -233,6 +299,7 @@ nlohmann::json CellJson(const EnvModel& env, const CellMeasurement& m) {
   c["baseline"] = BaselineName(m.variant.baseline.kind);
   if (m.variant.baseline.kind == BaselineKind::kConstant) c["baseline_value"] = m.variant.baseline.value;
   c["reward_to_go"] = m.variant.reward_to_go;
+  WriteAxisFields(m.variant, env.Discount(), c);
   c["replicates"] = m.replicates;
   nlohmann::json truth = {{"source", m.truth.source}, {"objective", m.truth.objective},
                           {"gradient", Vec(m.truth.gradient)}};
@@ -249,6 +316,35 @@ nlohmann::json CellJson(const EnvModel& env, const CellMeasurement& m) {
   const bool degenerate = m.Degenerate();
   const Eigen::MatrixXd cov = degenerate ? Eigen::MatrixXd::Zero(bias.size(), bias.size())
                                          : m.stats.Covariance();
+  const double reps = static_cast<double>(std::max<int64_t>(1, m.stats.Count()));
+  {
+    std::optional<Eigen::MatrixXd> truth_cov = m.truth.gradient_covariance;
+    if (!truth_cov && m.truth.gradient_stderr)
+      truth_cov = Eigen::MatrixXd(m.truth.gradient_stderr->cwiseAbs2().asDiagonal());
+    const std::optional<Angle> a = AngleOf(m.stats.Mean(), cov / reps, m.truth.gradient, truth_cov);
+    c["bias"]["angle_deg"] = a ? Num(a->deg) : nlohmann::json();
+    c["bias"]["angle_stderr_deg"] = a ? Num(a->stderr_deg) : nlohmann::json();
+    c["bias"]["angle_noise_deg"] = a ? Num(a->noise_deg) : nlohmann::json();
+  }
+  if (m.estimator_mean) {
+    // The exact E[g] of this estimator, so that its bias is known exactly; max_z compares the
+    // Monte Carlo mean with it (a check of both).
+    const Eigen::VectorXd& e = *m.estimator_mean;
+    const Eigen::VectorXd exact_bias = e - m.truth.gradient;
+    const Eigen::VectorXd se = (cov.diagonal() / reps).cwiseSqrt();
+    std::optional<double> z;
+    for (int k = 0; k < e.size(); ++k)
+      if (se[k] > m.rounding / std::sqrt(reps))
+        z = std::max(z.value_or(0.0), std::abs(m.stats.Mean()[k] - e[k]) / se[k]);
+    const std::optional<Angle> a = AngleOf(e, Eigen::MatrixXd::Zero(e.size(), e.size()),
+                                           m.truth.gradient, std::nullopt);
+    c["truth_of_estimator"] = {{"mean", Vec(e)}, {"bias", Vec(exact_bias)}, {"bias_norm", exact_bias.norm()},
+                               {"angle_deg", a ? Num(a->deg) : nlohmann::json()},
+                               {"max_z", z ? Num(*z) : nlohmann::json()}};
+  } else {
+    c["truth_of_estimator"] = nullptr;
+    c["truth_of_estimator_note"] = m.estimator_mean_note;
+  }
   const double total = cov.trace();
   nlohmann::json var = {{"total", total}, {"per_component", Vec(cov.diagonal())},
                         {"degenerate", degenerate}};
@@ -262,6 +358,8 @@ nlohmann::json CellJson(const EnvModel& env, const CellMeasurement& m) {
   var["ci_method"] = "batch means over fixed blocks of replicates, Student t";
   var["exact_total"] = m.exact_total ? nlohmann::json(*m.exact_total) : nlohmann::json();
   if (!m.exact_total) var["exact_note"] = m.exact_note;
+  if (m.all_action_total)
+    var["over_all_action"] = *m.all_action_total > 0 ? Num(total / *m.all_action_total) : nlohmann::json();
   c["variance"] = var;
   const double g2 = m.truth.gradient.squaredNorm();
   c["relative_variance"] = Num(total / g2);

@@ -35,6 +35,9 @@ struct CellMeasurement {
   double seconds = 0, episodes = 0, steps = 0;  // of the group's shared rollouts
   int shared_by = 1;                            // cells that share those rollouts
   Eigen::MatrixXd samples;                      // kept replicate estimates, one per column
+  std::optional<Eigen::VectorXd> estimator_mean;  // the env's exact E[g] (truth_of_estimator)
+  std::string estimator_mean_note;                // why estimator_mean is null
+  std::optional<double> all_action_total;         // tr Cov of the group's all_action cell
 
   // bias = mean - truth; its standard error per component combines the Monte Carlo one with the
   // truth's own (for a reference truth).

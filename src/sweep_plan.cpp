@@ -5,6 +5,7 @@
 
 #include <fmt/format.h>
 
+#include "estimator_axes.h"
 #include "group.h"
 
 namespace pgvar {
@@ -19,8 +20,10 @@ SweepPlan PlanSweep(const SweepConfig& config) {
   SweepPlan plan;
   for (size_t e = 0; e < config.envs.size(); ++e) {
     const EnvModel& env = *config.envs[e];
+    size_t combinations = 1;
+    for (const auto& list : config.AxesOf(e)) combinations *= list.size();
     const size_t per_n = config.reward_offsets.size() * config.BaselinesOf(e).size() *
-                         config.RewardToGoOf(e).size();
+                         config.RewardToGoOf(e).size() * combinations;
     for (int n : config.batch_sizes) {
       plan.cells += per_n;
       GroupSpec g{.id = fmt::format("{}:{}/N={}", e, env.Label(), n), .env = e, .batch_size = n,
@@ -28,17 +31,20 @@ SweepPlan PlanSweep(const SweepConfig& config) {
                   .variants = {}, .cost = 0};
       for (double c : config.reward_offsets)
         for (const Baseline& b : config.BaselinesOf(e))
-          for (bool rtg : config.RewardToGoOf(e)) {
-            if (n < MinBatchSize(b.kind)) {
-              plan.skipped.push_back(
-                  {{"env", env.Name()}, {"label", env.Label()}, {"batch_size", n},
-                   {"reward_offset", c}, {"baseline", BaselineName(b.kind)}, {"reward_to_go", rtg},
-                   {"reason", fmt::format("{} needs a batch of at least {} episodes",
-                                          BaselineName(b.kind), MinBatchSize(b.kind))}});
-              continue;
+          for (bool rtg : config.RewardToGoOf(e))
+            for (const Variant& v : ExpandAxes({.baseline = b, .reward_to_go = rtg, .offset = c},
+                                               config.AxesOf(e))) {
+              const std::string why = WhyImpossible(v, env, n);
+              if (!why.empty()) {
+                nlohmann::json skip = {{"env", env.Name()}, {"label", env.Label()}, {"batch_size", n},
+                                       {"reward_offset", c}, {"baseline", BaselineName(b.kind)},
+                                       {"reward_to_go", rtg}, {"reason", why}};
+                if (!v.OnSumsPath()) WriteAxisFields(v, env.Discount(), skip);
+                plan.skipped.push_back(std::move(skip));
+                continue;
+              }
+              g.variants.push_back(v);
             }
-            g.variants.push_back({.baseline = b, .reward_to_go = rtg, .offset = c});
-          }
       if (g.variants.empty()) continue;
       // Episodes may end early, so Horizon() bounds the steps; the fitted baseline rolls out a
       // second, independent batch.

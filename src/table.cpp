@@ -7,6 +7,7 @@
 
 #include <fmt/format.h>
 
+#include "estimator_axes.h"
 #include "json_check.h"
 #include "stats.h"
 
@@ -209,7 +210,7 @@ std::string TableColumn(const nlohmann::json& cell) {
   if (name == "constant" && cell.contains("baseline_value"))
     name = fmt::format("constant({:g})", cell["baseline_value"].get<double>());
   if (cell.at("reward_to_go").get<bool>()) name += "+rtg";
-  return name;
+  return name + AxisColumnTags(cell);  // the estimator axes away from their defaults
 }
 
 const char* TableMetrics() {
