@@ -13,8 +13,25 @@ import sys
 from report_schema import load_report
 
 
+def axis_tags(cell):
+    """The estimator axes' column tags, as pgvar table writes them (src/estimator_axes.cpp)."""
+    tags = ""
+    if cell.get("gae_lambda") is not None:
+        tags += "+gae%g" % cell["gae_lambda"]
+    disc = cell.get("estimator_discount")
+    if disc is not None and disc != cell.get("env_params", {}).get("discount", 1.0):
+        tags += "+disc%g" % disc
+    if cell.get("discount_weighting", "textbook") == "common":
+        tags += "+common"
+    if cell.get("normalize_advantages", False):
+        tags += "+norm"
+    if cell.get("estimator", "score_function") == "all_action":
+        tags += "+all_action"
+    return tags
+
+
 def column(cell):
-    return cell["baseline"] + ("+rtg" if cell["reward_to_go"] else "")
+    return cell["baseline"] + ("+rtg" if cell["reward_to_go"] else "") + axis_tags(cell)
 
 
 class Report:
@@ -28,12 +45,18 @@ class Report:
                 return c
         return None
 
-    def labels(self, env):
-        seen = []
+    def labels(self, env, plain=True):
+        """The env's labels; plain: only those whose every cell has the estimator axes at their
+        defaults (the study's axis blocks, issue 14, have findings of their own)."""
+        seen, studies = [], set(c["label"] for c in self.cells if axis_tags(c))
         for c in self.cells:
-            if c["env"] == env and c["label"] not in seen:
+            if c["env"] == env and c["label"] not in seen and (not plain or c["label"] not in studies):
                 seen.append(c["label"])
         return seen
+
+    def where(self, label, n, offset, **fields):
+        return [c for c in self.cells if c["label"] == label and c["batch_size"] == n
+                and c["reward_offset"] == offset and all(c.get(k) == v for k, v in fields.items())]
 
 
 def total(c):
@@ -134,6 +157,90 @@ def lqr_findings(r, say):
             % (", ".join(str(h) for h in hs), "; ".join(parts)))
 
 
+def estimator_findings(r, say):
+    """Issue 14's study blocks: GAE, an estimator discount, normalisation, all_action."""
+    n = 16
+    for label in [l for l in r.labels("chain", plain=False) if l.endswith("-gae")] + \
+            [l for l in r.labels("cartpole", plain=False) if l.endswith("-gae")]:
+        parts = []
+        for b in ("value", "fitted_value", "time"):
+            cells = sorted([c for c in r.where(label, n, 0, baseline=b) if c.get("gae_lambda") is not None],
+                           key=lambda c: -c["gae_lambda"])
+            if not cells:
+                continue
+            g = math.sqrt(sum(x * x for x in cells[0]["truth"]["gradient"]))
+            first = next((c for c in cells if c["bias"]["significant"]), None)
+            span = "variance %s at λ = %g → %s at λ = %g" % (
+                fmt(total(cells[0])), cells[0]["gae_lambda"], fmt(total(cells[-1])), cells[-1]["gae_lambda"])
+            if first is None:
+                exact = [c["truth_of_estimator"]["bias_norm"] / g for c in cells if c.get("truth_of_estimator")]
+                parts.append("%s: no λ down to %g flagged%s; %s" % (
+                    b, cells[-1]["gae_lambda"],
+                    " (exact bias at most %s of ‖∇J‖)" % pct(max(exact)) if exact else "", span))
+            else:
+                t = first.get("truth_of_estimator")
+                parts.append("%s: flagged from λ = %g down (bias %s of ‖∇J‖%s, angle %s° ± %s°); %s" % (
+                    b, first["gae_lambda"], pct(first["bias"]["norm"] / g),
+                    ", exact %s" % pct(t["bias_norm"] / g) if t else "",
+                    fmt(first["bias"]["angle_deg"]), fmt(first["bias"]["angle_stderr_deg"]), span))
+        if parts:
+            say("**GAE(λ), `%s`, N = %d, offset 0, λ from 1 down:** %s." % (label, n, "; ".join(parts)))
+    for label in [l for l in r.labels("chain", plain=False) + r.labels("cartpole", plain=False)
+                  if l.endswith("-disc")]:
+        cells = r.where(label, n, 0, baseline="none")
+        own = cells[0]["env_params"].get("discount", 1.0) if cells else 1.0
+        parts = []
+        for disc in sorted({c["estimator_discount"] for c in cells if c["estimator_discount"] != own}, reverse=True):
+            for w in ("textbook", "common"):
+                c = next((c for c in cells if c["estimator_discount"] == disc and c["discount_weighting"] == w
+                          and not c["normalize_advantages"]), None)
+                if c:
+                    parts.append("γ′ = %g %s: angle %s° ± %s° (noise alone %s°), %s" % (
+                        disc, w, fmt(c["bias"]["angle_deg"]), fmt(c["bias"]["angle_stderr_deg"]),
+                        fmt(c["bias"]["angle_noise_deg"]), verdict(c)))
+        if parts:
+            say("**Discounting an undiscounted task, `%s`, N = %d, offset 0 (no baseline, reward-to-go):** %s."
+                % (label, n, "; ".join(parts)))
+        plain = next((c for c in cells if c["estimator_discount"] == own and c["discount_weighting"] == "textbook"
+                      and not c["normalize_advantages"]), None)
+        normed = next((c for c in cells if c["estimator_discount"] == own and c["discount_weighting"] == "textbook"
+                       and c["normalize_advantages"]), None)
+        if plain and normed:
+            d = normed["bias"]["angle_deg"] - plain["bias"]["angle_deg"]
+            se = math.hypot(normed["bias"]["angle_stderr_deg"], plain["bias"]["angle_stderr_deg"])
+            g = math.sqrt(sum(x * x for x in plain["truth"]["gradient"]))
+            m = math.sqrt(sum(x * x for x in normed["mean_gradient"]))
+            say("**Normalised advantages, `%s`, N = %d, offset 0:** the mean estimate's norm is %s× ‖∇J‖ "
+                "(%s), but its angle to ∇J is %s° ± %s° against %s° ± %s° unnormalised (difference %s° ± %s°: "
+                "%s); total variance %s → %s."
+                % (label, n, fmt(m / g), verdict(normed), fmt(normed["bias"]["angle_deg"]),
+                   fmt(normed["bias"]["angle_stderr_deg"]), fmt(plain["bias"]["angle_deg"]),
+                   fmt(plain["bias"]["angle_stderr_deg"]), fmt(d), fmt(se),
+                   "the direction bends detectably" if abs(d) > 4 * se else "no detectable bend",
+                   fmt(total(plain)), fmt(total(normed))))
+    for label in [l for l in r.labels("chain", plain=False) if l.endswith("-aa")]:
+        for offset in (0, 100):
+            cells = r.where(label, n, offset)
+            aa = next((c for c in cells if c.get("estimator") == "all_action"), None)
+            sf = [c for c in cells if c.get("estimator") != "all_action" and not c["bias"]["significant"]]
+            if aa and sf:
+                best = min(sf, key=total)
+                say("**All-action floor, `%s`, N = %d, offset %g:** the best score-function variant, %s, has "
+                    "total variance %s, %s× the all-action estimator's %s (no baseline: %s×)."
+                    % (label, n, offset, column(best), fmt(total(best)), fmt(total(best) / total(aa)),
+                       fmt(total(aa)),
+                       fmt(next(total(c) for c in cells if column(c) == "none+rtg") / total(aa))))
+    with_truth = [c for c in r.cells if c.get("truth_of_estimator") and c["truth_of_estimator"]["max_z"] is not None]
+    if with_truth:
+        z = [c["truth_of_estimator"]["max_z"] for c in with_truth]
+        biased = [c for c in with_truth if c["truth_of_estimator"]["bias_norm"] >
+                  1e-9 * (1 + math.sqrt(sum(x * x for x in c["truth"]["gradient"])))]
+        say("**truth_of_estimator (chain, exact E[ĝ] by dynamic programming):** %d cells have it, %d of them "
+            "exactly biased; the Monte Carlo mean is within 4 standard errors of it in every component in "
+            "%d (largest |z| over components %s, the largest of about 10 components a cell)."
+            % (len(with_truth), len(biased), sum(x <= 4 for x in z), fmt(max(z))))
+
+
 def main():
     r = Report(sys.argv[1])
     lines = []
@@ -205,6 +312,7 @@ def main():
                     % (fmt(c0["truth"]["objective"]), offsets[0], fmt(c1["truth"]["objective"]), offsets[-1]))
 
     lqr_findings(r, say)
+    estimator_findings(r, say)
 
     exact = [c for c in r.cells if c["variance"].get("exact_total") is not None and c["variance"].get("stderr")]
     if exact:
@@ -217,10 +325,23 @@ def main():
     bt = meta["bias_test"]
     known_biased = ("batch_mean", "optimal_batch", "fitted_value_same_batch")
     flagged = [c for c in r.cells if c["bias"]["significant"]]
-    false = [c for c in flagged if c["baseline"] not in known_biased]
+
+    def biased_by_construction(c):
+        if c["baseline"] in known_biased or c.get("normalize_advantages"):
+            return True
+        if c.get("estimator") == "all_action":
+            return False
+        disc = c.get("estimator_discount")
+        if disc is not None and disc != c["env_params"].get("discount", 1.0):
+            return True
+        if c.get("discount_weighting") == "common" and c["env_params"].get("discount", 1.0) != 1.0:
+            return True
+        lam = c.get("gae_lambda")
+        return lam is not None and lam < 1 and c["baseline"] != "value"
+    false = [c for c in flagged if not biased_by_construction(c)]
     inconclusive = [c for c in r.cells if c["bias"]["test"]["p_value"] is None]
     say("**Bias verdicts:** Holm's test over the %d tested cells at family-wise α = %g flags %d: "
-        "%d of them variants biased by construction (%s), %d of the unbiased ones. %d cells have no "
+        "%d of them variants biased by construction (%s; GAE λ < 1 with a fitted or state-blind V, γ′ < 1, normalised advantages), %d of the unbiased ones. %d cells have no "
         "p-value (inconclusive)."
         % (bt["tests"], bt["alpha"], len(flagged), len(flagged) - len(false), ", ".join(known_biased),
            len(false), len(inconclusive)))

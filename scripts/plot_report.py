@@ -27,11 +27,66 @@ import numpy as np  # noqa: E402
 from report_schema import load_report  # noqa: E402
 
 
+def axis_tags(cell):
+    """The estimator axes' column tags, as pgvar table writes them (src/estimator_axes.cpp)."""
+    tags = ""
+    if cell.get("gae_lambda") is not None:
+        tags += "+gae%g" % cell["gae_lambda"]
+    disc = cell.get("estimator_discount")
+    if disc is not None and disc != cell.get("env_params", {}).get("discount", 1.0):
+        tags += "+disc%g" % disc
+    if cell.get("discount_weighting", "textbook") == "common":
+        tags += "+common"
+    if cell.get("normalize_advantages", False):
+        tags += "+norm"
+    if cell.get("estimator", "score_function") == "all_action":
+        tags += "+all_action"
+    return tags
+
+
 def column(cell):
     name = cell["baseline"]
     if name == "constant" and "baseline_value" in cell:
         name = "constant(%g)" % cell["baseline_value"]
-    return name + ("+rtg" if cell["reward_to_go"] else "")
+    return name + ("+rtg" if cell["reward_to_go"] else "") + axis_tags(cell)
+
+
+def bias_variance(cells, label, out, n=16, offset=0):
+    """Squared bias (exact, from truth_of_estimator, where the report has it; else the measured
+    bias less its noise) against total variance, one curve per value source over GAE's lambda."""
+    here = [c for c in cells if c["batch_size"] == n and c["reward_offset"] == offset
+            and c.get("gae_lambda") is not None]
+    if not here:
+        return None
+    fig, ax = plt.subplots(figsize=(6, 4.5))
+    for b in sorted({c["baseline"] for c in here}):
+        pts = sorted([c for c in here if c["baseline"] == b], key=lambda c: c["gae_lambda"])
+        g2 = sum(x * x for x in pts[0]["truth"]["gradient"])
+        xs, ys, exact = [], [], True
+        for c in pts:
+            t = c.get("truth_of_estimator")
+            if t:
+                b2 = t["bias_norm"] ** 2
+            else:
+                exact = False
+                se2 = sum(s * s for s in c["bias"]["stderr"])
+                b2 = max(c["bias"]["norm"] ** 2 - se2, 0.0)
+            xs.append(c["variance"]["total"])
+            ys.append(max(b2 / g2, 1e-8))
+        ax.plot(xs, ys, "o-", label="%s (%s bias²)" % (b, "exact" if exact else "estimated"))
+        for x, y, c in zip(xs, ys, pts):
+            ax.annotate("%g" % c["gae_lambda"], (x, y), textcoords="offset points", xytext=(3, 3), fontsize=7)
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("total variance tr Cov (N = %d)" % n)
+    ax.set_ylabel("squared bias / ‖∇J‖² (floored at 1e-8)")
+    ax.set_title("%s: bias–variance over GAE λ, offset %g" % (label, offset))
+    ax.legend(fontsize=8)
+    path = os.path.join(out, "bias_variance-%s.png" % safe(label))
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
 
 
 def safe(label):
@@ -176,6 +231,7 @@ def main():
             written.append(variance_vs_n([c for c in cells if c["reward_offset"] == offset], label, offset, args.out))
         written.append(offset_trap(cells, label, args.out))
         written.append(scatter(cells, label, args.out))
+        written.append(bias_variance(cells, label, args.out))
     for path in filter(None, written):
         print(path)
     return 0
