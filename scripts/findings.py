@@ -210,13 +210,16 @@ def estimator_findings(r, say):
             se = math.hypot(normed["bias"]["angle_stderr_deg"], plain["bias"]["angle_stderr_deg"])
             g = math.sqrt(sum(x * x for x in plain["truth"]["gradient"]))
             m = math.sqrt(sum(x * x for x in normed["mean_gradient"]))
+            nb = normed["bias"]
+            bent = nb["angle_deg"] - nb["angle_noise_deg"] > 4 * nb["angle_stderr_deg"]
             say("**Normalised advantages, `%s`, N = %d, offset 0:** the mean estimate's norm is %s× ‖∇J‖ "
-                "(%s), but its angle to ∇J is %s° ± %s° against %s° ± %s° unnormalised (difference %s° ± %s°: "
-                "%s); total variance %s → %s."
-                % (label, n, fmt(m / g), verdict(normed), fmt(normed["bias"]["angle_deg"]),
-                   fmt(normed["bias"]["angle_stderr_deg"]), fmt(plain["bias"]["angle_deg"]),
-                   fmt(plain["bias"]["angle_stderr_deg"]), fmt(d), fmt(se),
-                   "the direction bends detectably" if abs(d) > 4 * se else "no detectable bend",
+                "(%s); its angle to ∇J is %s° ± %s° (Monte Carlo noise alone: %s°) against %s° ± %s° "
+                "(noise %s°) unnormalised, difference %s° ± %s°: %s; total variance %s → %s."
+                % (label, n, fmt(m / g), verdict(normed), fmt(nb["angle_deg"]), fmt(nb["angle_stderr_deg"]),
+                   fmt(nb["angle_noise_deg"]), fmt(plain["bias"]["angle_deg"]),
+                   fmt(plain["bias"]["angle_stderr_deg"]), fmt(plain["bias"]["angle_noise_deg"]), fmt(d), fmt(se),
+                   "the direction bends (angle above its noise by more than 4 standard errors)" if bent
+                   else "no bend beyond the noise (angle within 4 standard errors of its noise level)",
                    fmt(total(plain)), fmt(total(normed))))
     for label in [l for l in r.labels("chain", plain=False) if l.endswith("-aa")]:
         for offset in (0, 100):
