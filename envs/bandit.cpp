@@ -119,6 +119,10 @@ class BanditModel : public EnvModel {
       if (const double p = policy_.Prob(0, a); p > 0) h -= p * std::log(p);
     return h;
   }
+  // One state, one step: Q_0(0, a) is the arm's mean.
+  std::optional<ActionValueTable> ActionValues() const override {
+    return ActionValueTable{.states = 1, .actions = static_cast<int>(def_.means.size()), .q = def_.means};
+  }
   GroupResult Run(const GroupPlan& plan) const override {
     return RunGroup<BanditEnv>(plan, policy_, std::function<BanditEnv()>([this] {
                                  return BanditEnv(def_);

@@ -34,6 +34,11 @@ struct GroupPlan {
   int fit_states = 0;                    // states for the one-hot fitted value
   int64_t sample_count = 0;              // keep the estimates of replicates 0 .. sample_count-1
   Purpose purpose = Purpose::kBatch;     // of the scored batches' streams (kTrain for training)
+  // The variants off the sums path (Variant::OnSumsPath), computed from the stored steps:
+  // direct_index[v] is variant v's entry in `direct`, or -1 for a variant of the sums path.
+  std::vector<DirectEstimator> direct;
+  std::vector<int> direct_index;
+  const ActionValueTable* action_values = nullptr;  // for all_action
 };
 
 struct VariantResult {
@@ -91,7 +96,9 @@ GroupResult RunGroup(const GroupPlan& plan, const P& policy, const std::function
   std::vector<RawScale> block_full(blocks), block_rtg(blocks);
   const int64_t kept = std::min(plan.sample_count, plan.replicates);
   std::vector<Eigen::MatrixXd> samples(nv, Eigen::MatrixXd(dim, kept));
-  const BatchRollout<E, P> rollout(policy, plan.needs, plan.value, plan.fit_states, plan.purpose);
+  const BatchRollout<E, P> rollout(policy, plan.needs, plan.value, plan.fit_states, plan.purpose,
+                                   &plan.direct, plan.action_values);
+  const double inv_n = 1.0 / plan.batch_size;
 
   const auto start = std::chrono::steady_clock::now();
   // One thread (a training's batch of one replicate): no team to wake, which cost a train
@@ -120,7 +127,12 @@ GroupResult RunGroup(const GroupPlan& plan, const P& policy, const std::function
         v = sums.a_d - sums.y;
         rtg.Add(RawScale::Of(u, v));
         for (int v = 0; v < nv; ++v) {
-          Estimate(sums, plan.variants[v], plan.optimal_b[v], g);
+          const int d = plan.direct_index.empty() ? -1 : plan.direct_index[v];
+          if (d >= 0) {
+            g = sums.direct[d] * inv_n;
+          } else {
+            Estimate(sums, plan.variants[v], plan.optimal_b[v], g);
+          }
           local[v].Add(g);
           if (r < kept) samples[v].col(r) = g;
         }
