@@ -67,7 +67,7 @@ if(PGVAR_NATIVE)
 endif()
 # Only the two files that write build facts into reports see them: a new commit then recompiles
 # those two, not the whole core (and ccache keeps the rest across commits).
-set_source_files_properties(src/sweep.cpp src/fdcheck.cpp PROPERTIES COMPILE_DEFINITIONS
+set_source_files_properties(src/run_meta.cpp src/fdcheck.cpp PROPERTIES COMPILE_DEFINITIONS
   "PGVAR_VERSION=\"${PROJECT_VERSION}\";PGVAR_GIT_COMMIT=\"${PGVAR_GIT_COMMIT}\"")
 target_compile_definitions(pgvar_core PRIVATE
   PGVAR_COMPILER="${CMAKE_CXX_COMPILER_ID} ${CMAKE_CXX_COMPILER_VERSION}"

@@ -1,9 +1,10 @@
 #!/usr/bin/env python3
-"""The README's "Findings", computed from a report, so that every number there comes from it.
+"""The study's findings (results/FINDINGS.md), computed from a report, so that every number there
+comes from it.
 
     scripts/findings.py results/sweep-default.json
 
-Prints Markdown bullets. scripts/check-docs checks that README.md holds exactly this text.
+Prints Markdown bullets. scripts/check-docs checks that results/FINDINGS.md holds exactly this text.
 Only the standard library is used; the report is checked against its schema first
 (scripts/report_schema.py).
 """

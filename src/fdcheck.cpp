@@ -8,6 +8,7 @@
 
 #include "group.h"
 #include "json_check.h"
+#include "json_num.h"
 
 namespace pgvar {
 namespace {
@@ -29,8 +30,6 @@ double ZScore(double a, double b, double se) {
   if (se > 0) return (a - b) / se;
   return a == b ? 0.0 : std::numeric_limits<double>::infinity();
 }
-
-nlohmann::json Num(double x) { return std::isfinite(x) ? nlohmann::json(x) : nlohmann::json(); }
 
 FdCheckEnv CheckOne(const EnvModel& env, uint64_t seed, const FdCheckOptions& o) {
   const auto start = std::chrono::steady_clock::now();

@@ -121,9 +121,6 @@ class Stream {
  private:
   // The next 64 bits, not consumed.
   uint64_t Peek() {
-    // Unlikely, so that the refill's SIMD loop is laid out of the hot path, yet inline: out of
-    // line, the call made the chain's episode loop keep its doubles in memory (8% slower), and
-    // the bandit's one-block episodes never refill.
     if (used_ == available_) [[unlikely]] Refill();
     return (uint64_t{words_[2 * used_]} << 32) | words_[2 * used_ + 1];
   }
@@ -131,7 +128,10 @@ class Stream {
   using Philox = r123::Philox4x32;
   static constexpr int kBlocks = 8;  // blocks per refill after the first
 
-  void Refill() {
+  // Out of line: inlined, its SIMD loop made every caller of Bits (the env steps, the policies'
+  // samples) larger, and the bandit's one-block episodes never refill. Measured on an idle
+  // machine: BM_BanditRollout 10% faster than inline, the chain's and the lqr's no slower.
+  [[gnu::noinline]] void Refill() {
     const int blocks = ctr_.v[0] == 0 ? 1 : kBlocks;
     for (int j = 0; j < blocks; ++j) {  // independent counters: one SIMD loop
       Philox::ctr_type c = ctr_;
