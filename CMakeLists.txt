@@ -121,7 +121,7 @@ if(PGVAR_BUILD_TESTS)
   if(PGVAR_HAVE_MPI)
     pgvar_add_test(src/mpi/mpi_sweep_test.cpp)
   endif()
-  # The committed reference study: its tables and README findings regenerate identically.
+  # The committed reference study: its tables, findings and README blocks regenerate identically.
   add_test(NAME docs_match_committed_report
            COMMAND bash ${CMAKE_SOURCE_DIR}/scripts/check-docs $<TARGET_FILE:pgvar>)
   # scripts/bench-history's change-point detector on synthetic histories: detection and

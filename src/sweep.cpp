@@ -287,7 +287,8 @@ void AddDecompositions(const EnvModel& /*env*/, EnvTruths& truths, const Decompo
     if (!m.variant.OnSumsPath()) {  // GAE, gamma', normalised, all-action: not the oracle's estimator
       m.decomposition_note =
           "the decomposition covers the score-function estimators with every estimator axis at its "
-          "default (no gae_lambda, estimator_discount, normalize_advantages or all_action)";
+          "default (no gae_lambda, estimator_discount, discount_weighting \"common\", "
+          "normalize_advantages or all_action)";
       continue;
     }
     const std::optional<ExactBaseline> ek = SpecOf(m.variant.baseline.kind).exact;

@@ -5,6 +5,7 @@
 
 #include <fmt/format.h>
 
+#include "estimator_axes.h"
 #include "json_check.h"
 
 namespace pgvar {
@@ -73,6 +74,33 @@ int TrainSettings::EvalEveryAt(int n, int largest_n) const {
   return std::max(1, static_cast<int>(std::lround(static_cast<double>(eval_every) * largest_n / n)));
 }
 
+namespace {
+
+// Training follows the score-function estimators of the batch-sums path only (the rollout's
+// direct path, for the issue-14 axes, is not wired into a training step), and the variance
+// decomposition belongs to the sweep: a config asking for either is refused, not ignored.
+void RefuseWhatTrainingDoesNotFollow(const nlohmann::json& sweep, const SweepConfig& c) {
+  const AxisValues defaults = DefaultAxisValues();
+  const auto axes = EstimatorAxes();
+  for (size_t e = 0; e < c.envs.size(); ++e) {
+    const nlohmann::json& spec = sweep["envs"][e];
+    if (spec.contains("decompose"))
+      throw ConfigError(Join(Index("envs", e), "decompose"),
+                        "pgvar train does not decompose the variance (pgvar sweep does)");
+    const AxisValues& values = c.AxesOf(e);
+    for (size_t a = 0; a < axes.size(); ++a) {
+      if (values[a] == defaults[a]) continue;
+      const std::string key(axes[a].key);
+      throw ConfigError(spec.contains(key) ? Join(Index("envs", e), key) : key,
+                        "pgvar train follows the score-function estimator with every estimator axis at "
+                        "its default (gae_lambda, estimator_discount, discount_weighting, "
+                        "normalize_advantages, estimators: src/TRAIN_NOTES.md); sweep it instead");
+    }
+  }
+}
+
+}  // namespace
+
 TrainConfig ParseTrainConfig(const nlohmann::json& j) {
   if (!j.is_object()) throw ConfigError("", "expected a config object, got " + Describe(j));
   if (!j.contains("train"))
@@ -90,6 +118,7 @@ TrainConfig ParseTrainConfig(const nlohmann::json& j) {
       spec.erase("learning_rates");
     }
   TrainConfig c{ParseConfig(sweep), {}};
+  RefuseWhatTrainingDoesNotFollow(sweep, c.sweep);
   c.sweep.given = j;
   CheckSomeCellRuns(c.sweep);
   const int largest_n = *std::max_element(c.sweep.batch_sizes.begin(), c.sweep.batch_sizes.end());

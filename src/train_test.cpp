@@ -49,6 +49,20 @@ TEST(TrainConfig, EveryBadFieldIsNamedByItsPath) {
   EXPECT_EQ(ConfigErrorOf(Config(kBanditEnv, "", R"({"iterations": 10, "learning_rates": [0.5], "optimizer": "adam"})")), "");
 }
 
+// Training follows only the estimators of the batch-sums path, and does not decompose: a config
+// asking for an issue-14 axis or for "decompose" is refused at its path, not silently followed
+// with the plain estimator.
+TEST(TrainConfig, EstimatorAxesAndTheDecompositionAreRefusedAtTheirPath) {
+  const char* chain = R"({"name": "chain", "label": "c", "horizon": 5})";
+  EXPECT_EQ(ConfigErrorOf(Config(chain, R"("reward_to_go": [true], "baselines": ["value"], "gae_lambda": [0.9])", "{}"))
+                .rfind("gae_lambda: pgvar train follows", 0), 0u);
+  EXPECT_EQ(ConfigErrorOf(Config(R"({"name": "chain", "reward_to_go": [true], "estimator_discount": [0.9]})", "", "{}"))
+                .rfind("envs[0].estimator_discount:", 0), 0u);
+  EXPECT_EQ(ConfigErrorOf(Config(R"({"name": "chain", "decompose": true})", "", "{}")).rfind("envs[0].decompose:", 0), 0u);
+  // The defaults, written out, are the default estimator: accepted.
+  EXPECT_EQ(ConfigErrorOf(Config(chain, R"("estimators": ["score_function"], "normalize_advantages": [false])", "{}")), "");
+}
+
 TEST(TrainConfig, BudgetSetsTheIterationsAndOneEpisodeGridOfEvaluations) {
   const TrainConfig c = ParseTrainConfig(Config(kBanditEnv, R"("batch_sizes": [4, 16, 64])",
                                                 R"({"budget_episodes": 6400, "eval_every": 5})"));
