@@ -40,6 +40,16 @@ Eigen::VectorXd BanditOracle::Gradient(double) const {
 
 double BanditOracle::StateValue(int, int, double offset) const { return Objective(offset); }
 
+double BanditOracle::BaselineOf(const EpisodeEstimator& e) const {
+  switch (e.baseline) {
+    case ExactBaseline::kNone: return 0.0;
+    case ExactBaseline::kConstant: return e.constant;
+    case ExactBaseline::kValue: return Objective(e.offset);
+    case ExactBaseline::kOptimal: return OptimalBaseline(e.reward_to_go, e.offset);
+  }
+  return 0.0;
+}
+
 double BanditOracle::OptimalBaseline(bool, double offset) const {
   // |s_a|^2 = 1 - 2 pi_a + |pi|^2
   const Eigen::ArrayXd norm2 = 1.0 - 2.0 * pi_.array() + pi_.squaredNorm();
@@ -50,13 +60,7 @@ double BanditOracle::OptimalBaseline(bool, double offset) const {
 std::optional<Eigen::MatrixXd> BanditOracle::EpisodeCovariance(const EpisodeEstimator& e,
                                                                std::string*) const {
   const double c = e.offset;
-  double b = 0.0;
-  switch (e.baseline) {
-    case ExactBaseline::kNone: b = 0.0; break;
-    case ExactBaseline::kConstant: b = e.constant; break;
-    case ExactBaseline::kValue: b = Objective(c); break;
-    case ExactBaseline::kOptimal: b = OptimalBaseline(e.reward_to_go, c); break;
-  }
+  const double b = BaselineOf(e);
   const int k = static_cast<int>(pi_.size());
   const Eigen::VectorXd g = Gradient(c);
   Eigen::MatrixXd cov = -g * g.transpose();

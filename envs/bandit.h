@@ -78,6 +78,9 @@ class BanditOracle : public ExactOracle {
                                                             std::string* why) const override;
 
  private:
+  // The constant b of a one-step episode's estimator (value: J itself).
+  double BaselineOf(const EpisodeEstimator& e) const;
+
   Eigen::VectorXd pi_, mu_, var_;
 };
 

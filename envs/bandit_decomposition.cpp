@@ -12,13 +12,7 @@ namespace pgvar {
 std::optional<VarianceDecomposition> BanditOracle::EpisodeDecomposition(const EpisodeEstimator& e,
                                                                         std::string*) const {
   const double c = e.offset;
-  double b = 0.0;
-  switch (e.baseline) {
-    case ExactBaseline::kNone: b = 0.0; break;
-    case ExactBaseline::kConstant: b = e.constant; break;
-    case ExactBaseline::kValue: b = Objective(c); break;
-    case ExactBaseline::kOptimal: b = OptimalBaseline(e.reward_to_go, c); break;
-  }
+  const double b = BaselineOf(e);
   const int k = static_cast<int>(pi_.size());
   const double pi2 = pi_.squaredNorm();
   VarianceDecomposition d;

@@ -135,28 +135,20 @@ std::vector<VarianceDecomposition> NestedDecompose(const P& policy, const std::f
     Action action;
     double rb, db, disc;
   };
-  // The outer episode i, in RunEpisode's order of operations: its steps in `recs`, R and D.
+  // The outer episode i, on the one episode driver: its steps in `recs` (each with the env's
+  // state before the step; Sample does not touch the env), R and D.
   auto outer = [&](E& env, int64_t i, std::vector<Record>& recs, double& R, double& D) {
     Stream rng(key, Purpose::kDecompose, static_cast<uint64_t>(i), 0);
     recs.clear();
-    Obs obs = env.Reset(rng);
     const double gamma = env.Discount();
-    double rb = 0.0, db = 0.0, disc = 1.0;
-    int t = 0;
-    while (t < env.MaxSteps()) {
-      const Saved saved = env.Snapshot();
-      const Action a = policy.Sample(obs, rng);
-      recs.push_back({.obs = obs, .saved = saved, .action = a, .rb = rb, .db = db, .disc = disc});
-      const StepResult<Obs> step = env.Step(a, rng);
-      rb += disc * step.reward;
-      db += disc;
+    double disc = 1.0;  // gamma^t, by the same products as RunEpisode's
+    const EpisodeEnd end = RunEpisode(env, policy, rng, env.MaxSteps(),
+                                      [&](int, const Obs& obs, const Action& a, double rb, double db) {
+      recs.push_back({.obs = obs, .saved = env.Snapshot(), .action = a, .rb = rb, .db = db, .disc = disc});
       disc *= gamma;
-      obs = step.obs;
-      ++t;
-      if (step.terminal) break;
-    }
-    R = rb;
-    D = db;
+    });
+    R = end.r;
+    D = end.d;
   };
   auto beta_of = [&](const NestedVariant& var, int t, const Obs& obs) {
     return var.constant + (var.value ? detail::TableValue(*value, t, obs, var.offset) : 0.0);
