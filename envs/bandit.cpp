@@ -98,8 +98,9 @@ class BanditModel : public EnvModel {
   int TabularStates() const override { return 1; }
   RolloutSupport Support() const override { return kRolloutSupportOf<BanditEnv::Observation>; }
   Truth TruthAt(double offset) const override {
-    return {.source = "exact", .objective = oracle_.Objective(offset),
-            .gradient = oracle_.Gradient(offset)};
+    return {.source = "exact", .objective = oracle_.Objective(offset), .objective_stderr = std::nullopt,
+            .gradient = oracle_.Gradient(offset), .gradient_stderr = std::nullopt,
+            .gradient_covariance = std::nullopt};
   }
   Eigen::VectorXd PolicyParams() const override {
     Eigen::VectorXd theta = Eigen::VectorXd::Zero(NumParams());

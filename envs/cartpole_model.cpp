@@ -18,6 +18,7 @@
 #include "linear_policy.h"
 #include "nested_mc.h"
 #include "reference.h"
+#include "replicates.h"
 
 namespace pgvar {
 namespace {
@@ -139,19 +140,7 @@ class CartpoleModel final : public EnvModel {
   std::vector<double> ReturnsAt(const Eigen::VectorXd& params, StreamKey key, int64_t episodes,
                                 int threads) const override {
     return WithPolicy(params, [&](const auto& policy, const auto& make_env) {
-      using E = typename std::decay_t<decltype(make_env)>::result_type;
-      EnvPool<E> envs(threads, make_env);
-      std::vector<double> out(episodes);
-#pragma omp parallel num_threads(envs.Threads())
-      {
-        E& env = envs.Mine();
-#pragma omp for schedule(dynamic, 64)
-        for (int64_t i = 0; i < episodes; ++i) {
-          Stream rng(key, Purpose::kFiniteDiff, 0, static_cast<uint64_t>(i));
-          out[i] = EpisodeReturn(env, policy, rng);
-        }
-      }
-      return out;
+      return EpisodeReturns(policy, make_env, key, Purpose::kFiniteDiff, episodes, threads);
     });
   }
 
@@ -177,25 +166,20 @@ class CartpoleModel final : public EnvModel {
       EnvPool<E> envs(threads, make_env);
       EvaluationEpisodes out{std::vector<double>(episodes), std::vector<double>(episodes)};
       const std::optional<double> constant_entropy = PolicyEntropy();
-#pragma omp parallel num_threads(envs.Threads())
-      {
-        E& env = envs.Mine();
-#pragma omp for schedule(dynamic, 16)
-        for (int64_t i = 0; i < episodes; ++i) {
-          Stream rng(key, Purpose::kEvaluation, 0, static_cast<uint64_t>(i));
-          double entropy_sum = 0;
-          const EpisodeEnd end = RunEpisode(
-              env, policy, rng, env.MaxSteps(), [&](int, const auto& obs, const auto&, double, double) {
-                if constexpr (requires { policy.ProbRight(obs); }) {
-                  // The binary entropy -p log p - (1 - p) log(1 - p), from the stable log-probs.
-                  const double p = policy.ProbRight(obs);
-                  entropy_sum -= p * policy.LogProb(obs, 1) + (1 - p) * policy.LogProb(obs, 0);
-                }
-              });
-          out.returns[i] = end.r;
-          out.entropies[i] = constant_entropy ? *constant_entropy : entropy_sum / std::max(1, end.steps);
-        }
-      }
+      ForEachOnPool(envs, episodes, 16, [] { return 0; }, [&](E& env, int&, int64_t i) {
+        Stream rng(key, Purpose::kEvaluation, 0, static_cast<uint64_t>(i));
+        double entropy_sum = 0;
+        const EpisodeEnd end = RunEpisode(
+            env, policy, rng, env.MaxSteps(), [&](int, const auto& obs, const auto&, double, double) {
+              if constexpr (requires { policy.ProbRight(obs); }) {
+                // The binary entropy -p log p - (1 - p) log(1 - p), from the stable log-probs.
+                const double p = policy.ProbRight(obs);
+                entropy_sum -= p * policy.LogProb(obs, 1) + (1 - p) * policy.LogProb(obs, 0);
+              }
+            });
+        out.returns[i] = end.r;
+        out.entropies[i] = constant_entropy ? *constant_entropy : entropy_sum / std::max(1, end.steps);
+      });
       return out;
     });
   }

@@ -18,6 +18,7 @@
 #include "lqr_groups.h"
 #include "lqr_oracle.h"
 #include "nested_mc.h"
+#include "replicates.h"
 
 namespace pgvar {
 namespace {
@@ -173,19 +174,7 @@ class LqrModel final : public EnvModel {
     if (params.size() != NumParams())
       throw std::invalid_argument(fmt::format("ReturnsAt: expected {} params", NumParams()));
     return WithShape(params, [&](const auto& policy, const auto& make_env) {
-      using E = typename std::decay_t<decltype(make_env)>::result_type;
-      EnvPool<E> envs(threads, make_env);
-      std::vector<double> out(episodes);
-#pragma omp parallel num_threads(envs.Threads())
-      {
-        E& env = envs.Mine();
-#pragma omp for schedule(dynamic, 64)
-        for (int64_t i = 0; i < episodes; ++i) {
-          Stream rng(key, Purpose::kFiniteDiff, 0, static_cast<uint64_t>(i));
-          out[i] = EpisodeReturn(env, policy, rng);
-        }
-      }
-      return out;
+      return EpisodeReturns(policy, make_env, key, Purpose::kFiniteDiff, episodes, threads);
     });
   }
 

@@ -10,12 +10,11 @@
 #include <string>
 #include <vector>
 
-#include <omp.h>
-
 #include <Eigen/Core>
 
 #include "episode.h"
 #include "estimator.h"
+#include "replicates.h"
 #include "rollout.h"
 #include "stats.h"
 
@@ -79,8 +78,6 @@ BatchNeeds NeedsOf(const std::vector<Variant>& variants);
 // order, so the result is bit-identical for any thread count.
 template <Environment E, class P>
 GroupResult RunGroup(const GroupPlan& plan, const P& policy, const std::function<E()>& make_env) {
-  using Obs = typename E::Observation;
-  using Action = typename E::Action;
   const int dim = policy.NumParams();
   const int nv = static_cast<int>(plan.variants.size());
   const int blocks = BlockCount(plan.replicates);
@@ -101,48 +98,49 @@ GroupResult RunGroup(const GroupPlan& plan, const P& policy, const std::function
   const double inv_n = 1.0 / plan.batch_size;
 
   const auto start = std::chrono::steady_clock::now();
-  // One thread (a training's batch of one replicate): no team to wake, which cost a train
-  // iteration more than its bandit rollout.
-#pragma omp parallel num_threads(threads) if (threads > 1)
-  {
-    E& env = envs.Mine();
-    RolloutScratch<Obs, Action> scratch;
-    BatchSums sums;
-    Eigen::VectorXd g(dim), u(dim), v(dim);
-    // A block is accumulated in thread-local storage and copied out when done, so that threads
-    // never write next to each other's accumulators.
-    std::vector<GradientAccumulator> local;
-    for (int v = 0; v < nv; ++v) local.emplace_back(dim, plan.truths[v]);
-#pragma omp for schedule(dynamic, 1)
-    for (int b = 0; b < blocks; ++b) {
-      for (GradientAccumulator& a : local) a.Clear();
-      double steps = 0.0;
-      RawScale full, rtg;
-      for (int64_t r = BlockBegin(plan.replicates, blocks, b);
-           r < BlockBegin(plan.replicates, blocks, b + 1); ++r) {
-        rollout.Run(env, plan.key, static_cast<uint64_t>(r), plan.batch_size, scratch, sums);
-        steps += sums.steps;
-        full.Add(RawScale::Of(sums.a_r, sums.a_d));
-        u = sums.a_r - sums.x;
-        v = sums.a_d - sums.y;
-        rtg.Add(RawScale::Of(u, v));
-        for (int v = 0; v < nv; ++v) {
-          const int d = plan.direct_index.empty() ? -1 : plan.direct_index[v];
-          if (d >= 0) {
-            g = sums.direct[d] * inv_n;
-          } else {
-            Estimate(sums, plan.variants[v], plan.optimal_b[v], g);
-          }
-          local[v].Add(g);
-          if (r < kept) samples[v].col(r) = g;
-        }
+  // A thread's state: a block is accumulated in thread-local storage and copied out when done, so
+  // that threads never write next to each other's accumulators.
+  struct Local {
+    std::vector<GradientAccumulator> acc;
+    Eigen::VectorXd g, u, v;
+    double steps = 0.0;
+    RawScale full, rtg;
+  };
+  auto make_local = [&] {
+    Local l{.acc = {}, .g = Eigen::VectorXd(dim), .u = Eigen::VectorXd(dim), .v = Eigen::VectorXd(dim)};
+    for (int v = 0; v < nv; ++v) l.acc.emplace_back(dim, plan.truths[v]);
+    return l;
+  };
+  auto consume = [&](Local& l, int64_t r, const BatchSums& sums) {
+    l.steps += sums.steps;
+    l.full.Add(RawScale::Of(sums.a_r, sums.a_d));
+    l.u = sums.a_r - sums.x;
+    l.v = sums.a_d - sums.y;
+    l.rtg.Add(RawScale::Of(l.u, l.v));
+    for (int v = 0; v < nv; ++v) {
+      const int d = plan.direct_index.empty() ? -1 : plan.direct_index[v];
+      if (d >= 0) {
+        l.g = sums.direct[d] * inv_n;
+      } else {
+        Estimate(sums, plan.variants[v], plan.optimal_b[v], l.g);
       }
-      block_steps[b] = steps;
-      block_full[b] = full;
-      block_rtg[b] = rtg;
-      for (int v = 0; v < nv; ++v) acc[static_cast<size_t>(b) * nv + v] = local[v];
+      l.acc[v].Add(l.g);
+      if (r < kept) samples[v].col(r) = l.g;
     }
-  }
+  };
+  auto close = [&](Local& l, int64_t b) {
+    block_steps[b] = l.steps;
+    block_full[b] = l.full;
+    block_rtg[b] = l.rtg;
+    for (int v = 0; v < nv; ++v) {
+      acc[static_cast<size_t>(b) * nv + v] = l.acc[v];
+      l.acc[v].Clear();
+    }
+    l.steps = 0.0;
+    l.full = l.rtg = RawScale{};
+  };
+  RunReplicates(rollout, envs, plan.key, plan.batch_size,
+                {.first = 0, .count = plan.replicates, .blocks = blocks}, make_local, consume, close);
   GroupResult out;
   out.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   out.episodes = static_cast<double>(plan.replicates) * plan.batch_size;

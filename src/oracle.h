@@ -28,6 +28,7 @@ struct EpisodeEstimator {
   ExactBaseline baseline = ExactBaseline::kNone;
   double constant = 0.0;  // b, for kConstant
   double offset = 0.0;    // c
+  bool operator==(const EpisodeEstimator&) const = default;
 };
 
 class ExactOracle {

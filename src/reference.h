@@ -17,14 +17,13 @@
 #include <string>
 #include <vector>
 
-#include <omp.h>
-
 #include <Eigen/Core>
 #include <nlohmann/json.hpp>
 
 #include "concepts.h"
 #include "episode.h"
 #include "estimator.h"
+#include "replicates.h"
 #include "rng.h"
 #include "rollout.h"
 
@@ -79,8 +78,6 @@ template <Environment E, class P>
 ReferenceEstimate EstimateReference(const P& policy, const std::function<E()>& make_env,
                                     StreamKey key, const ReferenceSettings& s, int threads,
                                     int64_t fixed_replicates = 0) {
-  using Obs = typename E::Observation;
-  using Action = typename E::Action;
   const auto start = std::chrono::steady_clock::now();
   const int dim = policy.NumParams();
   const int n = s.batch_size;
@@ -102,21 +99,17 @@ ReferenceEstimate EstimateReference(const P& policy, const std::function<E()>& m
     g.conservativeResize(dim, target);
     ret.resize(target);
     steps.resize(target);
-#pragma omp parallel num_threads(threads)
-    {
-      E& env = envs.Mine();
-      RolloutScratch<Obs, Action> scratch;
-      BatchSums sums;
-      Eigen::VectorXd q(dim);
-#pragma omp for schedule(dynamic, 4)
-      for (int64_t r = done; r < target; ++r) {
-        rollout.Run(env, key, static_cast<uint64_t>(r), n, scratch, sums);
-        Estimate(sums, variant, 0.0, q);
-        g.col(r) = q;
-        ret[r] = sums.sum_r / n;
-        steps[r] = sums.steps;
-      }
-    }
+    // One replicate a block: each writes its own column, so the blocks' sizes change nothing.
+    RunReplicates(
+        rollout, envs, key, n, {.first = done, .count = target - done, .blocks = static_cast<int>(target - done)},
+        [&] { return Eigen::VectorXd(dim); },
+        [&](Eigen::VectorXd& q, int64_t r, const BatchSums& sums) {
+          Estimate(sums, variant, 0.0, q);
+          g.col(r) = q;
+          ret[r] = sums.sum_r / n;
+          steps[r] = sums.steps;
+        },
+        [](Eigen::VectorXd&, int64_t) {});
     const double R = static_cast<double>(target);
     out.gradient = g.rowwise().sum() / R;
     const Eigen::MatrixXd centred = g.colwise() - out.gradient;

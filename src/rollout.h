@@ -9,8 +9,9 @@
 // and the reward-to-go estimator is sum_t s_t w_t = S_i (R_i + c D_i) - X_i - c Y_i,
 // so one forward pass, with no look-ahead, serves every offset and both return weightings.
 //
-// Split along its seams: the sums in batch_sums.h, the value fits in value_fit.h, the episode loop
-// and the per-step channels here.
+// Split along its seams: the sums in batch_sums.h, the value fits in value_fit.h and
+// rollout_fits.h, the stored steps in rollout_scratch.h, the direct path's weights in
+// direct_estimates.h, the episode loop in episode.h; the per-step channels and the rollout here.
 #pragma once
 
 #include <algorithm>
@@ -24,48 +25,14 @@
 
 #include "batch_sums.h"
 #include "concepts.h"
+#include "direct_estimates.h"
 #include "episode.h"
 #include "rng.h"
+#include "rollout_fits.h"
+#include "rollout_scratch.h"
 #include "value_fit.h"
 
 namespace pgvar {
-namespace detail {
-
-
-template <class Obs, class Action>
-struct StepRecord {
-  Obs obs;
-  Action action;
-  int t;
-  double rb, db;  // Rb_t, Db_t
-};
-
-struct EpisodeRecord {
-  int begin, end;  // its steps in the step buffer
-  double r, d;     // R_i, D_i
-};
-
-}  // namespace detail
-
-// Reusable buffers of one thread; nothing in the hot loop allocates once they have grown.
-template <class Obs, class Action>
-struct RolloutScratch {
-  Eigen::VectorXd s, xi, yi;                    // per-episode S_i, X_i, Y_i (dense policies)
-  Eigen::VectorXd w1, wr, wd, wx, wy;           // per-index weight tables (tabular policies)
-  Eigen::VectorXd c0, c1;                       // per-step channels
-  std::vector<int> visits;                      // indices visited this episode (tabular)
-  std::vector<detail::StepRecord<Obs, Action>> steps;
-  std::vector<detail::EpisodeRecord> episodes;
-  std::vector<double> m0, m1;                   // time baseline: sum_j w_t^j and its offset part
-  detail::OneHotFit fit;
-  struct FitVisit { int cell; double rb, db; };
-  std::vector<FitVisit> fit_visits;
-  detail::DenseFitFor<Obs> dense;               // the dense value fit (vector observations)
-  // The direct path (DirectEstimates), per stored step: the per-step baselines' {b0, b1} as the
-  // channels computed them (value, fitted, fitted same batch), the reward, gamma^t, and scratch.
-  std::vector<double> dv0, dv1, df0, df1, dfs0, dfs1;
-  std::vector<double> rew, disc, g, b, adv, mt;
-};
 
 // Runs one batch of `n` episodes and fills `out`. Each episode i draws from its own stream
 // (key, purpose, replicate, i), the purpose kBatch unless given. `value` is needed when
@@ -285,7 +252,7 @@ class BatchRollout {
         });
       }
       if (needs_.fitted_same) {
-        FitOn(sc, env.MaxSteps());
+        FitOn(sc, fit_states_, env.MaxSteps());
         Channel(sc, out.fitsb0, out.fitsb1, [&](const auto& st) {
           const int cell = st.t * fit_states_ + st.obs;
           return keep(record_fit_same_, sc.dfs0, sc.dfs1, st,
@@ -293,7 +260,7 @@ class BatchRollout {
         });
       }
       if (needs_.fitted) {
-        FitOnIndependentBatch(env, key, replicate, n, sc);
+        FitOnIndependentBatch(env, policy_, fit_states_, key, replicate, n, sc);
         Channel(sc, out.fit0, out.fit1, [&](const auto& st) {
           const int cell = st.t * fit_states_ + st.obs;
           return keep(record_fit_, sc.df0, sc.df1, st, std::pair{sc.fit.Fit0(cell), sc.fit.Fit1(cell)});
@@ -326,22 +293,7 @@ class BatchRollout {
   [[gnu::noinline]] void DirectEstimates(RolloutScratch<Obs, Action>& sc, BatchSums& out, int n, int horizon) const {
     out.direct.resize(direct_->size());
     for (Eigen::VectorXd& d : out.direct) d.setZero(out.a1.size());
-    const auto& steps = sc.steps;
-    const size_t n_steps = steps.size();
-    // Each step's reward and gamma^t, from the running sums Rb_t, Db_t (exact for gamma = 1 and
-    // integer rewards; to rounding otherwise).
-    sc.rew.resize(n_steps);
-    sc.disc.resize(n_steps);
-    for (const auto& ep : sc.episodes)
-      for (int k = ep.begin; k < ep.end; ++k) {
-        const bool last = k + 1 == ep.end;
-        const double rb1 = last ? ep.r : steps[k + 1].rb, db1 = last ? ep.d : steps[k + 1].db;
-        sc.disc[k] = db1 - steps[k].db;
-        sc.rew[k] = (rb1 - steps[k].rb) / sc.disc[k];
-      }
-    sc.g.resize(n_steps);
-    sc.b.resize(n_steps);
-    sc.adv.resize(n_steps);
+    StepRewards(sc);
     for (size_t j = 0; j < direct_->size(); ++j) {
       const DirectEstimator& d = (*direct_)[j];
       Eigen::VectorXd& acc = out.direct[j];
@@ -349,67 +301,7 @@ class BatchRollout {
         AllAction(sc, acc);
         continue;
       }
-      const double c = d.offset, gp = d.gamma;
-      for (const auto& ep : sc.episodes) {  // G_t, backwards
-        double g = 0.0;
-        for (int k = ep.end - 1; k >= ep.begin; --k) sc.g[k] = g = sc.rew[k] + c + gp * g;
-      }
-      std::fill(sc.b.begin(), sc.b.end(), 0.0);
-      const double others = n > 1 ? 1.0 / (n - 1) : 0.0;
-      switch (d.baseline) {
-        case BaselineKind::kConstant:
-          std::fill(sc.b.begin(), sc.b.end(), d.constant);
-          break;
-        case BaselineKind::kLoo: {  // the other episodes' mean gamma'-return from t = 0
-          double total = 0.0;
-          for (const auto& ep : sc.episodes) total += sc.g[ep.begin];
-          for (const auto& ep : sc.episodes)
-            for (int k = ep.begin; k < ep.end; ++k) sc.b[k] = (total - sc.g[ep.begin]) * others;
-          break;
-        }
-        case BaselineKind::kTime:  // the other episodes' mean G_t at step t (0 once ended)
-          sc.mt.assign(horizon, 0.0);
-          for (size_t k = 0; k < n_steps; ++k) sc.mt[steps[k].t] += sc.g[k];
-          for (size_t k = 0; k < n_steps; ++k) sc.b[k] = (sc.mt[steps[k].t] - sc.g[k]) * others;
-          break;
-        case BaselineKind::kValue:  // the channels hold gamma^t V: back to from-t units
-          for (size_t k = 0; k < n_steps; ++k) sc.b[k] = (sc.dv0[k] + c * sc.dv1[k]) / sc.disc[k];
-          break;
-        case BaselineKind::kFittedValue:
-          for (size_t k = 0; k < n_steps; ++k) sc.b[k] = (sc.df0[k] + c * sc.df1[k]) / sc.disc[k];
-          break;
-        case BaselineKind::kFittedValueSameBatch:
-          for (size_t k = 0; k < n_steps; ++k) sc.b[k] = (sc.dfs0[k] + c * sc.dfs1[k]) / sc.disc[k];
-          break;
-        default:
-          break;  // none (the plan skips the others: WhyImpossible)
-      }
-      if (d.gae) {
-        const double kappa = gp * d.lambda;
-        for (const auto& ep : sc.episodes) {
-          double a = 0.0, b_next = 0.0;  // b = 0 past the end
-          for (int k = ep.end - 1; k >= ep.begin; --k) {
-            a = (sc.rew[k] + c + gp * b_next - sc.b[k]) + kappa * a;
-            sc.adv[k] = a;
-            b_next = sc.b[k];
-          }
-        }
-      } else {
-        for (size_t k = 0; k < n_steps; ++k) sc.adv[k] = sc.g[k] - sc.b[k];
-      }
-      if (d.normalize) {  // (A - mean) / (sd + 1e-8) over the batch's steps, sd with n - 1
-        double mean = 0.0, ss = 0.0;
-        for (size_t k = 0; k < n_steps; ++k) mean += sc.adv[k];
-        mean /= static_cast<double>(n_steps);
-        for (size_t k = 0; k < n_steps; ++k) ss += (sc.adv[k] - mean) * (sc.adv[k] - mean);
-        const double sd = n_steps > 1 ? std::sqrt(ss / static_cast<double>(n_steps - 1)) : 0.0;
-        for (size_t k = 0; k < n_steps; ++k) sc.adv[k] = (sc.adv[k] - mean) / (sd + 1e-8);
-      }
-      if (d.textbook)
-        for (const auto& ep : sc.episodes) {
-          double f = 1.0;
-          for (int k = ep.begin; k < ep.end; ++k, f *= gp) sc.adv[k] *= f;
-        }
+      DirectAdvantages(d, n, horizon, sc);
       AddWeighted(sc, sc.adv, acc);
     }
   }
@@ -474,56 +366,8 @@ class BatchRollout {
       Channel(sc, out.fitsb0, out.fitsb1, fitted_kept(record_fit_same_, sc.dfs0, sc.dfs1));
     }
     if (needs_.fitted) {
-      DenseFitOnIndependentBatch(env, key, replicate, n, sc);
+      DenseFitOnIndependentBatch(env, policy_, key, replicate, n, sc);
       Channel(sc, out.fit0, out.fit1, fitted_kept(record_fit_, sc.df0, sc.df1));
-    }
-  }
-
-  // The dense fit on n more episodes from the kFitBatch streams (no scores, nothing stored).
-  void DenseFitOnIndependentBatch(E& env, StreamKey key, uint64_t replicate, int n,
-                                  RolloutScratch<Obs, Action>& sc) const {
-    using Features = DenseValueFeatures<Obs>;
-    const int horizon = env.MaxSteps();
-    const double inv_horizon = 1.0 / horizon;
-    auto& fit = sc.dense;
-    fit.Clear();
-    for (int i = 0; i < n; ++i) {
-      Stream rng(key, Purpose::kFitBatch, replicate, static_cast<uint64_t>(i));
-      fit.BeginEpisode();
-      const auto end = RunEpisode(env, policy_, rng, horizon,
-                                  [&](int t, const Obs& obs, const Action&, double rb, double db) {
-        Features::Compute(obs, t, inv_horizon, fit.phi);
-        fit.AddStep(fit.phi, rb, db);
-      });
-      fit.EndEpisode(end.r, end.d);
-    }
-    fit.Solve();
-  }
-
-  // Fits the one-hot value on the steps in the buffer: targets w_t and D - Db_t.
-  void FitOn(RolloutScratch<Obs, Action>& sc, int horizon) const {
-    sc.fit.Clear(fit_states_ * horizon);
-    for (const auto& ep : sc.episodes)
-      for (int k = ep.begin; k < ep.end; ++k) {
-        const auto& st = sc.steps[k];
-        sc.fit.Add(st.t * fit_states_ + st.obs, ep.r - st.rb, ep.d - st.db);
-      }
-  }
-
-  // Rolls out n more episodes from the kFitBatch streams (no scores) and fits on them.
-  void FitOnIndependentBatch(E& env, StreamKey key, uint64_t replicate, int n,
-                             RolloutScratch<Obs, Action>& sc) const {
-    const int horizon = env.MaxSteps();
-    sc.fit.Clear(fit_states_ * horizon);
-    auto& visits = sc.fit_visits;
-    for (int i = 0; i < n; ++i) {
-      Stream rng(key, Purpose::kFitBatch, replicate, static_cast<uint64_t>(i));
-      visits.clear();
-      const auto end = RunEpisode(env, policy_, rng, horizon,
-                                  [&](int t, const Obs& obs, const Action&, double rb, double db) {
-        visits.push_back({.cell = t * fit_states_ + obs, .rb = rb, .db = db});
-      });
-      for (const auto& v : visits) sc.fit.Add(v.cell, end.r - v.rb, end.d - v.db);
     }
   }
 

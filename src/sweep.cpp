@@ -13,153 +13,13 @@
 #include "baseline_spec.h"
 #include "checkpoint.h"
 #include "decomposition_report.h"
+#include "eigen_threads.h"
 #include "estimator_axes.h"
 #include "merge.h"
 #include "json_num.h"
 #include "report_io.h"
 
 namespace pgvar {
-
-Eigen::VectorXd CellMeasurement::BiasStderr() const {
-  Eigen::VectorXd var = stats.Covariance().diagonal() / static_cast<double>(stats.Count());
-  if (truth.gradient_stderr) var += truth.gradient_stderr->cwiseAbs2();
-  return var.cwiseSqrt();
-}
-
-std::optional<double> CellMeasurement::MaxZ() const {
-  const Eigen::VectorXd bias = Bias(), se = BiasStderr();
-  // A standard error at the rounding level of the mean is no spread at all (degenerate, or a
-  // component no episode reached): dividing by it would give z of 1e17.
-  const double floor = rounding / std::sqrt(static_cast<double>(std::max<int64_t>(1, stats.Count())));
-  std::optional<double> z;
-  for (int k = 0; k < bias.size(); ++k)
-    if (se[k] > floor) z = std::max(z.value_or(0.0), std::abs(bias[k]) / se[k]);
-  return z;
-}
-
-bool CellMeasurement::Degenerate() const { return stats.TotalVariance() <= rounding * rounding; }
-
-BiasTest CellMeasurement::Test() const {
-  BiasTestInput in;
-  in.bias = Bias();
-  in.covariance = Degenerate() ? Eigen::MatrixXd::Zero(in.bias.size(), in.bias.size())
-                               : stats.Covariance();
-  in.replicates = stats.Count();
-  in.truth_stderr = truth.gradient_stderr;
-  in.truth_covariance = truth.gradient_covariance;
-  in.exact_covariance = exact_covariance;
-  in.truth = truth.gradient;
-  in.rounding = rounding;
-  in.deterministic = deterministic;
-  return TestBias(in);
-}
-
-namespace {
-
-// Eigen splits its large products (the lqr oracle's) over OpenMP's threads, in partial sums whose
-// order follows the thread count: every truth is computed on one, so that no report depends on
-// it, whether or not the caller is main() (which sets one for the whole process).
-template <class F>
-auto OnOneEigenThread(F f) {
-  const int eigen_threads = Eigen::nbThreads();
-  Eigen::setNbThreads(1);
-  auto result = f();
-  Eigen::setNbThreads(eigen_threads);
-  return result;
-}
-
-}  // namespace
-
-const Truth& EnvTruths::At(double offset) {
-  auto it = truths_.find(offset);
-  if (it == truths_.end())
-    it = truths_.emplace(offset, OnOneEigenThread([&] { return env_.TruthAt(offset); })).first;
-  return it->second;
-}
-
-double EnvTruths::OptimalBaseline(bool reward_to_go, double offset) {
-  const auto key = std::make_pair(reward_to_go, offset);
-  auto it = optimal_b_.find(key);
-  if (it == optimal_b_.end())
-    it = optimal_b_.emplace(key, OnOneEigenThread([&] {
-                       return env_.Oracle()->OptimalBaseline(reward_to_go, offset);
-                     })).first;
-  return it->second;
-}
-
-const std::optional<Eigen::MatrixXd>& EnvTruths::EpisodeCovariance(const EpisodeEstimator& e,
-                                                                    std::string* why) {
-  auto same = [&](const Cov& c) {
-    return c.e.reward_to_go == e.reward_to_go && c.e.baseline == e.baseline &&
-           c.e.constant == e.constant && c.e.offset == e.offset;
-  };
-  auto it = std::find_if(covariances_.begin(), covariances_.end(), same);
-  if (it == covariances_.end()) {
-    Cov c{.e = e, .cov = std::nullopt, .why = {}};
-    c.cov = OnOneEigenThread([&] { return env_.Oracle()->EpisodeCovariance(e, &c.why); });
-    covariances_.push_back(std::move(c));
-    it = covariances_.end() - 1;
-  }
-  if (why) *why = it->why;
-  return it->cov;
-}
-
-// Sets the decomposition of every cell of a group (or the reason it has none).
-void AddDecompositions(const EnvModel& /*env*/, EnvTruths& truths, const DecomposeSpec& spec, uint64_t seed,
-                       int threads, std::vector<CellMeasurement>& cells);
-
-std::vector<std::optional<VarianceDecomposition>> EnvTruths::Decompositions(
-    const std::vector<EpisodeEstimator>& es, const DecomposeSpec& spec, uint64_t seed, int threads,
-    std::vector<std::string>* why) {
-  auto same = [](const EpisodeEstimator& a, const EpisodeEstimator& b) {
-    return a.reward_to_go == b.reward_to_go && a.baseline == b.baseline && a.constant == b.constant &&
-           a.offset == b.offset;
-  };
-  auto find = [&](const EpisodeEstimator& e) {
-    return std::find_if(decompositions_.begin(), decompositions_.end(),
-                        [&](const Decomp& d) { return same(d.e, e); });
-  };
-  std::vector<EpisodeEstimator> nested;
-  for (const EpisodeEstimator& e : es) {
-    if (find(e) != decompositions_.end() ||
-        std::any_of(nested.begin(), nested.end(), [&](const EpisodeEstimator& n) { return same(n, e); }))
-      continue;
-    Decomp d{.e = e, .d = std::nullopt, .why = {}};
-    if (!spec.force_nested && env_.Oracle() != nullptr) {
-      const auto start = std::chrono::steady_clock::now();
-      d.d = OnOneEigenThread([&] { return env_.Oracle()->EpisodeDecomposition(e, &d.why); });
-      if (d.d) d.d->seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-    }
-    if (!d.d && env_.SupportsNestedDecomposition()) {
-      nested.push_back(e);
-      continue;
-    }
-    decompositions_.push_back(std::move(d));
-  }
-  if (!nested.empty()) {
-    std::vector<NestedVariant> variants;
-    for (const EpisodeEstimator& e : nested)
-      variants.push_back({.reward_to_go = e.reward_to_go, .offset = e.offset,
-                          .constant = e.baseline == ExactBaseline::kConstant  ? e.constant
-                                      : e.baseline == ExactBaseline::kOptimal ? OptimalBaseline(e.reward_to_go, e.offset)
-                                                                              : 0.0,
-                          .value = e.baseline == ExactBaseline::kValue});
-    // Keyed by the env alone: every batch size's groups, wherever they run, get the same numbers.
-    const StreamKey key{seed, Hash64(fmt::format("decompose|{}|{}", env_.Name(), env_.Params().dump()))};
-    const std::vector<VarianceDecomposition> ds =
-        OnOneEigenThread([&] { return env_.NestedDecomposition(variants, spec, key, threads); });
-    for (size_t k = 0; k < nested.size(); ++k)
-      decompositions_.push_back({.e = nested[k], .d = ds[k], .why = {}});
-  }
-  std::vector<std::optional<VarianceDecomposition>> out;
-  if (why) why->clear();
-  for (const EpisodeEstimator& e : es) {
-    const auto it = find(e);
-    out.push_back(it->d);
-    if (why) why->push_back(it->why);
-  }
-  return out;
-}
 
 std::vector<CellMeasurement> MeasureGroup(const EnvModel& env, int n, int64_t replicates,
                                           uint64_t seed, int threads,
@@ -275,40 +135,6 @@ std::vector<CellMeasurement> MeasureGroup(const EnvModel& env, EnvTruths& truths
         m.all_action_total = a.Degenerate() ? 0.0 : a.stats.TotalVariance();
   if (decompose.on) AddDecompositions(env, truths, decompose, seed, threads, out);
   return out;
-}
-
-void AddDecompositions(const EnvModel& /*env*/, EnvTruths& truths, const DecomposeSpec& spec, uint64_t seed,
-                       int threads, std::vector<CellMeasurement>& cells) {
-  std::vector<EpisodeEstimator> es;
-  std::vector<size_t> which;
-  for (size_t i = 0; i < cells.size(); ++i) {
-    CellMeasurement& m = cells[i];
-    m.decompose = true;
-    if (!m.variant.OnSumsPath()) {  // GAE, gamma', normalised, all-action: not the oracle's estimator
-      m.decomposition_note =
-          "the decomposition covers the score-function estimators with every estimator axis at its "
-          "default (no gae_lambda, estimator_discount, discount_weighting \"common\", "
-          "normalize_advantages or all_action)";
-      continue;
-    }
-    const std::optional<ExactBaseline> ek = SpecOf(m.variant.baseline.kind).exact;
-    if (!ek) {
-      m.decomposition_note = fmt::format(
-          "the {} baseline is not a fixed function of the state: it is made from the batch or a fit, "
-          "so the batch is not N independent episodes of one estimator", BaselineName(m.variant.baseline.kind));
-      continue;
-    }
-    es.push_back({.reward_to_go = m.variant.reward_to_go, .baseline = *ek,
-                  .constant = m.variant.baseline.value, .offset = m.variant.offset});
-    which.push_back(i);
-  }
-  if (es.empty()) return;
-  std::vector<std::string> why;
-  const std::vector<std::optional<VarianceDecomposition>> ds = truths.Decompositions(es, spec, seed, threads, &why);
-  for (size_t k = 0; k < which.size(); ++k) {
-    cells[which[k]].decomposition = ds[k];
-    if (!ds[k]) cells[which[k]].decomposition_note = why[k];
-  }
 }
 
 nlohmann::json RunPlannedGroup(const SweepConfig& config, const GroupSpec& group, EnvTruths& truths,

@@ -92,6 +92,10 @@ class EnvTruths {
   std::vector<Decomp> decompositions_;
 };
 
+// Sets the decomposition of every cell of a group (or the reason it has none), from `truths`.
+void AddDecompositions(const EnvModel& env, EnvTruths& truths, const DecomposeSpec& spec, uint64_t seed,
+                       int threads, std::vector<CellMeasurement>& cells);
+
 // Measures every variant of `env` at batch size n over `replicates` batches.
 // REQUIRES: n >= MinBatchSize of every variant's baseline.
 // The estimates of the first `sample_count` replicates are kept.
