@@ -165,8 +165,8 @@ void ParseAxisValues(nlohmann::json& j, const std::string& path, bool erase, Axi
   }
 }
 
-void CheckAxesFor(const EnvModel& env, const AxisValues& values,
-                  const std::vector<std::string>& axis_paths, const std::string& env_path) {
+void CheckAxesFor(const EnvModel& env, AxisValues& values, const std::vector<std::string>& axis_paths,
+                  const std::string& env_path) {
   const size_t est = AxisIndex("estimators"), disc = AxisIndex("estimator_discount");
   for (size_t i = 0; i < values[est].size(); ++i)
     if (values[est][i] == "all_action" && !env.ActionValues())
@@ -182,6 +182,12 @@ void CheckAxesFor(const EnvModel& env, const AxisValues& values,
                         fmt::format("{:g} is the discount of env \"{}\" ({}), which null already "
                                     "means: the two would be one cell",
                                     env.Discount(), env.Label(), env_path));
+  // The env's own discount is written null: one estimator, one cell, on the batch sums. (Taken
+  // as a gamma' of the direct path, it would subtract a constant or loo baseline from the return
+  // from t, gamma^t (G_t - b), where the sums subtract it from the return from 0, gamma^t G_t - b:
+  // a different estimator under the same label.)
+  for (nlohmann::json& x : values[disc])
+    if (x.is_number() && x.get<double>() == env.Discount()) x = nullptr;
 }
 
 std::vector<Variant> ExpandAxes(const Variant& base, const AxisValues& values) {

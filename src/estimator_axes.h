@@ -46,8 +46,9 @@ void ParseAxisValues(nlohmann::json& j, const std::string& path, bool erase, Axi
 // Throws ConfigError (at the value's JSON path, under axis_paths[a], the list axis a came from)
 // for a value the env cannot provide: all_action without the oracle's Q_t(s, a); an
 // estimator_discount listed both as null and as the env's own discount (two names of one cell).
-void CheckAxesFor(const EnvModel& env, const AxisValues& values,
-                  const std::vector<std::string>& axis_paths, const std::string& env_path);
+// Then writes an estimator_discount equal to the env's own as null, the name of that cell.
+void CheckAxesFor(const EnvModel& env, AxisValues& values, const std::vector<std::string>& axis_paths,
+                  const std::string& env_path);
 
 // `base` with every combination of the axes' values, the last axis varying fastest.
 std::vector<Variant> ExpandAxes(const Variant& base, const AxisValues& values);

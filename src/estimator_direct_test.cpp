@@ -163,6 +163,34 @@ TEST(EstimatorAxes, BadValuesNameTheirJsonPath) {
   EXPECT_NE(ErrorOf(j).find("listed twice"), std::string::npos) << ErrorOf(j);
 }
 
+// On a discounted env, an estimator_discount equal to the env's own is the null cell (the batch
+// sums), not the direct path's gamma^t (G_t - b), which for a constant or loo baseline is another
+// estimator that would be reported under the same label.
+TEST(EstimatorAxes, TheEnvsOwnDiscountIsTheNullCell) {
+  const nlohmann::json chain = {{"name", "chain"}, {"states", 3}, {"horizon", 4}, {"discount", 0.9}};
+  nlohmann::json j = {{"replicates", 40},         {"batch_sizes", {4}},
+                      {"reward_to_go", {true}},   {"reward_offsets", {10.0}},
+                      {"baselines", {"loo", {{"name", "constant"}, {"value", 3.5}}}},
+                      {"estimator_discount", {0.9}}, {"envs", {chain}}};
+  const SweepConfig explicit_own = ParseConfig(j);
+  j.erase("estimator_discount");
+  const SweepConfig null_own = ParseConfig(j);
+  size_t disc = 0;
+  while (EstimatorAxes()[disc].key != std::string_view("estimator_discount")) ++disc;
+  EXPECT_EQ(explicit_own.AxesOf(0)[disc], null_own.AxesOf(0)[disc]);
+  const auto variants = ExpandAxes({.baseline = {BaselineKind::kLoo}, .reward_to_go = true, .offset = 10.0},
+                                   explicit_own.AxesOf(0));
+  ASSERT_EQ(variants.size(), 1u);
+  EXPECT_TRUE(variants[0].OnSumsPath());
+  const nlohmann::json a = RunSweep(explicit_own, {}), b = RunSweep(null_own, {});
+  ASSERT_EQ(a["cells"].size(), 2u);
+  for (size_t i = 0; i < 2; ++i) {
+    EXPECT_EQ(a["cells"][i]["estimator_discount"], 0.9);
+    EXPECT_EQ(a["cells"][i]["variance"], b["cells"][i]["variance"]) << i;
+    EXPECT_EQ(a["cells"][i]["mean_gradient"], b["cells"][i]["mean_gradient"]) << i;
+  }
+}
+
 TEST(EstimatorAxes, ReportFieldsAndColumnsCarryTheAxes) {
   nlohmann::json cell = {{"baseline", "value"}, {"reward_to_go", true}, {"env_params", {{"discount", 1.0}}}};
   Variant v = Rtg(BaselineKind::kValue);
