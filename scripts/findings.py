@@ -11,28 +11,8 @@ Only the standard library is used; the report is checked against its schema firs
 import math
 import sys
 
+from report_columns import axis_tags, column
 from report_schema import load_report
-
-
-def axis_tags(cell):
-    """The estimator axes' column tags, as pgvar table writes them (src/estimator_axes.cpp)."""
-    tags = ""
-    if cell.get("gae_lambda") is not None:
-        tags += "+gae%g" % cell["gae_lambda"]
-    disc = cell.get("estimator_discount")
-    if disc is not None and disc != cell.get("env_params", {}).get("discount", 1.0):
-        tags += "+disc%g" % disc
-    if cell.get("discount_weighting", "textbook") == "common":
-        tags += "+common"
-    if cell.get("normalize_advantages", False):
-        tags += "+norm"
-    if cell.get("estimator", "score_function") == "all_action":
-        tags += "+all_action"
-    return tags
-
-
-def column(cell):
-    return cell["baseline"] + ("+rtg" if cell["reward_to_go"] else "") + axis_tags(cell)
 
 
 class Report:

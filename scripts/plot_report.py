@@ -34,31 +34,12 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from report_columns import column as plain_column  # noqa: E402
 from report_schema import load_report  # noqa: E402
 
 
-def axis_tags(cell):
-    """The estimator axes' column tags, as pgvar table writes them (src/estimator_axes.cpp)."""
-    tags = ""
-    if cell.get("gae_lambda") is not None:
-        tags += "+gae%g" % cell["gae_lambda"]
-    disc = cell.get("estimator_discount")
-    if disc is not None and disc != cell.get("env_params", {}).get("discount", 1.0):
-        tags += "+disc%g" % disc
-    if cell.get("discount_weighting", "textbook") == "common":
-        tags += "+common"
-    if cell.get("normalize_advantages", False):
-        tags += "+norm"
-    if cell.get("estimator", "score_function") == "all_action":
-        tags += "+all_action"
-    return tags
-
-
 def column(cell):
-    name = cell["baseline"]
-    if name == "constant" and "baseline_value" in cell:
-        name = "constant(%g)" % cell["baseline_value"]
-    return name + ("+rtg" if cell["reward_to_go"] else "") + axis_tags(cell)
+    return plain_column(cell, constant_value=True)
 
 
 def bias_variance(cells, label, out, n=16, offset=0):
