@@ -6,6 +6,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
+#include <functional>
 #include <new>
 #include <string>
 #include <thread>
@@ -17,6 +18,7 @@
 #include "allocation_counter.h"
 #include "cartpole_analytic.h"
 #include "linear_policy.h"
+#include "reference.h"
 
 // ---- Allocation counters for the no-allocation test ----
 // Every C++ allocation of this test binary, and every Box2D allocation (libbox2d calls
@@ -491,6 +493,24 @@ TEST(CartpoleBox2DTimer, TrajectoryIsBitIdenticalWithAndWithoutTimers) {
   SetBox2DProfiling(false);
   EXPECT_EQ(on, off);
   EXPECT_EQ(off, kGoldenHash);
+}
+
+// The reference's replicate batches run on the replicate executor: each writes its own column,
+// so the estimate, its covariance and the objective are the same bits on one thread and on two.
+TEST(CartpoleReference, BitIdenticalForOneAndTwoThreads) {
+  const LinearSoftmaxPolicy policy = GoldenPolicy();
+  const std::function<Cartpole()> make_env = [] { return Cartpole(); };
+  ReferenceSettings settings;
+  settings.batch_size = 8;
+  const StreamKey key{5, Hash64("reference threads")};
+  const ReferenceEstimate one = EstimateReference(policy, make_env, key, settings, 1, 24);
+  const ReferenceEstimate two = EstimateReference(policy, make_env, key, settings, 2, 24);
+  ASSERT_EQ(one.replicates, 24);
+  EXPECT_EQ(one.gradient, two.gradient);
+  EXPECT_EQ(one.gradient_covariance, two.gradient_covariance);
+  EXPECT_EQ(one.objective, two.objective);
+  EXPECT_EQ(one.steps, two.steps);
+  EXPECT_GT(one.gradient.norm(), 0.0);
 }
 
 }  // namespace

@@ -8,7 +8,6 @@
 
 #include <Eigen/Cholesky>
 #include <fmt/format.h>
-#include <omp.h>
 
 #include "env_model.h"
 #include "episode.h"

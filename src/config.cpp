@@ -242,9 +242,10 @@ void CheckSomeCellRuns(const SweepConfig& c) {
 }
 
 SweepConfig ParseConfig(const nlohmann::json& j) {
-  CheckObject(j, "", {"seed", "replicates", "batch_sizes", "reward_offsets", "baselines",
-                      "reward_to_go", "sample_estimates", "envs", "gae_lambda", "estimator_discount",
-                      "discount_weighting", "normalize_advantages", "estimators"});
+  std::vector<std::string> keys = {"seed", "replicates", "batch_sizes", "reward_offsets", "baselines",
+                                    "reward_to_go", "sample_estimates", "envs"};
+  for (const EstimatorAxis& a : EstimatorAxes()) keys.emplace_back(a.key);  // an axis is one row
+  CheckObject(j, "", keys);
   SweepConfig c;
   c.given = j;
   if (j.contains("seed")) c.seed = static_cast<uint64_t>(Integer(j["seed"], "seed", 0, INT64_MAX));

@@ -7,6 +7,7 @@
 
 #include "baseline_spec.h"
 #include "eigen_threads.h"
+#include "estimator_axes.h"
 #include "rng.h"
 #include "sweep.h"
 
@@ -101,8 +102,7 @@ void AddDecompositions(const EnvModel& /*env*/, EnvTruths& truths, const Decompo
     if (!m.variant.OnSumsPath()) {  // GAE, gamma', normalised, all-action: not the oracle's estimator
       m.decomposition_note =
           "the decomposition covers the score-function estimators with every estimator axis at its "
-          "default (no gae_lambda, estimator_discount, discount_weighting \"common\", "
-          "normalize_advantages or all_action)";
+          "default (no " + AxesOffDefault() + ")";
       continue;
     }
     const std::optional<ExactBaseline> ek = SpecOf(m.variant.baseline.kind).exact;

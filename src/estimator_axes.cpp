@@ -105,17 +105,21 @@ std::string TagEstimator(const nlohmann::json& c) {
 }
 
 const std::array<EstimatorAxis, 5> kAxes = {{
-    {.key = "gae_lambda", .field = "gae_lambda", .default_list = NullList, .parse = ParseLambda,
-     .apply = ApplyLambda, .report = ReportLambda, .tag = TagLambda},
-    {.key = "estimator_discount", .field = "estimator_discount", .default_list = NullList,
-     .parse = ParseDiscount, .apply = ApplyDiscount, .report = ReportDiscount, .tag = TagDiscount},
+    {.key = "gae_lambda", .field = "gae_lambda", .off_default = "gae_lambda",
+     .default_list = NullList, .parse = ParseLambda, .apply = ApplyLambda, .report = ReportLambda,
+     .tag = TagLambda},
+    {.key = "estimator_discount", .field = "estimator_discount", .off_default = "estimator_discount",
+     .default_list = NullList, .parse = ParseDiscount, .apply = ApplyDiscount,
+     .report = ReportDiscount, .tag = TagDiscount},
     {.key = "discount_weighting", .field = "discount_weighting",
+     .off_default = "discount_weighting \"common\"",
      .default_list = [] { return nlohmann::json::array({"textbook"}); }, .parse = ParseWeighting,
      .apply = ApplyWeighting, .report = ReportWeighting, .tag = TagWeighting},
     {.key = "normalize_advantages", .field = "normalize_advantages",
+     .off_default = "normalize_advantages",
      .default_list = [] { return nlohmann::json::array({false}); }, .parse = ParseNormalize,
      .apply = ApplyNormalize, .report = ReportNormalize, .tag = TagNormalize},
-    {.key = "estimators", .field = "estimator",
+    {.key = "estimators", .field = "estimator", .off_default = "all_action",
      .default_list = [] { return nlohmann::json::array({"score_function"}); },
      .parse = ParseEstimator, .apply = ApplyEstimator, .report = ReportEstimator, .tag = TagEstimator},
 }};
@@ -129,6 +133,13 @@ size_t AxisIndex(std::string_view key) {
 }  // namespace
 
 std::span<const EstimatorAxis> EstimatorAxes() { return kAxes; }
+
+std::string AxesOffDefault() {
+  std::string out;
+  for (size_t a = 0; a < kAxes.size(); ++a)
+    out += std::string(a == 0 ? "" : a + 1 == kAxes.size() ? " or " : ", ") + std::string(kAxes[a].off_default);
+  return out;
+}
 
 bool IsValueSource(BaselineKind k) {
   return k == BaselineKind::kValue || k == BaselineKind::kFittedValue ||

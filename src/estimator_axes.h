@@ -22,6 +22,7 @@ class EnvModel;
 struct EstimatorAxis {
   std::string_view key;    // the config key: a non-empty list, at the top level or in an env
   std::string_view field;  // the report cell's field
+  std::string_view off_default;  // the axis away from its default, in messages ("all_action")
   // The config list when the key is absent (one value: the default).
   nlohmann::json (*default_list)();
   // Checks one element of the list at `path` (throws ConfigError) and returns it canonical.
@@ -36,6 +37,8 @@ struct EstimatorAxis {
 
 // Every axis, in the order they vary in the grid (the last fastest, after reward_to_go).
 std::span<const EstimatorAxis> EstimatorAxes();
+// Every axis's off_default, listed: "gae_lambda, ..., normalize_advantages or all_action".
+std::string AxesOffDefault();
 
 // One list of canonical values per axis, in EstimatorAxes() order.
 using AxisValues = std::vector<std::vector<nlohmann::json>>;

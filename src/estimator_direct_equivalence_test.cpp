@@ -130,7 +130,7 @@ StateValue<int> OneHotFit(const std::vector<Ep>& batch, double gamma, double c) 
 }
 
 // The cart-pole's dense features [1, tau, tau^2, s_i, s_i s_j (i <= j)], tau = t / horizon, and
-// its ridge fit (rollout.h, DenseFit) as the augmented least-squares problem
+// its ridge fit (value_fit.h, DenseFit) as the augmented least-squares problem
 // [Phi; diag(sqrt(lambda_k A_kk))] beta = [y; 0] solved by QR, lambda_k = 1e-9 for the first
 // three features and 100 / steps for the others (as estimator_equivalence_test.cpp). The targets
 // are G_t with the env's discount, which is 1 (so the production's from-0 targets are the same).
@@ -505,7 +505,7 @@ TEST(EstimatorDirectEquivalence, WrongNaiveFormulasDoNotMatch) {
                      .reward_to_go = true,
                      .normalize_advantages = true};
   const int n = 5;
-  const auto cells = MeasureGroup(*model, n, 1, 3, 1, {gae, norm}, 1);
+  const auto cells = MeasureGroup(*model, n, 2, 3, 1, {gae, norm}, 1);  // R = 2, the least a config allows
   const auto batch = Replay(env, policy, SweepKey(*model, 3, n), Purpose::kBatch, 0, n);
   for (const auto& [k, mutation] :
        {std::pair{0, Mutation::kGaeWithoutDiscount}, std::pair{1, Mutation::kSdOverN}}) {

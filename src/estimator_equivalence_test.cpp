@@ -118,7 +118,7 @@ std::vector<double> RewardsToGo(const Ep& ep, double gamma, double c,
   return w;
 }
 
-// The dense features of the cart-pole's fitted value (rollout.h, DenseValueFeatures), written out
+// The dense features of the cart-pole's fitted value (value_fit.h, DenseValueFeatures), written out
 // again: [1, tau, tau^2, s_1 .. s_K, s_i s_j for i <= j], tau = t / horizon.
 template <size_t K>
 Eigen::VectorXd DenseFeatures(const std::array<double, K>& s, int t, int horizon) {
@@ -162,7 +162,7 @@ class NaiveFit {
     } else {
       // Ridge least squares: min |Phi beta - y|^2 + sum_k lambda_k A_kk beta_k^2 with
       // A_kk = sum phi_k^2, lambda_k = 1e-9 for the intercept and time features and
-      // 100 / (steps) for the state features (rollout.h, DenseFit), as an augmented least-squares
+      // 100 / (steps) for the state features (value_fit.h, DenseFit), as an augmented least-squares
       // problem [Phi; diag(sqrt(lambda_k A_kk))] beta = [y; 0], solved by QR.
       std::vector<Eigen::VectorXd> rows;
       std::vector<double> y;

@@ -8,6 +8,7 @@
 #include <cstdint>
 #include <functional>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include <Eigen/Core>
@@ -98,8 +99,8 @@ GroupResult RunGroup(const GroupPlan& plan, const P& policy, const std::function
   const double inv_n = 1.0 / plan.batch_size;
 
   const auto start = std::chrono::steady_clock::now();
-  // A thread's state: a block is accumulated in thread-local storage and copied out when done, so
-  // that threads never write next to each other's accumulators.
+  // A block's state: accumulated apart and copied out when done, so that threads never write next
+  // to each other's accumulators.
   struct Local {
     std::vector<GradientAccumulator> acc;
     Eigen::VectorXd g, u, v;
@@ -132,12 +133,7 @@ GroupResult RunGroup(const GroupPlan& plan, const P& policy, const std::function
     block_steps[b] = l.steps;
     block_full[b] = l.full;
     block_rtg[b] = l.rtg;
-    for (int v = 0; v < nv; ++v) {
-      acc[static_cast<size_t>(b) * nv + v] = l.acc[v];
-      l.acc[v].Clear();
-    }
-    l.steps = 0.0;
-    l.full = l.rtg = RawScale{};
+    for (int v = 0; v < nv; ++v) acc[static_cast<size_t>(b) * nv + v] = std::move(l.acc[v]);
   };
   RunReplicates(rollout, envs, plan.key, plan.batch_size,
                 {.first = 0, .count = plan.replicates, .blocks = blocks}, make_local, consume, close);

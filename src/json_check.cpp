@@ -1,5 +1,6 @@
 #include "json_check.h"
 
+#include <algorithm>
 #include <cmath>
 
 #include <fmt/format.h>
@@ -24,13 +25,15 @@ std::string Describe(const nlohmann::json& j) {
 
 void CheckObject(const nlohmann::json& j, const std::string& path,
                  std::initializer_list<const char*> allowed) {
+  CheckObject(j, path, std::vector<std::string>(allowed.begin(), allowed.end()));
+}
+
+void CheckObject(const nlohmann::json& j, const std::string& path, const std::vector<std::string>& allowed) {
   if (!j.is_object()) throw ConfigError(path, "expected an object, got " + Describe(j));
   for (const auto& [key, value] : j.items()) {
-    bool known = false;
-    for (const char* a : allowed) known = known || key == a;
-    if (!known) {
+    if (std::find(allowed.begin(), allowed.end(), key) == allowed.end()) {
       std::string list;
-      for (const char* a : allowed) list += (list.empty() ? "" : ", ") + std::string(a);
+      for (const std::string& a : allowed) list += (list.empty() ? "" : ", ") + a;
       throw ConfigError(Join(path, key), "unknown key (known keys: " + list + ")");
     }
   }

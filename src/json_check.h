@@ -25,6 +25,7 @@ std::string Index(const std::string& path, size_t i);
 // REQUIRES nothing; throws ConfigError unless `j` is an object whose keys are all in `allowed`.
 void CheckObject(const nlohmann::json& j, const std::string& path,
                  std::initializer_list<const char*> allowed);
+void CheckObject(const nlohmann::json& j, const std::string& path, const std::vector<std::string>& allowed);
 
 // A finite number.
 double Number(const nlohmann::json& j, const std::string& path);

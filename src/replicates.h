@@ -1,6 +1,7 @@
-// The one replicate executor: replicate batches of one rollout spread over the threads of an env
-// pool, used by the cell groups (group.h) and the reference truths (reference.h); and the loop
-// under it, which the per-episode passes (finite differences, evaluation) use directly.
+// The replicate executor: replicate batches of one rollout spread over the threads of an env pool,
+// used by the cell groups (group.h) and the reference truths (reference.h); and the loop under it,
+// which the per-episode passes (finite differences, evaluation) use directly. (The nested
+// decomposition, envs/nested_mc.h, runs passes of its own over the pool, with barriers between.)
 #pragma once
 
 #include <cstdint>
@@ -55,26 +56,26 @@ struct ReplicateBlocks {
 
 // Runs the replicate batches of `blocks`, a block at a time per thread: for each replicate r,
 // rollout.Run on stream key (key, r), then consume(local, r, sums); after a block's last one,
-// close(local, b). `local` is the thread's own state, made by make_local() (accumulators of the
-// block being run, say); close() copies a block's results out and clears it.
+// close(local, b), which copies the block's results out. `local` is made fresh for every block by
+// make_local() (the accumulators of that block, say), so that no block sees what another left:
+// which thread ran which blocks changes nothing.
 template <Environment E, class P, class MakeLocal, class Consume, class Close>
 void RunReplicates(const BatchRollout<E, P>& rollout, EnvPool<E>& envs, StreamKey key, int batch_size,
                    const ReplicateBlocks& blocks, MakeLocal&& make_local, Consume&& consume,
                    Close&& close) {
-  using Local = decltype(make_local());
-  struct Worker {
+  struct Worker {  // a thread's buffers, reused from block to block: nothing of a result
     RolloutScratch<typename E::Observation, typename E::Action> scratch;
     BatchSums sums;
-    Local local;
   };
   ForEachOnPool(
-      envs, blocks.blocks, 1, [&] { return Worker{.scratch = {}, .sums = {}, .local = make_local()}; },
+      envs, blocks.blocks, 1, [] { return Worker{}; },
       [&](E& env, Worker& w, int64_t b) {
+        auto local = make_local();
         for (int64_t r = blocks.Begin(b); r < blocks.Begin(b + 1); ++r) {
           rollout.Run(env, key, static_cast<uint64_t>(r), batch_size, w.scratch, w.sums);
-          consume(w.local, r, std::as_const(w.sums));
+          consume(local, r, std::as_const(w.sums));
         }
-        close(w.local, b);
+        close(local, b);
       });
 }
 

@@ -91,9 +91,8 @@ std::vector<CellMeasurement> MeasureGroup(const EnvModel& env, EnvTruths& truths
     if (!oracle) {
       m.exact_note = "this env has no exact oracle";
     } else if (!v.OnSumsPath()) {
-      m.exact_note = "no closed form of the covariance is implemented for gae_lambda, "
-                     "estimator_discount, discount_weighting \"common\", normalize_advantages or "
-                     "all_action (src/ESTIMATOR_NOTES.md)";
+      m.exact_note = "no closed form of the covariance is implemented for " + AxesOffDefault() +
+                     " (src/ESTIMATOR_NOTES.md)";
     } else if (!ek) {
       m.exact_note = fmt::format("no closed form is implemented for the {} baseline",
                                  BaselineName(v.baseline.kind));

@@ -91,10 +91,11 @@ void RefuseWhatTrainingDoesNotFollow(const nlohmann::json& sweep, const SweepCon
     for (size_t a = 0; a < axes.size(); ++a) {
       if (values[a] == defaults[a]) continue;
       const std::string key(axes[a].key);
+      std::string keys;
+      for (const EstimatorAxis& x : axes) keys += (keys.empty() ? "" : ", ") + std::string(x.key);
       throw ConfigError(spec.contains(key) ? Join(Index("envs", e), key) : key,
                         "pgvar train follows the score-function estimator with every estimator axis at "
-                        "its default (gae_lambda, estimator_discount, discount_weighting, "
-                        "normalize_advantages, estimators: src/TRAIN_NOTES.md); sweep it instead");
+                        "its default (" + keys + ": src/TRAIN_NOTES.md); sweep it instead");
     }
   }
 }

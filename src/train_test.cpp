@@ -1,6 +1,7 @@
 // pgvar train: its config, the envs' training hooks, the learning itself, and the report.
 #include "train.h"
 
+#include <algorithm>
 #include <cmath>
 #include <fstream>
 
@@ -59,8 +60,21 @@ TEST(TrainConfig, EstimatorAxesAndTheDecompositionAreRefusedAtTheirPath) {
   EXPECT_EQ(ConfigErrorOf(Config(R"({"name": "chain", "reward_to_go": [true], "estimator_discount": [0.9]})", "", "{}"))
                 .rfind("envs[0].estimator_discount:", 0), 0u);
   EXPECT_EQ(ConfigErrorOf(Config(R"({"name": "chain", "decompose": true})", "", "{}")).rfind("envs[0].decompose:", 0), 0u);
-  // The defaults, written out, are the default estimator: accepted.
+  // The defaults, written out, are the default estimator: accepted. So is the env's own discount
+  // as estimator_discount, which is the null cell (estimator_axes.h, CheckAxesFor).
   EXPECT_EQ(ConfigErrorOf(Config(chain, R"("estimators": ["score_function"], "normalize_advantages": [false])", "{}")), "");
+  EXPECT_EQ(ConfigErrorOf(Config(R"({"name": "chain", "discount": 0.9, "estimator_discount": [0.9]})", "", "{}")), "");
+}
+
+// The cart-pole's Monte Carlo evaluation (on the pool's threads, ForEachOnPool) gives the same
+// returns and entropies on one thread and on two.
+TEST(TrainHooks, EvaluationIsTheSameForAnyThreadCount) {
+  const auto cart = MakeEnv(nlohmann::json::parse(R"({"name": "cartpole", "max_steps": 40})"), "e");
+  const EnvModel::EvaluationEpisodes one = cart->Evaluate({3, 4}, 48, 1), two = cart->Evaluate({3, 4}, 48, 2);
+  EXPECT_EQ(one.returns, two.returns);
+  EXPECT_EQ(one.entropies, two.entropies);
+  EXPECT_GT(*std::max_element(one.returns.begin(), one.returns.end()),
+            *std::min_element(one.returns.begin(), one.returns.end()));  // the episodes differ
 }
 
 TEST(TrainConfig, BudgetSetsTheIterationsAndOneEpisodeGridOfEvaluations) {
