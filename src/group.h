@@ -108,7 +108,8 @@ GroupResult RunGroup(const GroupPlan& plan, const P& policy, const std::function
     RawScale full, rtg;
   };
   auto make_local = [&] {
-    Local l{.acc = {}, .g = Eigen::VectorXd(dim), .u = Eigen::VectorXd(dim), .v = Eigen::VectorXd(dim)};
+    Local l{.acc = {}, .g = Eigen::VectorXd(dim), .u = Eigen::VectorXd(dim), .v = Eigen::VectorXd(dim),
+            .steps = 0.0, .full = {}, .rtg = {}};
     for (int v = 0; v < nv; ++v) l.acc.emplace_back(dim, plan.truths[v]);
     return l;
   };
