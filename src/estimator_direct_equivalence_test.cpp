@@ -45,6 +45,7 @@
 #include "env_model.h"
 #include "group.h"
 #include "linear_policy.h"
+#include "naive_replay.h"
 #include "rollout.h"
 #include "softmax.h"
 #include "sweep.h"
@@ -64,39 +65,6 @@ constexpr int64_t kReplicates = 3;
 double g_worst = 0.0;
 double g_worst_abs = 0.0;
 
-// One stored episode.
-template <class Obs>
-struct Episode {
-  std::vector<Obs> obs;
-  std::vector<double> rewards;          // r_t, without the offset
-  std::vector<Eigen::VectorXd> scores;  // s_t = grad log pi(a_t | s_t)
-  int Steps() const { return static_cast<int>(rewards.size()); }
-};
-
-// Replays episodes 0 .. n-1 of (key, purpose, replicate) in the rollout's order of draws: Reset,
-// then per step Sample and Step, truncated at MaxSteps().
-template <class E, class P>
-std::vector<Episode<typename E::Observation>> Replay(E& env, const P& policy, StreamKey key,
-                                                     Purpose purpose, uint64_t replicate, int n) {
-  std::vector<Episode<typename E::Observation>> out(n);
-  for (int i = 0; i < n; ++i) {
-    Stream rng(key, purpose, replicate, static_cast<uint64_t>(i));
-    auto& ep = out[i];
-    typename E::Observation obs = env.Reset(rng);
-    for (int t = 0; t < env.MaxSteps(); ++t) {
-      const int a = policy.Sample(obs, rng);
-      Eigen::VectorXd s = Eigen::VectorXd::Zero(policy.NumParams());
-      policy.AddScore(obs, a, 1.0, s);
-      const auto step = env.Step(a, rng);
-      ep.obs.push_back(obs);
-      ep.rewards.push_back(step.reward);
-      ep.scores.push_back(std::move(s));
-      obs = step.obs;
-      if (step.terminal) break;
-    }
-  }
-  return out;
-}
 
 // G_t = sum_{k>=t} gamma^{k-t} (r_k + c) for every t, term by term.
 template <class Ep>
@@ -339,7 +307,7 @@ void Compare(const Eigen::VectorXd& production, const Naive& naive, const std::s
 }
 
 template <class Obs>
-using Batch = std::vector<Episode<Obs>>;
+using Batch = std::vector<Episode<Obs, int>>;
 
 // Every variant at every batch size and replicate: production(n, r) gives the estimates of batch
 // r at size n (in variant order), naive(v, batch, fit) the naive one from the replayed episodes.
