@@ -167,9 +167,9 @@ void Group(benchmark::State& state, const char* what, int64_t episodes) {
   });
 }
 
-void BM_CartpoleGroup(benchmark::State& state) { Group<Cartpole>(state, "cartpole", 1 << 11); }
+void BM_CartpoleGroup(benchmark::State& state) { Group<Cartpole>(state, "cartpole", 1 << 14); }
 void BM_CartpoleAnalyticGroup(benchmark::State& state) {
-  Group<CartpoleAnalytic>(state, "cartpole_analytic", 1 << 13);
+  Group<CartpoleAnalytic>(state, "cartpole_analytic", 1 << 14);
 }
 
 }  // namespace
