@@ -13,6 +13,8 @@
 #include <boost/random/normal_distribution.hpp>
 #include <Random123/uniform.hpp>
 
+#include "philox_lanes.h"
+
 namespace pgvar {
 
 // Why a stream is drawn. Independent purposes never share random numbers.
@@ -38,7 +40,10 @@ constexpr uint64_t Hash64(std::string_view text, uint64_t h = 0xcbf29ce484222325
   return h;
 }
 
-// Names the random numbers a Stream draws; anything cached from streams records it.
+// Names the random numbers a Stream draws; anything cached from streams records it. It names the
+// words (which counter each comes from), not how they are computed: the first version refilled 8
+// blocks at a time, and its name stayed when refills grew, since the words did not change
+// (rng_test, Stream.IsPhiloxOfItsCounterBlockByBlock).
 inline constexpr const char* kStreamVersion = "philox4x32-10, 8-block refills";
 
 // splitmix64's finaliser: a bijective mix of 64 bits.
@@ -57,7 +62,7 @@ class EpisodeStreams;
 //
 // Philox4x32-10: the key is a 64-bit mix of (seed, group); the 128-bit counter is (block,
 // episode, replicate, purpose). Its 32-bit multiplies vectorise, so after a first single block
-// (enough for a one-step episode) the stream refills eight blocks at a time in one SIMD loop.
+// (enough for a one-step episode) the stream refills 32 blocks at a time (philox_lanes.h).
 // Episode and replicate are 32-bit counter words: a larger index throws std::out_of_range
 // rather than wrap onto the stream of a smaller one (the config keeps below kIndexLimit).
 class Stream {
@@ -122,22 +127,27 @@ class Stream {
   // The next 64 bits, not consumed.
   uint64_t Peek() {
     if (used_ == available_) [[unlikely]] Refill();
-    return (uint64_t{words_[2 * used_]} << 32) | words_[2 * used_ + 1];
+    return words_[used_];
   }
 
   using Philox = r123::Philox4x32;
-  static constexpr int kBlocks = 8;  // blocks per refill after the first
+  // Blocks per refill after the first: 32, 64 words, so that a chain episode's 40 or an LQR
+  // one's 60 come from one refill. Philox's rounds are a chain of latencies, and 32 blocks side by
+  // side cost little more than 8: the chain's random numbers (BM_ChainRandomFloor) took 9.8 ns a
+  // step with 8-block refills left to the vectoriser, 3.9 with these (philox_lanes.h).
+  static constexpr int kBlocks = kPhiloxLanes;
 
   // Out of line: inlined, its SIMD loop made every caller of Bits (the env steps, the policies'
   // samples) larger, and the bandit's one-block episodes never refill. Measured on an idle
   // machine: BM_BanditRollout 10% faster than inline, the chain's and the lqr's no slower.
   [[gnu::noinline]] void Refill() {
     const int blocks = ctr_.v[0] == 0 ? 1 : kBlocks;
-    for (int j = 0; j < blocks; ++j) {  // independent counters: one SIMD loop
-      Philox::ctr_type c = ctr_;
-      c.v[0] += static_cast<uint32_t>(j);
-      const Philox::ctr_type r = Philox()(c, key_);
-      for (int w = 0; w < 4; ++w) words_[4 * j + w] = r.v[w];
+    if (blocks == 1) {
+      const Philox::ctr_type r = Philox()(ctr_, key_);
+      words_[0] = (uint64_t{r.v[0]} << 32) | r.v[1];
+      words_[1] = (uint64_t{r.v[2]} << 32) | r.v[3];
+    } else {
+      PhiloxLanes(ctr_, 0, key_, words_);
     }
     ctr_.v[0] += static_cast<uint32_t>(blocks);
     available_ = 2 * blocks;
@@ -152,35 +162,35 @@ class Stream {
 
   Philox::key_type key_;
   Philox::ctr_type ctr_;
-  alignas(64) uint32_t words_[4 * kBlocks];
-  int used_ = 0, available_ = 0;  // in 64-bit words
+  alignas(64) uint64_t words_[2 * kBlocks];  // in the order drawn
+  int used_ = 0, available_ = 0;
 };
 
 // The first blocks of the streams of kWidth consecutive episodes of one replicate, computed in
 // one SIMD loop. A one-step episode (the bandit) draws from its first block only, and computed
 // one stream at a time that block was the largest cost of the step; across episodes the counters
-// are independent, so kWidth of them cost about as much as one. The streams are unchanged: the
-// same bits as Stream(key, purpose, replicate, episode).
+// are independent, so kWidth of them cost about as much as one (a bandit episode's random
+// numbers, BM_BanditRandomFloor: 11.7 ns with 8 lanes left to the vectoriser, 5.8 with 32 by
+// philox_lanes.h). The streams are unchanged: the same bits as Stream(key, purpose, replicate,
+// episode).
 class EpisodeStreams {
  public:
-  static constexpr int kWidth = 8;
+  static constexpr int kWidth = kPhiloxLanes;
 
   EpisodeStreams(StreamKey key, Purpose purpose, uint64_t replicate)
       : key_(Stream::KeyOf(key)), replicate_(replicate), purpose_(purpose) {}
 
   // Computes the first blocks of episodes first .. first + count - 1, count <= kWidth (all
-  // kWidth lanes are computed: a fixed trip count vectorises; the lanes past count go unused).
+  // kWidth lanes are computed, in one pass of philox_lanes.h; the lanes past count go unused. The
+  // counter word of the episode wraps past 2^32 in such a lane, never in one that is used).
   void Fill(uint64_t first, int count) {
     if (replicate_ >= Stream::kIndexLimit || first + count > Stream::kIndexLimit) [[unlikely]]
       ThrowIndexOutOfRange(replicate_, first + count - 1);
     first_ = first;
-    for (int j = 0; j < kWidth; ++j) {  // independent counters: one SIMD loop
-      const Stream::Philox::ctr_type c = {{0, static_cast<uint32_t>(first + j),
-                                           static_cast<uint32_t>(replicate_),
-                                           static_cast<uint32_t>(purpose_)}};
-      const Stream::Philox::ctr_type r = Stream::Philox()(c, key_);
-      for (int w = 0; w < 4; ++w) words_[j][w] = r.v[w];
-    }
+    const Stream::Philox::ctr_type base = {{0, static_cast<uint32_t>(first),
+                                            static_cast<uint32_t>(replicate_),
+                                            static_cast<uint32_t>(purpose_)}};
+    PhiloxLanes(base, 1, key_, &words_[0][0]);
   }
 
  private:
@@ -189,14 +199,15 @@ class EpisodeStreams {
   uint64_t replicate_;
   Purpose purpose_;
   uint64_t first_ = 0;
-  alignas(64) uint32_t words_[kWidth][4];
+  alignas(64) uint64_t words_[kWidth][2];  // episode j's first block, in the order drawn
 };
 
 inline Stream::Stream(const EpisodeStreams& batch, int j)
     : key_(batch.key_),
       ctr_{{1, static_cast<uint32_t>(batch.first_ + static_cast<uint64_t>(j)),
             static_cast<uint32_t>(batch.replicate_), static_cast<uint32_t>(batch.purpose_)}} {
-  for (int w = 0; w < 4; ++w) words_[w] = batch.words_[j][w];
+  words_[0] = batch.words_[j][0];
+  words_[1] = batch.words_[j][1];
   available_ = 2;  // the first block: two 64-bit words; the next refill is kBlocks blocks
 }
 

@@ -26,6 +26,23 @@ TEST(Stream, IndicesPastTheCounterAreRefused) {
 
 // Normal()'s inline fast path is Boost's ziggurat, bit for bit: the same values and the same
 // words consumed, over enough draws to visit every layer's rejection path and the tail.
+// What a stream is, independently of how it is computed (the size of its refills, the batched
+// first blocks): word w of stream (key, purpose, replicate, episode) is half of Philox4x32-10's
+// block w / 2 at counter (w / 2, episode, replicate, purpose), high half first, under the key
+// Mix64(Mix64(seed) ^ group). Written out here with Random123 directly, over several refills.
+TEST(Stream, IsPhiloxOfItsCounterBlockByBlock) {
+  const StreamKey key{3, 0x9e3779b97f4a7c15ULL};
+  const uint64_t k = Mix64(Mix64(key.seed) ^ key.group);
+  const r123::Philox4x32::key_type philox_key = {{static_cast<uint32_t>(k), static_cast<uint32_t>(k >> 32)}};
+  Stream rng(key, Purpose::kReference, 5, 1234);
+  for (uint32_t block = 0; block < 100; ++block) {
+    const r123::Philox4x32::ctr_type ctr = {{block, 1234, 5, static_cast<uint32_t>(Purpose::kReference)}};
+    const r123::Philox4x32::ctr_type r = r123::Philox4x32()(ctr, philox_key);
+    ASSERT_EQ(rng.Bits(), (uint64_t{r.v[0]} << 32) | r.v[1]) << "block " << block;
+    ASSERT_EQ(rng.Bits(), (uint64_t{r.v[2]} << 32) | r.v[3]) << "block " << block;
+  }
+}
+
 TEST(Stream, NormalIsBoostsZigguratBitForBit) {
   const StreamKey key{3, 4};
   Stream ours(key, Purpose::kTest, 0, 0), boosts(key, Purpose::kTest, 0, 0);
@@ -52,7 +69,7 @@ TEST(EpisodeStreams, GiveTheSameBitsAsStreamsMadeOneByOne) {
     for (int j = 0; j < count; ++j) {
       Stream batched(streams, j);
       Stream alone(key, Purpose::kBatch, replicate, first + static_cast<uint64_t>(j));
-      for (int k = 0; k < 40; ++k)
+      for (int k = 0; k < 150; ++k)  // the first block and two refills
         ASSERT_EQ(batched.Bits(), alone.Bits()) << "episode " << first + j << ", draw " << k;
     }
   }
