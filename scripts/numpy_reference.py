@@ -5,8 +5,8 @@ write it in vectorised numpy, and `pgvar sweep` on the same cell, end to end, in
     scripts/numpy_reference.py [--build DIR] [--rounds N] [--threads T] [--json FILE]
 
 The cells (the same as scripts/sweep-vs-bench's):
-  bandit  K = 10, means 0 .. 0.9, stddev 1, uniform softmax, N = 64, loo, R = 400 000
-  chain   n = 5, H = 20, slip 0.2, rewards 0 / 10 / 2, uniform softmax, N = 64, none, R = 16 384
+  bandit  K = 10, means 0 .. 0.9, stddev 1, uniform softmax, N = 64, loo, R = 1 000 000
+  chain   n = 5, H = 20, slip 0.2, rewards 0 / 10 / 2, uniform softmax, N = 64, none, R = 65 536
 
 Both sides compute every replicate's batch estimate and from them the mean gradient and the
 trace of the estimates' covariance (what a cell reports). numpy draws from its default PCG64
@@ -26,9 +26,9 @@ import time
 
 import numpy as np
 
-K, BANDIT_N, BANDIT_R = 10, 64, 400_000
+K, BANDIT_N, BANDIT_R = 10, 64, 1_000_000
 CHAIN = dict(states=5, slip=0.2, step_reward=0.0, large=10.0, small=2.0, horizon=20)
-CHAIN_N, CHAIN_R = 64, 16_384
+CHAIN_N, CHAIN_R = 64, 65_536
 CHUNK_EPISODES = 1 << 16
 
 
