@@ -108,15 +108,19 @@ class LqrPolicy {
     return a;
   }
 
-  // out += weight * grad log pi(a | x).
-  void AddScore(const Observation& x, const Action& a, double weight, Eigen::VectorXd& out) const {
+  // out += weight * grad log pi(a | x). Inlined, with the loop bounds known at compile time for
+  // fixed N and M: out of line, its three calls a step (S_i, X_i, Y_i) were 30% of the double
+  // integrator's sweep (perf).
+  [[gnu::always_inline]] void AddScore(const Observation& x, const Action& a, double weight,
+                                       Eigen::VectorXd& out) const {
     assert(out.size() == NumParams());
+    const int n = N != Eigen::Dynamic ? N : n_, m = M != Eigen::Dynamic ? M : m_;
     const double w = -weight * inv_std_;
-    for (int i = 0; i < m_; ++i) {
+    for (int i = 0; i < m; ++i) {
       const double c = w * a.eps[i];
-      for (int j = 0; j < n_; ++j) out[i * n_ + j] += c * x[j];
+      for (int j = 0; j < n; ++j) out[i * n + j] += c * x[j];
     }
-    out[m_ * n_] += weight * (a.eps.squaredNorm() - m_);
+    out[m * n] += weight * (a.eps.squaredNorm() - m);
   }
 
  private:
