@@ -12,7 +12,9 @@
 // (not time-dependent); its parameter vector is the n x 2 logits table flattened row by row.
 #pragma once
 
+#include <bit>
 #include <cmath>
+#include <cstdint>
 #include <stdexcept>
 #include <string>
 
@@ -70,13 +72,18 @@ struct ChainMove {
 };
 
 // The deterministic effect of the applied (post-slip) action in state s. Selects, not branches:
-// the applied action is random, so a branch on it was mispredicted about every other step.
+// the applied action is random, so a branch on it was mispredicted about every other step. The
+// selects on `forward` are masks on the bits: written as ?:, GCC made them a branch again once
+// the step was inlined into the rollout (30% of BM_ChainRollout's samples sat behind it, perf).
 inline ChainMove ChainApply(const ChainDef& def, int s, int applied) {
   const bool forward = applied != kChainBack;
   const bool at_end = s == def.states - 1;
   const int forward_next = at_end ? s : s + 1;
   const double forward_reward = at_end ? def.large : def.step_reward;
-  return {forward ? forward_next : 0, forward ? forward_reward : def.small};
+  const uint64_t keep = uint64_t{0} - static_cast<uint64_t>(forward);  // all ones iff forward
+  const uint64_t reward_bits = (std::bit_cast<uint64_t>(forward_reward) & keep) |
+                               (std::bit_cast<uint64_t>(def.small) & ~keep);
+  return {forward_next & static_cast<int>(keep), std::bit_cast<double>(reward_bits)};
 }
 
 class ChainEnv {
