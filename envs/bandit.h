@@ -33,9 +33,10 @@ class BanditEnv {
       : means_(def.means), stddev_(def.stddev), bernoulli_(def.rewards == BanditRewards::kBernoulli) {}
 
   int Reset(Stream&) { return 0; }
-  // Not inlined: inlined, its Gaussian draw (the ziggurat and its rare tail) made the caller's
-  // loop slower (BM_BanditEnvStep 10.1 -> 14.9 ns), and a call per step costs less than that.
-  [[gnu::noinline]] StepResult<int> Step(int arm, Stream& rng) {
+  // Inlined now that Stream::Normal's rare slow path is a cold call of its own. (With the whole
+  // ziggurat inline, the caller's loop was slower than with a call per step: BM_BanditEnvStep
+  // 10.1 -> 14.9 ns.)
+  StepResult<int> Step(int arm, Stream& rng) {
     const double r = bernoulli_ ? (rng.Uniform() <= means_[arm] ? 1.0 : 0.0)
                                 : means_[arm] + stddev_[arm] * rng.Normal();
     return {0, r, true};

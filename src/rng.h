@@ -120,10 +120,16 @@ class Stream {
       // As Boost: x * sign, then normal_distribution's sigma * x + mean (which makes -0 +0).
       return 1.0 * (x * static_cast<double>((bucket & 1) * 2 - 1)) + 0.0;
     }
-    return boost::random::normal_distribution<double>()(*this);
+    return NormalSlow();
   }
 
  private:
+  // Boost's whole draw, from the word Normal peeked at: ~3% of normals. Out of line and cold, so
+  // that Normal stays small enough to inline and the callers' loops keep their registers.
+  [[gnu::noinline, gnu::cold]] double NormalSlow() {
+    return boost::random::normal_distribution<double>()(*this);
+  }
+
   // The next 64 bits, not consumed.
   uint64_t Peek() {
     if (used_ == available_) [[unlikely]] Refill();
