@@ -139,7 +139,7 @@ void BM_BanditGroup(benchmark::State& state) {
   const BanditDef def = Def();
   const TabularSoftmax policy = BanditPolicy(def);
   const BanditOracle oracle(def);
-  GroupBody(state, "bandit", 1 << 16, oracle.Gradient(0.0), [&](const GroupPlan& plan) {
+  GroupBody(state, "bandit", 4 * kGroupEpisodes, oracle.Gradient(0.0), [&](const GroupPlan& plan) {
     return RunGroup<BanditEnv>(plan, policy, std::function<BanditEnv()>([&] { return BanditEnv(def); }));
   });
 }

@@ -87,12 +87,15 @@ inline GroupPlan MakePlan(const std::string& what, int batch, int64_t replicates
   return plan;
 }
 
+// Episodes an iteration of a group benchmark asks for, at least: at N = 64 that is 256
+// replicates, BlockCount's 32 blocks, as many as the sweep's cells have (scripts/sweep-vs-bench).
+// With 4 blocks on 2 threads, one vCPU slowed to half speed by the host left the other idle at
+// the end of every iteration: the cart-pole group fell from 2.1 to 1.3-1.5 M steps/s while the
+// sweep stayed at 2.0, a disagreement CI saw.
+inline constexpr int64_t kGroupEpisodes = int64_t{1} << 14;
+
 // Replicates per iteration: about `episodes` episodes, and at least 16 batches (2 blocks of
-// replicates, so that 2 threads have a block each). The group benchmarks ask for >= 2^14
-// episodes: at N = 64 that is >= 256 replicates, BlockCount's 32 blocks, as many as the sweep's
-// cells have (scripts/sweep-vs-bench). With 4 blocks on 2 threads, one vCPU slowed to half speed
-// by the host left the other idle at the end of every iteration: the cart-pole group fell from
-// 2.1 to 1.3-1.5 M steps/s while the sweep stayed at 2.0, a disagreement CI saw.
+// replicates, so that 2 threads have a block each).
 inline int64_t ReplicatesFor(int64_t episodes, int batch) {
   return std::max<int64_t>(16, episodes / batch);
 }

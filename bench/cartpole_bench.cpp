@@ -167,9 +167,9 @@ void Group(benchmark::State& state, const char* what, int64_t episodes) {
   });
 }
 
-void BM_CartpoleGroup(benchmark::State& state) { Group<Cartpole>(state, "cartpole", 1 << 14); }
+void BM_CartpoleGroup(benchmark::State& state) { Group<Cartpole>(state, "cartpole", kGroupEpisodes); }
 void BM_CartpoleAnalyticGroup(benchmark::State& state) {
-  Group<CartpoleAnalytic>(state, "cartpole_analytic", 1 << 14);
+  Group<CartpoleAnalytic>(state, "cartpole_analytic", kGroupEpisodes);
 }
 
 }  // namespace

@@ -99,7 +99,7 @@ void BM_ChainGroup(benchmark::State& state) {
   const ChainDef def = Def();
   const TabularSoftmax policy(ChainLogits(def));
   const Eigen::VectorXd truth = Eigen::VectorXd::Constant(policy.NumParams(), 0.1);
-  GroupBody(state, "chain", 1 << 14, truth, [&](const GroupPlan& plan) {
+  GroupBody(state, "chain", kGroupEpisodes, truth, [&](const GroupPlan& plan) {
     return RunGroup<ChainEnv>(plan, policy, std::function<ChainEnv()>([&] { return ChainEnv(def); }));
   });
 }

@@ -110,7 +110,7 @@ void BM_LqrGroup(benchmark::State& state) {
   const LqrDef def = DoubleIntegratorDef();
   const Lqr21Policy policy(2, 1, Theta());
   const Eigen::VectorXd truth = Eigen::VectorXd::Constant(policy.NumParams(), 0.1);
-  GroupBody(state, "lqr", 1 << 14, truth, [&](const GroupPlan& plan) {
+  GroupBody(state, "lqr", kGroupEpisodes, truth, [&](const GroupPlan& plan) {
     return RunGroup<Lqr21Env>(plan, policy, std::function<Lqr21Env()>([&] { return Lqr21Env(def); }));
   });
 }

@@ -24,8 +24,6 @@ TEST(Stream, IndicesPastTheCounterAreRefused) {
   EXPECT_NE(last.Bits(), first.Bits());
 }
 
-// Normal()'s inline fast path is Boost's ziggurat, bit for bit: the same values and the same
-// words consumed, over enough draws to visit every layer's rejection path and the tail.
 // What a stream is, independently of how it is computed (the size of its refills, the batched
 // first blocks): word w of stream (key, purpose, replicate, episode) is half of Philox4x32-10's
 // block w / 2 at counter (w / 2, episode, replicate, purpose), high half first, under the key
@@ -43,6 +41,8 @@ TEST(Stream, IsPhiloxOfItsCounterBlockByBlock) {
   }
 }
 
+// Normal()'s inline fast path is Boost's ziggurat, bit for bit: the same values and the same
+// words consumed, over enough draws to visit every layer's rejection path and the tail.
 TEST(Stream, NormalIsBoostsZigguratBitForBit) {
   const StreamKey key{3, 4};
   Stream ours(key, Purpose::kTest, 0, 0), boosts(key, Purpose::kTest, 0, 0);
