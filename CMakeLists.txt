@@ -4,6 +4,9 @@ project(pgvar VERSION 0.1.0 LANGUAGES CXX)
 option(PGVAR_BUILD_TESTS "Build the unit tests" ON)
 option(PGVAR_BUILD_BENCH "Build pgvar_bench" ON)
 option(PGVAR_NATIVE "Optimise for this machine's CPU (-march=native)" ON)
+# CI builds with warnings as errors; a user's newer compiler may warn about more, and must not
+# break their build, so it is off by default.
+option(PGVAR_WERROR "Treat compiler warnings in pgvar's own targets as errors" OFF)
 # Hardening builds (CMakePresets.json: asan, tsan). PGVAR_SANITIZE is passed to -fsanitize= for
 # every target, e.g. "address,undefined" or "thread". PGVAR_FUZZ adds the libFuzzer targets
 # (src/fuzz/), which need clang.
@@ -61,7 +64,16 @@ target_include_directories(pgvar_core PUBLIC src envs ${RANDOM123_INCLUDE_DIR}
                            ${CMAKE_BINARY_DIR}/generated)
 target_link_libraries(pgvar_core PUBLIC Eigen3::Eigen Boost::headers box2d::box2d fmt::fmt
                       nlohmann_json::nlohmann_json OpenMP::OpenMP_CXX)
-target_compile_options(pgvar_core PUBLIC -Wall -Wextra)
+target_compile_options(pgvar_core PUBLIC -Wall -Wextra $<$<BOOL:${PGVAR_WERROR}>:-Werror>)
+# No contraction of a * b + c into one fused multiply-add: with it the compiler decides, per
+# inlining context, which products round, and the same config gave other last bits after an
+# unrelated file was recompiled. Without it every expression rounds as it is written, in every
+# build and at every call site.
+target_compile_options(pgvar_core PUBLIC -ffp-contract=off)
+# GCC 12's intrinsics headers warn about their own code once inlined (src/intrinsics_prelude.h).
+if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
+  target_compile_options(pgvar_core PUBLIC -include ${CMAKE_SOURCE_DIR}/src/intrinsics_prelude.h)
+endif()
 if(PGVAR_NATIVE)
   target_compile_options(pgvar_core PUBLIC -march=native)
 endif()
@@ -71,7 +83,7 @@ set_source_files_properties(src/run_meta.cpp src/fdcheck.cpp PROPERTIES COMPILE_
   "PGVAR_VERSION=\"${PROJECT_VERSION}\";PGVAR_GIT_COMMIT=\"${PGVAR_GIT_COMMIT}\"")
 target_compile_definitions(pgvar_core PRIVATE
   PGVAR_COMPILER="${CMAKE_CXX_COMPILER_ID} ${CMAKE_CXX_COMPILER_VERSION}"
-  PGVAR_FLAGS="${CMAKE_CXX_FLAGS} ${CMAKE_CXX_FLAGS_${_pgvar_bt}}$<$<BOOL:${PGVAR_NATIVE}>: -march=native>")
+  PGVAR_FLAGS="${CMAKE_CXX_FLAGS} ${CMAKE_CXX_FLAGS_${_pgvar_bt}} -ffp-contract=off$<$<BOOL:${PGVAR_NATIVE}>: -march=native>")
 
 add_executable(pgvar src/main.cpp)
 target_link_libraries(pgvar PRIVATE pgvar::core CLI11::CLI11)
@@ -124,6 +136,10 @@ if(PGVAR_BUILD_TESTS)
   # The committed reference study: its tables, findings and README blocks regenerate identically.
   add_test(NAME docs_match_committed_report
            COMMAND bash ${CMAKE_SOURCE_DIR}/scripts/check-docs $<TARGET_FILE:pgvar>)
+  # The configs the README and the notes show run as pasted (comments included).
+  add_test(NAME readme_examples_run
+           COMMAND /usr/bin/python3 ${CMAKE_SOURCE_DIR}/scripts/readme_examples_test.py $<TARGET_FILE:pgvar>)
+  set_tests_properties(readme_examples_run PROPERTIES TIMEOUT 300)
   # scripts/bench-history's change-point detector on synthetic histories: detection and
   # false-alarm rates against their bounds (Debian's python3 with numpy and scipy).
   add_test(NAME bench_history_detector

@@ -324,11 +324,14 @@ TEST(CartpoleSweep, EveryApplicableBaselineRunsAndTheUnbiasedOnesAgreeWithTheRef
       RecordProperty(Name(m), std::to_string(m.MaxZ().value()));
       ASSERT_TRUE(std::isfinite(m.stats.TotalVariance())) << Name(m);
       if (k == BaselineKind::kNone || k == BaselineKind::kLoo || k == BaselineKind::kTime ||
-          k == BaselineKind::kFittedValue)
+          k == BaselineKind::kFittedValue) {
         EXPECT_LT(m.MaxZ().value(), kZ) << Name(m);
+      }
       // batch_mean includes the episode's own return: E[g] = ((N - 1) / N) grad J, half of it at
       // N = 2, which 2000 batches detect.
-      if (k == BaselineKind::kBatchMean && n == 2) EXPECT_GT(m.MaxZ().value(), kZ) << Name(m);
+      if (k == BaselineKind::kBatchMean && n == 2) {
+        EXPECT_GT(m.MaxZ().value(), kZ) << Name(m);
+      }
     }
     // Rewards are all 1 + c: every estimate at c = 10 is 11 times the one at c = 0, and so is the
     // truth, so z does not move.

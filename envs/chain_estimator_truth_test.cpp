@@ -114,8 +114,9 @@ TEST(ChainEstimatorTruth, DynamicProgramMatchesEnumeration) {
                   << "gamma " << discount << " c " << c << " table " << table << " gamma' " << gp
                   << " textbook " << textbook << " lambda " << lambda;
               // GAE with the exact V and the env's own discount, textbook: unbiased at every lambda.
-              if (table == 1 && gp == discount && textbook)
+              if (table == 1 && gp == discount && textbook) {
                 EXPECT_LT((dp - oracle.Gradient(c)).norm(), 1e-12 * (1 + dp.norm())) << lambda;
+              }
             }
   }
 }

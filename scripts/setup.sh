@@ -36,10 +36,15 @@ pgvar_ccache_flags() {
 }
 export CCACHE_BASEDIR=${CCACHE_BASEDIR:-$PGVAR_ROOT} CCACHE_NOHASHDIR=${CCACHE_NOHASHDIR:-1}
 
+# PGVAR_WERROR=ON (CI sets it): warnings in pgvar's own targets are errors. Off by default, so that
+# a newer compiler's new warnings cannot break a user's build.
+pgvar_werror_flag() { echo "-DPGVAR_WERROR=${PGVAR_WERROR:-OFF}"; }
+
 # Arguments go to the build step (--target pgvar pgvar_bench).
 pgvar_build() {
   # shellcheck disable=SC2046
-  cmake -S "$PGVAR_ROOT" -B "$PGVAR_BUILD" -DCMAKE_BUILD_TYPE=Release $(pgvar_ccache_flags) >/dev/null
+  cmake -S "$PGVAR_ROOT" -B "$PGVAR_BUILD" -DCMAKE_BUILD_TYPE=Release $(pgvar_ccache_flags) \
+    "$(pgvar_werror_flag)" >/dev/null
   cmake --build "$PGVAR_BUILD" -j "$(nproc)" "$@"
 }
 
@@ -47,5 +52,6 @@ pgvar_build() {
 pgvar_build_preset() {
   local preset=$1
   shift
-  (cd "$PGVAR_ROOT" && cmake --preset "$preset" >/dev/null && cmake --build --preset "$preset" -j "$(nproc)" "$@")
+  (cd "$PGVAR_ROOT" && cmake --preset "$preset" "$(pgvar_werror_flag)" >/dev/null &&
+    cmake --build --preset "$preset" -j "$(nproc)" "$@")
 }

@@ -38,10 +38,10 @@ struct BaselineSpec {
   bool per_step = false;      // a different number at each step (needs the stored steps)
   // Beyond the oracle: what the env must provide, for the message when it does not, and the
   // test of it (why: the env's own reason, when it gives one). nullptr: nothing more.
-  std::string_view requirement;
+  std::string_view requirement{};
   bool (*available)(const EnvModel& env, std::string* why) = nullptr;
   // The oracle's closed form of the estimator's covariance with this baseline, if any.
-  std::optional<ExactBaseline> exact;
+  std::optional<ExactBaseline> exact{};
   // q holds sum_i Q_i (the unbaselined estimate times N); subtracts the baseline's part.
   void (*subtract)(const BatchSums& b, const Variant& v, const EstimateTerms& t, Eigen::VectorXd& q);
 };

@@ -21,7 +21,9 @@ TEST(BaselineSpec, EveryKindHasExactlyOneRowAndANameThatParsesBack) {
     EXPECT_NE(s.subtract, nullptr) << s.name;
     EXPECT_EQ(s.available == nullptr, s.requirement.empty()) << s.name << ": a test needs its message";
     // A per-step baseline needs a channel the rollout fills from the stored steps.
-    if (s.per_step) EXPECT_NE(s.need, nullptr) << s.name;
+    if (s.per_step) {
+      EXPECT_NE(s.need, nullptr) << s.name;
+    }
   }
   // kFittedValueSameBatch is the last enumerator: every kind up to it has its row.
   EXPECT_EQ(kinds.size(), static_cast<size_t>(BaselineKind::kFittedValueSameBatch) + 1);
@@ -32,7 +34,9 @@ TEST(BaselineSpec, NeedsFollowTheRows) {
     const BatchNeeds n = NeedsOf({Variant{.baseline = {s.kind}, .reward_to_go = true, .offset = 0}});
     const int set = n.norms + n.time + n.value + n.fitted + n.fitted_same;
     EXPECT_EQ(set, s.need ? 1 : 0) << s.name;
-    if (s.need) EXPECT_TRUE(n.*s.need) << s.name;
+    if (s.need) {
+      EXPECT_TRUE(n.*s.need) << s.name;
+    }
     EXPECT_EQ(n.Steps(), s.per_step) << s.name;
   }
 }

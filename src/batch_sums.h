@@ -65,8 +65,8 @@ struct DirectEstimator {
 //     gamma^t V_t(x) = x' quadratic[t] x + v0[t] + c v1[t], indexed by t alone.
 struct ValueTable {
   int states = 0;
-  std::vector<double> v0, v1;
-  std::vector<Eigen::MatrixXd> quadratic;
+  std::vector<double> v0{}, v1{};
+  std::vector<Eigen::MatrixXd> quadratic{};
 };
 
 // Sums over the N episodes of one batch. Vectors have the policy's NumParams() entries.

@@ -6,6 +6,7 @@
 #include <fstream>
 #include <sstream>
 
+#include <fmt/format.h>
 #include <gtest/gtest.h>
 #include <unistd.h>
 
@@ -15,6 +16,10 @@ namespace pgvar {
 namespace {
 
 namespace fs = std::filesystem;
+
+// The id of test group k: "g0", "g1", ... (formatted, not "g" + std::to_string(k): GCC 12 warns
+// about that concatenation, -Wrestrict, bug 105651).
+std::string GroupId(size_t k) { return fmt::format("g{}", k); }
 
 nlohmann::json Fingerprint(int seed) {
   return {{"config", {{"seed", seed}, {"envs", {{{"name", "bandit"}}}}}},
@@ -75,12 +80,12 @@ TEST_F(CheckpointTest, AnExistingCheckpointNeedsResume) {
 TEST_F(CheckpointTest, CorruptEntriesAreRunAgain) {
   {
     Checkpoint c(dir_, Fingerprint(7), false);
-    for (size_t k = 0; k < 5; ++k) c.Save(k, "g" + std::to_string(k), kCells);
+    for (size_t k = 0; k < 5; ++k) c.Save(k, GroupId(k), kCells);
   }
   const std::string whole = ReadGroup(0);
   WriteGroup(0, whole.substr(0, whole.size() / 2));  // truncated
   std::string altered = ReadGroup(1);
-  altered.replace(altered.find("2.5"), 3, "2.6");     // a cell changed, the checksum not
+  altered[altered.find("2.5") + 2] = '6';             // a cell changed (2.5 -> 2.6), the checksum not
   WriteGroup(1, altered);
   WriteGroup(2, "");                                  // empty
   {
@@ -92,7 +97,7 @@ TEST_F(CheckpointTest, CorruptEntriesAreRunAgain) {
   }
   Checkpoint c(dir_, Fingerprint(7), true);
   testing::internal::CaptureStderr();
-  for (size_t k = 0; k < 4; ++k) EXPECT_EQ(c.Load(k, "g" + std::to_string(k)), std::nullopt) << k;
+  for (size_t k = 0; k < 4; ++k) EXPECT_EQ(c.Load(k, GroupId(k)), std::nullopt) << k;
   EXPECT_EQ(c.Load(4, "g3"), std::nullopt);  // group 4's file under another id
   const std::string err = testing::internal::GetCapturedStderr();
   EXPECT_NE(err.find("truncated"), std::string::npos) << err;

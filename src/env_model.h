@@ -23,10 +23,10 @@ namespace pgvar {
 struct Truth {
   std::string source;  // "exact" (closed form) or "reference" (a large independent estimate)
   double objective = 0.0;
-  std::optional<double> objective_stderr;
-  Eigen::VectorXd gradient;
-  std::optional<Eigen::VectorXd> gradient_stderr;  // per component, for a reference
-  std::optional<Eigen::MatrixXd> gradient_covariance;  // all of the reference's error
+  std::optional<double> objective_stderr{};
+  Eigen::VectorXd gradient{};
+  std::optional<Eigen::VectorXd> gradient_stderr{};  // per component, for a reference
+  std::optional<Eigen::MatrixXd> gradient_covariance{};  // all of the reference's error
 };
 
 class EnvModel {

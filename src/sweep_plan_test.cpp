@@ -64,7 +64,9 @@ TEST(SweepPlan, ShardsCoverEveryGroupOnceAndBalanceCost) {
     for (size_t g = 0; g < owner.size(); ++g) EXPECT_NE(owner[g], -1) << "group " << g << " in no shard";
     // Greedy by cost (longest first): no shard is more than one group's cost above another.
     const auto [lo, hi] = std::minmax_element(load.begin(), load.end());
-    if (count <= static_cast<int>(plan.groups.size())) EXPECT_LE(*hi - *lo, max_cost) << count << " shards";
+    if (count <= static_cast<int>(plan.groups.size())) {
+      EXPECT_LE(*hi - *lo, max_cost) << count << " shards";
+    }
   }
 }
 

@@ -24,7 +24,9 @@ TEST(SweepProgress, CountsEveryGroupAndEndsWithNothingLeft) {
     EXPECT_DOUBLE_EQ(seen[k].cost_total, total);
     ASSERT_TRUE(seen[k].eta_seconds) << k;
     EXPECT_GE(*seen[k].eta_seconds, 0.0);
-    if (k > 0) EXPECT_GT(seen[k].cost_done, seen[k - 1].cost_done);
+    if (k > 0) {
+      EXPECT_GT(seen[k].cost_done, seen[k - 1].cost_done);
+    }
   }
   EXPECT_DOUBLE_EQ(seen.back().cost_done, total);
   EXPECT_EQ(*seen.back().eta_seconds, 0.0);

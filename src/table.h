@@ -12,8 +12,8 @@ namespace pgvar {
 struct TableOptions {
   std::string metric = "total_variance";
   std::string format = "md";  // md, csv or json
-  std::optional<std::string> env;  // only this label
-  std::optional<double> offset;    // only this reward offset
+  std::optional<std::string> env{};  // only this label
+  std::optional<double> offset{};    // only this reward offset
 };
 
 // A cell's column name: its baseline ("constant(5)" for a constant), "+rtg" for reward-to-go.

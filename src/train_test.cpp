@@ -132,7 +132,7 @@ TEST(TrainHooks, BestObjectives) {
       "B": [[0], [0.1]], "Q": [[1, 0], [0, 0.1]], "R": [[0.01]], "W": [[1e-3, 0], [0, 1e-3]],
       "x0_mean": [1, 0], "x0_cov": [[0.1, 0], [0, 0.1]], "K": [[0.8, 1.2]], "log_std": -1})"), "e");
   const double lqr_best = *lqr->BestObjective(&why);
-  for (const Eigen::Vector3d theta : {Eigen::Vector3d(0.8, 1.2, -1), Eigen::Vector3d(5, 3, -6),
+  for (const Eigen::Vector3d& theta : {Eigen::Vector3d(0.8, 1.2, -1), Eigen::Vector3d(5, 3, -6),
                                       Eigen::Vector3d(10, 4.5, -8), Eigen::Vector3d(2, 2, -3)})
     EXPECT_LT(lqr->WithPolicyParams(theta)->Oracle()->Objective(0), lqr_best);
 }

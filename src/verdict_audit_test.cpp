@@ -169,7 +169,9 @@ TEST(VerdictAudit, FalseFlagsCalibrationAndPower) {
         std::printf("| %s | %.3f |\n", Name(key).c_str(), rate);
         ++outside;
       }
-      if (r == 4000) EXPECT_NEAR(rate, 0.05, bound) << Name(key);
+      if (r == 4000) {
+        EXPECT_NEAR(rate, 0.05, bound) << Name(key);
+      }
       ++cells_checked;
     }
     std::printf("| %d cells; outside 0.05 ± %.3f: %d; largest %.3f | |\n", cells_checked,
@@ -194,7 +196,9 @@ TEST(VerdictAudit, FalseFlagsCalibrationAndPower) {
                   rate, fraction, detectable);
       // The detectable bias is computed at the strictest level Holm uses (alpha / tests), so a
       // cell whose bias along grad J exceeds it by 10% is flagged at least 80% of the time.
-      if (fraction > 1.1 * detectable) EXPECT_GE(rate, 0.8 - kZ * BinomialSe(0.8, a->runs)) << Name(key);
+      if (fraction > 1.1 * detectable) {
+        EXPECT_GE(rate, 0.8 - kZ * BinomialSe(0.8, a->runs)) << Name(key);
+      }
     }
   // The textbook case, at R = 4000: batch_mean at N = 2 is half the gradient, always detected.
   EXPECT_EQ(large.flagged.at({"bandit10", 2, 0.0, "batch_mean", false}), kRuns);

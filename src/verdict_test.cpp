@@ -203,7 +203,9 @@ TEST(Verdicts, DegenerateCellsThroughTheSweep) {
   for (const nlohmann::json& c : report["cells"]) {
     const bool n1 = c["batch_size"] == 1 && c["baseline"] != "none";
     EXPECT_EQ(c["variance"]["degenerate"].get<bool>(), n1) << c.dump();
-    if (c["bias"]["max_z"].is_number()) EXPECT_LT(c["bias"]["max_z"].get<double>(), 1e6);
+    if (c["bias"]["max_z"].is_number()) {
+      EXPECT_LT(c["bias"]["max_z"].get<double>(), 1e6);
+    }
     if (n1) {
       ++degenerate;
       EXPECT_EQ(c["variance"]["total"], 0.0);
@@ -211,7 +213,9 @@ TEST(Verdicts, DegenerateCellsThroughTheSweep) {
       EXPECT_TRUE(c["bias"]["significant"].get<bool>());
       EXPECT_TRUE(c["bias"]["max_z"].is_null());
     }
-    if (c["baseline"] == "none") EXPECT_FALSE(c["bias"]["significant"].get<bool>()) << c.dump();
+    if (c["baseline"] == "none") {
+      EXPECT_FALSE(c["bias"]["significant"].get<bool>()) << c.dump();
+    }
   }
   EXPECT_EQ(degenerate, 4);
   EXPECT_EQ(report["meta"]["bias_test"]["alpha"], 0.01);
