@@ -52,6 +52,8 @@ std::string Short(const nlohmann::json& j) {
 
 std::string FingerprintHash(const nlohmann::json& fingerprint) { return HashOf(fingerprint); }
 
+std::string CellsChecksum(const nlohmann::json& cells) { return HashOf(cells); }
+
 std::string FingerprintMismatch(const nlohmann::json& there_any, const nlohmann::json& here_any) {
   const nlohmann::json empty = nlohmann::json::object();
   const nlohmann::json& there = there_any.is_object() ? there_any : empty;
@@ -133,14 +135,14 @@ std::optional<nlohmann::json> Checkpoint::Load(size_t index, const std::string& 
   if (StringAt(j, "id") != id) return corrupt("holds another group (" + Short(j.value("id", nlohmann::json())) + ")");
   if (StringAt(j, "fingerprint") != fingerprint_hash_) return corrupt("written by another run");
   if (!j.contains("cells") || !j["cells"].is_array()) return corrupt("has no cells");
-  if (StringAt(j, "checksum") != HashOf(j["cells"])) return corrupt("its checksum does not match its cells");
+  if (StringAt(j, "checksum") != CellsChecksum(j["cells"])) return corrupt("its checksum does not match its cells");
   ++loaded_;
   return std::move(j["cells"]);
 }
 
 void Checkpoint::Save(size_t index, const std::string& id, const nlohmann::json& cells) const {
   const nlohmann::json entry = {{"schema", kCheckpointSchema}, {"id", id},
-                                {"fingerprint", fingerprint_hash_}, {"checksum", HashOf(cells)},
+                                {"fingerprint", fingerprint_hash_}, {"checksum", CellsChecksum(cells)},
                                 {"cells", cells}};
   WriteFileAtomically(GroupPath(index), entry.dump() + "\n");
   SyncDirectory(dir_);

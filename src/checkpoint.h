@@ -23,6 +23,10 @@ inline constexpr const char* kCheckpointSchema = "pgvar-checkpoint/1";
 // or "" when they agree.
 std::string FingerprintMismatch(const nlohmann::json& there, const nlohmann::json& here);
 
+// 16 hex digits of a hash of the cells' JSON text: a checkpoint entry and a shard's group carry it,
+// so that cells changed after they were written are noticed (the text round-trips exactly).
+std::string CellsChecksum(const nlohmann::json& cells);
+
 // A short hash of a run fingerprint (what checkpoint entries and MPI workers carry).
 std::string FingerprintHash(const nlohmann::json& fingerprint);
 

@@ -43,9 +43,15 @@ nlohmann::json ReadPart(const std::string& path) {
   if (!j["groups"].is_array()) throw ConfigError(path + ": groups", "expected an array");
   for (size_t i = 0; i < j["groups"].size(); ++i) {
     const nlohmann::json& g = j["groups"][i];
+    const std::string at = fmt::format("{}: groups[{}]", path, i);
     if (!g.is_object() || !g.contains("id") || !g["id"].is_string() || !g.contains("cells") ||
-        !g["cells"].is_array())
-      throw ConfigError(fmt::format("{}: groups[{}]", path, i), "expected {\"id\": ..., \"cells\": [...]}");
+        !g["cells"].is_array() || !g.contains("checksum") || !g["checksum"].is_string())
+      throw ConfigError(at, "expected {\"id\": ..., \"checksum\": ..., \"cells\": [...]}");
+    // Cells edited after the shard wrote them would enter the report as if measured.
+    if (g["checksum"].get<std::string>() != CellsChecksum(g["cells"]))
+      throw ConfigError(at, fmt::format("the cells of group {} do not match their checksum: the part was "
+                                        "changed after pgvar wrote it; run shard {} again",
+                                        g["id"].get<std::string>(), j["shard"]["index"].dump()));
   }
   return j;
 }

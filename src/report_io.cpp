@@ -16,6 +16,7 @@
 
 #include "config.h"
 #include "json_check.h"
+#include "report_checks.h"
 #include "report_schema.h"
 
 namespace pgvar {
@@ -134,7 +135,8 @@ nlohmann::json ParseReportText(const std::string& text, const std::string& sourc
   if (schema != kReportSchema)
     throw ConfigError(at, "\"" + schema + "\" is not a schema this pgvar reads (it reads \"" +
                               kReportSchema + "\"); a newer pgvar wrote it?");
-  ValidateReport(j, source);  // every field table and diff read, with its type
+  ValidateReport(j, source);      // every field table and diff read, with its type
+  CheckReportMeaning(j, source);  // and what the types cannot say: ranges, lengths, keys
   return j;
 }
 

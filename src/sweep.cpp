@@ -255,7 +255,9 @@ std::optional<nlohmann::json> RunSweepStages(const SweepConfig& config, const Sw
   if (!how.is_null()) meta["executor"] = how;
   if (!part) return AssembleReport(plan, cells, std::move(meta), options.alpha);
   nlohmann::json part_groups = nlohmann::json::array();
-  for (size_t g : mine) part_groups.push_back({{"id", plan.groups[g].id}, {"cells", std::move(cells[g])}});
+  for (size_t g : mine)
+    part_groups.push_back({{"id", plan.groups[g].id}, {"checksum", CellsChecksum(cells[g])},
+                           {"cells", std::move(cells[g])}});
   nlohmann::json ids = nlohmann::json::array();
   for (const GroupSpec& g : plan.groups) ids.push_back(g.id);
   return nlohmann::json{{"schema", kPartSchema},

@@ -125,6 +125,16 @@ TEST_F(SweepStages, MergeRefusesMissingRepeatedAndForeignShards) {
   ASSERT_EQ(Run("sweep " + config_ + " --quiet --seed 12 --shard 2/3 --out " + Path("p2.json")).status, 0);
   refused(Path("part-0.json") + " " + Path("part-1.json") + " " + Path("p2.json"),
           "they differ in the seed: 11 there, 12 here");
+  // A part whose cells were changed after it was written (still valid JSON, the same
+  // fingerprint): one cell's total variance times 1.5.
+  nlohmann::json tampered = nlohmann::json::parse(Read(Path("part-1.json")));
+  ASSERT_FALSE(tampered["groups"].empty());
+  nlohmann::json& total = tampered["groups"][0]["cells"][0]["variance"]["total"];
+  total = total.get<double>() * 1.5;
+  Write("part-1t.json", tampered.dump());
+  refused(Path("part-0.json") + " " + Path("part-1t.json") + " " + Path("part-2.json"),
+          "groups[0]: the cells of group " + tampered["groups"][0]["id"].get<std::string>() +
+              " do not match their checksum: the part was changed after pgvar wrote it; run shard 1 again");
 }
 
 TEST_F(SweepStages, KilledAtRandomPointsThenResumedGivesTheSameCells) {
