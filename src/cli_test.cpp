@@ -1,11 +1,14 @@
 // The command-line front end, through the real binary: bad input gets one clear message that
 // names the JSON path, exit status 2, and no report written or overwritten.
+#include <algorithm>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
 #include <string>
+#include <vector>
 
+#include <fmt/format.h>
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
@@ -205,6 +208,72 @@ TEST_F(Cli, ReportHasTheSchemaAndTheTableReadsIt) {
 }  // namespace
 
 namespace {
+
+// Reports are read as strictly as configs, in meaning too: what the schema's types allow but no
+// sweep writes is refused at its JSON path, by table and by diff, exit 2.
+TEST_F(Cli, ReportsOutOfRangeOrOfTheWrongShapeAreRefused) {
+  const std::string report = (dir_ / "r.json").string();
+  ASSERT_EQ(Run("sweep " + Write("good.json", kGood) + " --quiet --out " + report).status, 0);
+  const nlohmann::json good = nlohmann::json::parse(Read(report));
+  ASSERT_EQ(Run("table " + report).status, 0);
+  struct Case {
+    const char* pointer;
+    nlohmann::json value;
+    std::string message;
+  };
+  const std::vector<Case> cases = {
+      {"/cells/1/batch_size", -4, "cells[1].batch_size: expected a batch size >= 1, got -4"},
+      {"/cells/0/replicates", 1, "cells[0].replicates: expected a replicate count (a variance needs two) >= 2, got 1"},
+      {"/cells/2/mean_gradient", {0.1, 0.2},
+       "cells[2].mean_gradient: has 2 components, but the cell's truth.gradient has 3"},
+      {"/cells/0/variance/total", -1.0, "cells[0].variance.total: expected a total variance >= 0, got -1.0"},
+      {"/cells/0/variance/stderr", -0.5, "cells[0].variance.stderr: expected a standard error >= 0"},
+      {"/cells/0/variance/ci95", {2.0, 1.0}, "cells[0].variance.ci95: expected lo <= hi, got [2.0,1.0]"},
+      {"/cells/0/bias/test/p_value", 1.5, "cells[0].bias.test.p_value: expected a p-value in [0, 1], got 1.5"},
+      {"/cells/0/cosine/wrong_direction_fraction", -0.1, "expected a fraction in [0, 1], got -0.1"},
+      {"/cells/0/bias/stderr/1", -2.0, "cells[0].bias.stderr: expected every standard error >= 0, got -2.0 at [1]"},
+      {"/skipped/0/reason", "", "skipped[0].reason: expected why the cell was skipped"},
+      {"/skipped/0/batch_size", 0, "skipped[0].batch_size: expected a batch size >= 1, got 0"},
+  };
+  ASSERT_FALSE(good["skipped"].empty());
+  for (const Case& c : cases) {
+    nlohmann::json bad = good;
+    bad[nlohmann::json::json_pointer(c.pointer)] = c.value;
+    const std::string path = Write("bad.json", bad.dump());
+    for (const std::string& command : {"table " + path, "diff " + report + " " + path, "diff " + path + " " + report}) {
+      const Outcome o = Run(command);
+      EXPECT_EQ(o.status, 2) << command << ": " << c.pointer;
+      EXPECT_NE(o.err.find(c.message), std::string::npos) << c.pointer << ": stderr was: " << o.err;
+      EXPECT_EQ(std::count(o.err.begin(), o.err.end(), '\n'), 1) << "one message: " << o.err;
+      EXPECT_TRUE(o.out.empty()) << command;
+    }
+  }
+  // The same cell twice.
+  nlohmann::json twice = good;
+  twice["cells"].push_back(good["cells"][0]);
+  const Outcome o = Run("table " + Write("twice.json", twice.dump()));
+  EXPECT_EQ(o.status, 2);
+  EXPECT_NE(o.err.find(fmt::format("cells[{}]: is the cell", good["cells"].size())), std::string::npos) << o.err;
+  EXPECT_NE(o.err.find("again (also cells[0])"), std::string::npos) << o.err;
+}
+
+// A config may say why: // and /* */ comments are skipped.
+TEST_F(Cli, ConfigsMayHaveComments) {
+  const std::string config = Write("commented.json", R"({"seed": 3,  // the README's example has these
+    /* a block
+       comment */ "replicates": 32, "batch_sizes": [2],
+    "envs": [{"name": "bandit", "means": [0, 1]}]})");
+  const Outcome o = Run("sweep " + config + " --quiet --out " + (dir_ / "r.json").string());
+  EXPECT_EQ(o.status, 0) << o.err;
+}
+
+TEST_F(Cli, VersionIsOneLineWithTheBuildFacts) {
+  const Outcome o = Run("--version");
+  EXPECT_EQ(o.status, 0) << o.err;
+  EXPECT_EQ(std::count(o.out.begin(), o.out.end(), '\n'), 1) << o.out;
+  for (const char* part : {"pgvar 0.", "commit ", "flags \"", "-ffp-contract=off", "streams philox4x32-10"})
+    EXPECT_NE(o.out.find(part), std::string::npos) << part << " in " << o.out;
+}
 
 TEST_F(Cli, DiffFlagsSignificantChangesOnly) {
   const char* base = R"({"seed": 3, "replicates": 2000, "batch_sizes": [4, 16], "baselines": ["none", "loo"],

@@ -188,7 +188,8 @@ nlohmann::json ParseJsonText(const std::string& text, const std::string& source)
   nlohmann::json root;
   PathTrackingSax sax(root);
   try {
-    nlohmann::json::sax_parse(text, &sax);
+    nlohmann::json::sax_parse(text, &sax, nlohmann::json::input_format_t::json, /*strict=*/true,
+                              /*ignore_comments=*/true);
   } catch (const ConfigError& e) {
     const std::string what = e.what();
     // Paths inside the document stand on their own; other errors are about the file.

@@ -70,7 +70,8 @@ void CheckBaselinesFor(const EnvModel& env, const std::vector<Baseline>& baselin
 // (loo only, batch_sizes [1]) is rejected before any work, and before anything is written.
 void CheckSomeCellRuns(const SweepConfig& c);
 
-// Parses JSON text; malformed JSON becomes a ConfigError with the line and column.
+// Parses JSON text; malformed JSON becomes a ConfigError with the line and column. `//` and
+// `/* */` comments are skipped (nlohmann-json's ignore_comments), so that a config can say why.
 nlohmann::json ParseJsonText(const std::string& text, const std::string& source);
 
 // The sweep `pgvar sweep` runs without a config.

@@ -27,6 +27,7 @@
 #include "mpi/mpi_executor.h"
 #endif
 #include "report_io.h"
+#include "report_checks.h"
 #include "report_schema.h"
 #include "sweep.h"
 #include "table.h"
@@ -252,6 +253,8 @@ int main(int argc, char** argv) {
   Eigen::setNbThreads(1);
   CLI::App app{"pgvar: bias and variance of policy-gradient estimators, against the true gradient"};
   app.require_subcommand(1);
+  app.set_version_flag("--version", pgvar::BuildInfoLine(), "Print the build (version, commit, compiler, "
+                       "flags, random streams) on one line and exit");
   app.footer("Exit status: 0 success; 1 an internal error (or a failed check: fdcheck, "
              "diff --fail-on-change); 2 bad input (config, flags, unreadable files), nothing written.");
 
@@ -366,6 +369,7 @@ int main(int argc, char** argv) {
       pgvar::CheckWritable(merge_out);
       const nlohmann::json report = pgvar::MergeParts(parts);
       pgvar::ValidateReport(report, "the merged parts");  // cells from the parts: bad input, exit 2
+      pgvar::CheckReportMeaning(report, "the merged parts");
       WriteReport(report, merge_out);
       return 0;
     }

@@ -62,4 +62,11 @@ nlohmann::json RunMeta(const SweepConfig& config, int threads) {
           {"config", config.given}};
 }
 
+std::string BuildInfoLine() {
+  std::string flags = PGVAR_FLAGS;
+  flags.erase(0, flags.find_first_not_of(' '));  // CMAKE_CXX_FLAGS, often empty, comes first
+  return fmt::format("pgvar {} (commit {}; {}; flags \"{}\"; streams {})", PGVAR_VERSION, PGVAR_GIT_COMMIT,
+                     PGVAR_COMPILER, flags, kStreamVersion);
+}
+
 }  // namespace pgvar

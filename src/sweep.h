@@ -162,7 +162,7 @@ struct SweepProgress {
   // The groups left, each at the seconds per estimated step its env's finished groups took (a
   // cart-pole step costs fifty bandit steps), over the executor's parallelism; nullopt before
   // any group has run.
-  std::optional<double> eta_seconds;
+  std::optional<double> eta_seconds{};
 };
 
 struct SweepOptions {
@@ -172,7 +172,7 @@ struct SweepOptions {
   // result is a part (MergeParts), not a report.
   int shard_index = 0, shard_count = 1;
   bool part = false;  // write a part even for one shard (--shard 0/1), so that merge takes it
-  std::string checkpoint;  // directory where each finished group is kept (checkpoint.h)
+  std::string checkpoint{};  // directory where each finished group is kept (checkpoint.h)
   bool resume = false;     // take the groups already kept there
   // Polled between groups: once nonzero, no further group starts (SIGINT, SIGTERM).
   const std::atomic<int>* stop = nullptr;
@@ -180,7 +180,7 @@ struct SweepOptions {
   // out dearest first, so that a dynamic queue ends on cheap groups.
   GroupExecutor* executor = nullptr;
   // Called after each group.
-  std::function<void(const SweepProgress&)> progress;
+  std::function<void(const SweepProgress&)> progress{};
 };
 
 // The fourth stage: a report from every group's cells (in plan order), with the family-wise
@@ -192,6 +192,9 @@ nlohmann::json AssembleReport(const SweepPlan& plan, const std::vector<nlohmann:
 nlohmann::json RunFingerprint(const SweepConfig& config);
 // The report's meta for this run (build facts, machine, threads, seed, config).
 nlohmann::json RunMeta(const SweepConfig& config, int threads);
+// What `pgvar --version` prints: the build facts meta records (version, commit, compiler, flags,
+// random-stream version), on one line.
+std::string BuildInfoLine();
 
 // Runs the sweep, or the shard of it, and returns the report (or part); nullopt when options.stop
 // ended it early, every group finished by then kept in the checkpoint.
