@@ -109,7 +109,13 @@ std::optional<ReferenceEstimate> ReferenceFromJson(const nlohmann::json& j) {
 
 std::string ReferenceCacheDir() {
   if (const char* dir = std::getenv("PGVAR_REFERENCE_DIR")) return dir;
-  return "results/reference";
+  // One per-user place, whatever the working directory (XDG Base Directory: $XDG_CACHE_HOME,
+  // which must be absolute, else ~/.cache).
+  const char* xdg = std::getenv("XDG_CACHE_HOME");
+  if (xdg && xdg[0] == '/') return (std::filesystem::path(xdg) / "pgvar" / "reference").string();
+  if (const char* home = std::getenv("HOME"); home && home[0] != '\0')
+    return (std::filesystem::path(home) / ".cache" / "pgvar" / "reference").string();
+  return "";  // no home to cache in: every reference is computed
 }
 
 std::string ReferenceCachePath(const nlohmann::json& key) {

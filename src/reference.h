@@ -58,8 +58,8 @@ nlohmann::json ReferenceToJson(const ReferenceEstimate& r);
 // nullopt if `j` is not a well-formed reference.
 std::optional<ReferenceEstimate> ReferenceFromJson(const nlohmann::json& j);
 
-// The cache directory: $PGVAR_REFERENCE_DIR if set (empty: no cache), else "results/reference"
-// (relative to the working directory).
+// The cache directory: $PGVAR_REFERENCE_DIR if set (empty: no cache), else the user's cache,
+// $XDG_CACHE_HOME/pgvar/reference or ~/.cache/pgvar/reference ("" without a home).
 std::string ReferenceCacheDir();
 // The cache file of `key` (any JSON describing everything the reference depends on):
 // DIR/<16 hex digits of Hash64(key.dump())>.json. Empty if there is no cache.
