@@ -32,16 +32,19 @@ class AnalyticCartpole {
   Saved Snapshot() const { return s_; }
   void Restore(const Saved& s) { s_ = s; }
 
+  // The accelerations are Gymnasium's CartPoleEnv.step, operation for operation (its
+  // `theta_dot**2` is theta_dot * theta_dot, exactly), so that the same state and force give the
+  // same bits as Gymnasium's float64 state.
   CartpoleObs Advance(double force) {
     using namespace cartpole;
-    constexpr double kTotalMass = kCartMass + kPoleMass;
+    constexpr double kTotalMass = kPoleMass + kCartMass;
     constexpr double kPoleMassLength = kPoleMass * kPoleHalfLength;
     auto& [x, x_dot, theta, theta_dot] = s_;
     const double cos_t = std::cos(theta);
     const double sin_t = std::sin(theta);
-    const double temp = (force + kPoleMassLength * theta_dot * theta_dot * sin_t) / kTotalMass;
+    const double temp = (force + kPoleMassLength * (theta_dot * theta_dot) * sin_t) / kTotalMass;
     const double theta_acc = (kGravity * sin_t - cos_t * temp) /
-                             (kPoleHalfLength * (4.0 / 3.0 - kPoleMass * cos_t * cos_t / kTotalMass));
+                             (kPoleHalfLength * (4.0 / 3.0 - kPoleMass * (cos_t * cos_t) / kTotalMass));
     const double x_acc = temp - kPoleMassLength * theta_acc * cos_t / kTotalMass;
     if (integrator_ == CartpoleIntegrator::kExplicitEuler) {
       x += kTau * x_dot;

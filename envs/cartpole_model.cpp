@@ -36,7 +36,13 @@ struct CartpoleSpec {
   int max_steps = cartpole::kDefaultMaxSteps;
   int velocity_iterations = CartpoleDef{}.velocity_iterations;  // Box2D only
   int position_iterations = CartpoleDef{}.position_iterations;
+  CartpoleIntegrator integrator = CartpoleIntegrator::kSemiImplicitEuler;  // the classic equations only
 };
+
+// The config's names of the integrators: Gymnasium's values of CartPoleEnv.kinematics_integrator.
+constexpr const char* IntegratorName(CartpoleIntegrator i) {
+  return i == CartpoleIntegrator::kExplicitEuler ? "euler" : "semi_implicit_euler";
+}
 
 template <class Physics>
 struct PhysicsTraits;
@@ -54,7 +60,7 @@ struct PhysicsTraits<AnalyticCartpole> {
   static constexpr const char* kName = "cartpole_analytic";
   static constexpr bool kIterations = false;
   static CartpoleAnalyticDef Def(const CartpoleSpec& s) {
-    return {.max_steps = s.max_steps, .integrator = CartpoleIntegrator::kSemiImplicitEuler};
+    return {.max_steps = s.max_steps, .integrator = s.integrator};
   }
 };
 
@@ -82,6 +88,8 @@ class CartpoleModel final : public EnvModel {
     if constexpr (Traits::kIterations) {
       j["velocity_iterations"] = spec_.velocity_iterations;
       j["position_iterations"] = spec_.position_iterations;
+    } else {
+      j["integrator"] = IntegratorName(spec_.integrator);
     }
     return j;
   }
@@ -212,6 +220,8 @@ class CartpoleModel final : public EnvModel {
                                       {"fingerprint", Fingerprint(settings.seed)}};
     if (std::optional<ReferenceEstimate> cached = LoadReference(cache_key)) {
       reference_ = std::move(cached);
+      fmt::print(stderr, "pgvar: reference gradient of {} \"{}\" read from the cache, {}\n", Name(), Label(),
+                 ReferenceCachePath(cache_key));
       return *reference_;
     }
     const StreamKey key{settings.seed, Hash64(fmt::format("reference|{}|{}", Name(), params.dump()))};
@@ -277,8 +287,12 @@ std::unique_ptr<EnvModel> ParseCartpoleWith(const nlohmann::json& j, const std::
       if (j.contains(key))
         throw ConfigError(Join(path, key), std::string("only the Box2D \"cartpole\" has solver iterations (") +
                                                Traits::kName + " integrates the classic equations)");
+  if constexpr (Traits::kIterations)
+    if (j.contains("integrator"))
+      throw ConfigError(Join(path, "integrator"), "only \"cartpole_analytic\" has an integrator (the Box2D "
+                                                  "\"cartpole\" steps with Box2D's own semi-implicit Euler)");
   CheckObject(j, path, {"name", "label", "policy", "weights", "log_std", "max_steps",
-                        "velocity_iterations", "position_iterations"});
+                        "velocity_iterations", "position_iterations", "integrator"});
   CartpoleSpec s;
   if (j.contains("policy")) {
     const std::string p = String(j["policy"], Join(path, "policy"));
@@ -322,6 +336,14 @@ std::unique_ptr<EnvModel> ParseCartpoleWith(const nlohmann::json& j, const std::
   }
   if (j.contains("max_steps"))
     s.max_steps = static_cast<int>(Integer(j["max_steps"], Join(path, "max_steps"), 1, 100000));
+  if (j.contains("integrator")) {
+    const std::string at = Join(path, "integrator");
+    const std::string name = String(j["integrator"], at);
+    if (name == IntegratorName(CartpoleIntegrator::kExplicitEuler)) s.integrator = CartpoleIntegrator::kExplicitEuler;
+    else if (name != IntegratorName(CartpoleIntegrator::kSemiImplicitEuler))
+      throw ConfigError(at, "unknown integrator \"" + name + "\" (known: euler, Gymnasium's default; "
+                            "semi_implicit_euler, pgvar's default, which Box2D also does)");
+  }
   if (j.contains("velocity_iterations"))
     s.velocity_iterations =
         static_cast<int>(Integer(j["velocity_iterations"], Join(path, "velocity_iterations"), 1, 1000));
