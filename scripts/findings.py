@@ -106,10 +106,11 @@ def decomposition_findings(r, say, n=16):
             if abs(b["action"]) <= 1e-9 * abs(d["action"]):
                 text += " (all of it: with two equally likely actions, E[g_t | s, a] is the same for both once b = V_t(s))"
         if d["method"] != "exact":
-            text += (". Cost: %s env steps, %s× the plain cell group's %s at N = %d (%.1f s against %.2f s)"
+            # Env steps, not seconds: a checked document holds no figure that changes from run to run
+            # (the seconds are in the cells' throughput).
+            text += (". Cost: %s env steps, %s× the plain cell group's %s at N = %d"
                      % (fmt(d["cost"]["env_steps"]), fmt(d["cost"]["relative_to_cell_group"]),
-                        fmt(d["cost"]["cell_group_env_steps"]), n, none[0]["throughput"]["decomposition_seconds"],
-                        none[0]["throughput"]["seconds"]))
+                        fmt(d["cost"]["cell_group_env_steps"]), n))
         say(text + ".")
 
 
@@ -397,8 +398,9 @@ def main():
             say("**What \"not flagged\" means, %s:** at this report's R, a bias along ∇J is detected "
                 "with power 0.8 once it reaches %s of ‖∇J‖ in the median unflagged cell (%s to %s)."
                 % (env, pct(d[len(d) // 2]), pct(d[0]), pct(d[-1])))
-    say("**The sweep itself:** %d cells (and %d skipped) in %.1f s on %d threads (%s)."
-        % (len(r.cells), len(r.report["skipped"]), meta["seconds"], meta["threads"], meta["cpu"]))
+    # Its wall clock and machine are in meta, not here: they change from run to run.
+    say("**The sweep itself:** %d cells (and %d skipped); its time and machine are in the report's `meta`."
+        % (len(r.cells), len(r.report["skipped"])))
     print("\n".join(lines))
 
 

@@ -138,9 +138,9 @@ def main():
             % (c["label"], c["variant"], fmt(bud["episodes"]), pts, c["fewest_episodes_batch_size"],
                fmt(fit["critical_batch"]) if fit else "— (too few N reached it)", ratio, fmt(b0)))
     for r, name in ((default, "train-default"), (budget, "train-budget")):
-        m = r["meta"]
-        say("**The %s run:** %d runs × %d seeds in %.1f s on %d threads (%s)."
-            % (name, len(r["runs"]), r["runs"][0]["seeds"], m["seconds"], m["threads"], m["cpu"]))
+        # Its wall clock and machine are in meta, not here: they change from run to run.
+        say("**The %s run:** %d runs × %d seeds; its time and machine are in the report's `meta`."
+            % (name, len(r["runs"]), r["runs"][0]["seeds"]))
     print("\n".join(lines))
 
 
