@@ -34,7 +34,7 @@ import time
 HERE = os.path.dirname(os.path.abspath(__file__))
 SCRIPT = os.path.join(HERE, "bench-history")
 
-FAKE_NAMES = ["BM_BanditEnvStep", "BM_ChainEnvStep", "BM_NotInTheHistorySubset"]
+FAKE_NAMES = ["BM_BanditEnvStep", "BM_ChainEnvStep", "BM_BanditGroup/rtg:0/baseline:0/batch:64/threads:2/real_time"]
 REF_NS = 1000.0
 
 # A shell script, not Python: run starts it 4 times a commit, under nice, on a busy machine.
@@ -104,6 +104,7 @@ def make_repo(tmp):
     sh(repo, "config", "user.email", "t@example.invalid")
     sh(repo, "config", "user.name", "test")
     shutil.copy2(SCRIPT, os.path.join(repo, "scripts", "bench-history"))
+    shutil.copy2(os.path.join(os.path.dirname(SCRIPT), "bench_selection.py"), os.path.join(repo, "scripts"))
     with open(os.path.join(repo, "scripts", "setup.sh"), "w") as f:
         f.write("pgvar_install_missing() { :; }\n")
     with open(os.path.join(repo, "scripts", "bench_history_ref.cpp"), "w") as f:
@@ -175,11 +176,11 @@ def test_run(tmp):
     check(all(r["benchmarks"] == {} for r in recs if r["build"] != "ok"), "no benchmarks where no build")
     ok = [r for r in recs if r["build"] == "ok"]
     check(all(sorted(r["benchmarks"]) == ["BM_BanditEnvStep", "BM_ChainEnvStep"] for r in ok),
-          "the history subset only, the fake's other benchmark left out")
+          "the selected benchmarks only, the fake's 2-thread one left out (bench_selection.py)")
     check(all(abs(b["ratio_min"] - 2.0) < 1e-9 and b["repetitions"] == 3
               for r in ok for b in r["benchmarks"].values()), "ratio_min 2000 ns / 1000 ns, 3 rounds")
-    check(all(len(r["missing"]) > 0 and "BM_BanditEnvStep" not in r["missing"] for r in ok),
-          "the subset's absent benchmarks listed as missing")
+    check(all(r["missing"] == [] for r in ok),
+          "nothing missing: every commit's binary has what the earlier ones measured")
     before = raw(hist)
 
     print("the same range again:")
