@@ -291,8 +291,10 @@ std::unique_ptr<EnvModel> ParseCartpoleWith(const nlohmann::json& j, const std::
     if (j.contains("integrator"))
       throw ConfigError(Join(path, "integrator"), "only \"cartpole_analytic\" has an integrator (the Box2D "
                                                   "\"cartpole\" steps with Box2D's own semi-implicit Euler)");
-  CheckObject(j, path, {"name", "label", "policy", "weights", "log_std", "max_steps",
-                        "velocity_iterations", "position_iterations", "integrator"});
+  std::vector<std::string> known = {"name", "label", "policy", "weights", "log_std", "max_steps"};
+  if constexpr (Traits::kIterations) known.insert(known.end(), {"velocity_iterations", "position_iterations"});
+  else known.push_back("integrator");
+  CheckObject(j, path, known);
   CartpoleSpec s;
   if (j.contains("policy")) {
     const std::string p = String(j["policy"], Join(path, "policy"));

@@ -103,8 +103,8 @@ TEST(CartpoleModelConfig, ParamsHaveEveryDefaultFilledIn) {
             nlohmann::json::parse(R"({"policy": "softmax", "weights": [[0,0,0,0,0],[0,0,0,0,0]],
               "max_steps": 200, "velocity_iterations": 8, "position_iterations": 3})"));
   EXPECT_EQ(Env({{"name", "cartpole_analytic"}, {"policy", "gaussian"}, {"log_std", -0.5}})->Params(),
-            nlohmann::json::parse(R"({"policy": "gaussian", "weights": [0,0,0,0,0], "log_std": -0.5,
-              "max_steps": 200})"));
+            nlohmann::json::parse(R"({"policy": "gaussian", "integrator": "semi_implicit_euler",
+              "weights": [0,0,0,0,0], "log_std": -0.5, "max_steps": 200})"));
   const auto e = Env({{"name", "cartpole"}, {"weights", {{1, 2, 3, 4, 5}, {6, 7, 8, 9, 10}}}, {"max_steps", 50},
                       {"velocity_iterations", 6}, {"label", "cp"}});
   EXPECT_EQ(e->Label(), "cp");
@@ -151,6 +151,15 @@ TEST(CartpoleModelConfig, ErrorsNameThePath) {
       {{{"name", "cartpole_analytic"}, {"position_iterations", 3}},
        "envs[0].position_iterations: only the Box2D \"cartpole\" has solver iterations (cartpole_analytic "
        "integrates the classic equations)"},
+      {{{"name", "cartpole_analytic"}, {"integrator", "rk4"}},
+       "envs[0].integrator: unknown integrator \"rk4\" (known: euler, Gymnasium's default; "
+       "semi_implicit_euler, pgvar's default, which Box2D also does)"},
+      {{{"name", "cartpole_analytic"}, {"integrator", 1}}, "envs[0].integrator: expected a string, got a number"},
+      {{{"name", "cartpole"}, {"integrator", "euler"}},
+       "envs[0].integrator: only \"cartpole_analytic\" has an integrator (the Box2D \"cartpole\" steps "
+       "with Box2D's own semi-implicit Euler)"},
+      {{{"name", "cartpole_analytic"}, {"horizon", 10}}, "envs[0].horizon: unknown key (known keys: name, "
+                                                         "label, policy, weights, log_std, max_steps, integrator)"},
   };
   for (const auto& [spec, message] : cases) EXPECT_EQ(Message(spec), message) << spec.dump();
 }
