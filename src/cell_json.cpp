@@ -120,6 +120,21 @@ nlohmann::json CellJson(const EnvModel& env, const CellMeasurement& m) {
                                            : nlohmann::json();
     if (!m.decomposition) var["decomposition_note"] = m.decomposition_note;
   }
+  if (m.vs_reference) {
+    const PairedComparison& p = *m.vs_reference;
+    // The same estimator with no baseline, on the same trajectories (AddPairedComparisons).
+    var["vs_reference"] = {{"reference", "none"},
+                           {"ratio", Num(p.ratio)},
+                           {"ratio_ci95", {Num(p.ratio_ci.lo), Num(p.ratio_ci.hi)}},
+                           {"log_ratio_stderr", Num(p.ratio_ci.se)},
+                           {"mse_difference", Num(p.difference)},
+                           {"mse_difference_ci95", {Num(p.difference_ci.lo), Num(p.difference_ci.hi)}},
+                           {"method", "paired batch means over the same replicate blocks, delta method "
+                                      "on log(ratio), Student t"}};
+  } else if (m.variant.baseline.kind != BaselineKind::kNone) {
+    var["vs_reference"] = nullptr;
+    var["vs_reference_note"] = m.vs_reference_note;
+  }
   if (m.all_action_total)
     var["over_all_action"] = *m.all_action_total > 0 ? Num(total / *m.all_action_total) : nlohmann::json();
   c["variance"] = var;

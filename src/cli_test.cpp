@@ -189,6 +189,28 @@ TEST_F(Cli, ReportHasTheSchemaAndTheTableReadsIt) {
     EXPECT_EQ(t.status, 0) << fmt << t.err;
     EXPECT_FALSE(t.out.empty());
   }
+  // The paired comparison with the no-baseline variant: its value and interval as the report has them.
+  const Outcome ratio = Run("table " + report + " --metric variance_ratio --format csv");
+  EXPECT_EQ(ratio.status, 0) << ratio.err;
+  EXPECT_NE(ratio.out.find("variance_ratio,ci95_lo,ci95_hi"), std::string::npos) << ratio.out;
+  bool found = false;
+  for (const nlohmann::json& cell : r["cells"])
+    if (cell["variance"].contains("vs_reference") && cell["variance"]["vs_reference"].is_object()) {
+      const nlohmann::json& p = cell["variance"]["vs_reference"];
+      // Ordered around the ratio (a point, [0, 0], for an estimator that is identically zero).
+      EXPECT_LE(p["ratio_ci95"][0].get<double>(), p["ratio"].get<double>());
+      EXPECT_GE(p["ratio_ci95"][1].get<double>(), p["ratio"].get<double>());
+      EXPECT_NE(ratio.out.find(fmt::format("{:.17g},{:.17g},{:.17g}", p["ratio"].get<double>(),
+                                           p["ratio_ci95"][0].get<double>(), p["ratio_ci95"][1].get<double>())),
+                std::string::npos);
+      found = true;
+    }
+  EXPECT_TRUE(found);
+  const Outcome md = Run("table " + report + " --metric variance_ratio");
+  EXPECT_NE(md.out.find("variance_ratio: tr Cov of the cell over tr Cov of the same estimator"), std::string::npos);
+  const Outcome against = Run("table " + report + " --metric variance_ratio --against loo");
+  EXPECT_EQ(against.status, 2);
+  EXPECT_NE(against.err.find("--against: \"loo\": a report holds"), std::string::npos) << against.err;
   const Outcome bad = Run("table " + report + " --metric speed");
   EXPECT_EQ(bad.status, 2);
   EXPECT_NE(bad.err.find("--metric: unknown metric \"speed\""), std::string::npos) << bad.err;

@@ -44,6 +44,7 @@ struct GroupPlan {
 struct VariantResult {
   GradientAccumulator all;
   std::vector<double> block_totals;  // tr(Cov) of each block, for the confidence interval
+  std::vector<double> block_mse;     // E|g - truth|^2 of each block: the same blocks, paired
   Eigen::MatrixXd samples;           // one column per kept replicate estimate
 };
 
@@ -148,11 +149,14 @@ GroupResult RunGroup(const GroupPlan& plan, const P& policy, const std::function
   }
   for (int v = 0; v < nv; ++v) {
     VariantResult vr{.all = GradientAccumulator(dim, plan.truths[v]), .block_totals = {},
-                     .samples = std::move(samples[v])};
+                     .block_mse = {}, .samples = std::move(samples[v])};
     for (int b = 0; b < blocks; ++b) {
       const GradientAccumulator& a = acc[static_cast<size_t>(b) * nv + v];
       vr.all.Merge(a);
-      if (a.Count() >= 2) vr.block_totals.push_back(a.TotalVariance());
+      if (a.Count() >= 2) {  // every variant has the same blocks: the lists pair up
+        vr.block_totals.push_back(a.TotalVariance());
+        vr.block_mse.push_back(a.MeanSquaredError());
+      }
     }
     out.variants.push_back(std::move(vr));
   }

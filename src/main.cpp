@@ -315,6 +315,9 @@ int main(int argc, char** argv) {
   table->add_option("--format", topt.format, "md, csv or json")->capture_default_str();
   auto* env_opt = table->add_option("--env", env, "Only the env with this label");
   auto* offset_opt = table->add_option("--offset", offset, "Only this reward offset");
+  table->add_option("--against", topt.against,
+                    "variance_ratio: the reference variant (the same estimator without a baseline)")
+      ->capture_default_str();
 
   auto* diff = app.add_subcommand("diff", "Compare two reports cell by cell");
   std::string diff_a, diff_b;

@@ -91,6 +91,11 @@ void CheckCell(const nlohmann::json& c, const std::string& where, const std::str
       k.Fail("/variance/ci95", fmt::format("expected lo <= hi, got {}", ci->dump()));
     if (!((*ci)[0].get<double>() >= 0)) k.Fail("/variance/ci95", fmt::format("expected lo >= 0, got {}", ci->dump()));
   }
+  k.InRange("/variance/vs_reference/ratio", 0, INFINITY, "a variance ratio");
+  for (const char* ci : {"/variance/vs_reference/ratio_ci95", "/variance/vs_reference/mse_difference_ci95"})
+    if (const nlohmann::json* v = k.At(ci))
+      if (v->size() != 2 || ((*v)[0].is_number() && (*v)[1].is_number() && !((*v)[0].get<double>() <= (*v)[1].get<double>())))
+        k.Fail(ci, fmt::format("expected [lo, hi] with lo <= hi, got {}", v->dump()));
   k.InRange("/relative_variance", 0, INFINITY, "a relative variance");
   k.InRange("/noise_scale", 0, INFINITY, "a noise scale");
   k.InRange("/mse", 0, INFINITY, "a mean squared error");

@@ -94,6 +94,44 @@ std::optional<Interval> TotalVarianceCI(double total, const std::vector<double>&
   return Interval{std::max(0.0, total - half), total + half, se};
 }
 
+std::optional<PairedComparison> ComparePaired(double total_a, const std::vector<double>& blocks_a,
+                                              double total_b, const std::vector<double>& blocks_b,
+                                              double mse_a, const std::vector<double>& mse_blocks_a,
+                                              double mse_b, const std::vector<double>& mse_blocks_b) {
+  const size_t b = blocks_a.size();
+  if (b < 2 || blocks_b.size() != b || mse_blocks_a.size() != b || mse_blocks_b.size() != b) return std::nullopt;
+  if (!(total_b > 0) || !(total_a >= 0)) return std::nullopt;
+  auto mean = [](const std::vector<double>& x) {
+    double m = 0;
+    for (double v : x) m += v / static_cast<double>(x.size());
+    return m;
+  };
+  // The standard error of a mean over the blocks, from the blocks' spread.
+  auto stderr_of = [&](const std::vector<double>& x) {
+    const double m = mean(x);
+    double ss = 0;
+    for (double v : x) ss += (v - m) * (v - m);
+    return std::sqrt(ss / static_cast<double>(b - 1) / static_cast<double>(b));
+  };
+  const double ma = mean(blocks_a), mb = mean(blocks_b);
+  if (!(mb > 0)) return std::nullopt;
+  std::vector<double> d(b), e(b);
+  for (size_t k = 0; k < b; ++k) {
+    d[k] = (ma > 0 ? blocks_a[k] / ma : 0.0) - blocks_b[k] / mb;
+    e[k] = mse_blocks_a[k] - mse_blocks_b[k];
+  }
+  const double t = StudentT975(static_cast<int>(b) - 1);
+  const double ratio = total_a / total_b;
+  const double se_log = stderr_of(d);
+  const double diff = mse_a - mse_b;
+  const double se_diff = stderr_of(e);
+  return PairedComparison{
+      .ratio = ratio,
+      .ratio_ci = {ratio * std::exp(-t * se_log), ratio * std::exp(t * se_log), se_log},
+      .difference = diff,
+      .difference_ci = {diff - t * se_diff, diff + t * se_diff, se_diff}};
+}
+
 std::optional<Slope> LogLogSlope(const std::vector<double>& x, const std::vector<double>& y) {
   const size_t n = x.size();
   if (n < 3) return std::nullopt;

@@ -60,6 +60,24 @@ struct Interval {
 };
 std::optional<Interval> TotalVarianceCI(double total, const std::vector<double>& block_totals);
 
+// Two estimators of one cell group measured on the same replicates (common random numbers),
+// compared by batch means over the same blocks, so that the pairing enters the errors:
+//   ratio = tr Cov_A / tr Cov_B, its 95% interval by the delta method on log(ratio): per block
+//     d_b = T_A,b / mean(T_A) - T_B,b / mean(T_B), SE(log ratio) = sd(d) / sqrt(B), the interval
+//     ratio * exp(+-t SE) with Student's t on B - 1 degrees of freedom (always positive);
+//   difference = MSE_A - MSE_B, its interval from the per-block differences, t on B - 1.
+// nullopt with fewer than 2 blocks or a reference without variance (tr Cov_B = 0).
+struct PairedComparison {
+  double ratio;
+  Interval ratio_ci;  // se: of log(ratio)
+  double difference;
+  Interval difference_ci;
+};
+std::optional<PairedComparison> ComparePaired(double total_a, const std::vector<double>& blocks_a,
+                                              double total_b, const std::vector<double>& blocks_b,
+                                              double mse_a, const std::vector<double>& mse_blocks_a,
+                                              double mse_b, const std::vector<double>& mse_blocks_b);
+
 // Least-squares slope of log y against log x, with its standard error from the residuals
 // (n - 2 degrees of freedom). REQUIRES: x, y > 0 and the same length. nullopt for fewer than 3
 // points (no error estimate).

@@ -125,8 +125,11 @@ std::vector<CellMeasurement> MeasureGroup(const EnvModel& env, EnvTruths& truths
     m.steps = run.steps;
     m.shared_by = static_cast<int>(variants.size());
     m.samples = std::move(run.variants[i].samples);
+    m.block_totals = std::move(run.variants[i].block_totals);
+    m.block_mse = std::move(run.variants[i].block_mse);
     out.push_back(std::move(m));
   }
+  AddPairedComparisons(out);
   // Every cell's distance from the all-action estimator of its offset, on the same trajectories.
   for (CellMeasurement& m : out)
     for (const CellMeasurement& a : out)
@@ -134,6 +137,31 @@ std::vector<CellMeasurement> MeasureGroup(const EnvModel& env, EnvTruths& truths
         m.all_action_total = a.Degenerate() ? 0.0 : a.stats.TotalVariance();
   if (decompose.on) AddDecompositions(env, truths, decompose, seed, threads, out);
   return out;
+}
+
+void AddPairedComparisons(std::vector<CellMeasurement>& cells) {
+  for (CellMeasurement& m : cells) {
+    if (m.variant.baseline.kind == BaselineKind::kNone) continue;  // the reference itself
+    Variant wanted = m.variant;
+    wanted.baseline = Baseline{BaselineKind::kNone};
+    const auto ref = std::find_if(cells.begin(), cells.end(), [&](const CellMeasurement& r) {
+      const Variant& v = r.variant;
+      return v.baseline.kind == BaselineKind::kNone && v.reward_to_go == wanted.reward_to_go &&
+             v.offset == wanted.offset && v.gae_lambda == wanted.gae_lambda &&
+             v.estimator_discount == wanted.estimator_discount &&
+             v.discount_weighting == wanted.discount_weighting &&
+             v.normalize_advantages == wanted.normalize_advantages && v.estimator == wanted.estimator;
+    });
+    if (ref == cells.end()) {
+      m.vs_reference_note = "the group has no variant without a baseline and otherwise the same estimator";
+      continue;
+    }
+    const double total_a = m.Degenerate() ? 0.0 : m.stats.TotalVariance();
+    m.vs_reference = ComparePaired(total_a, m.block_totals, ref->stats.TotalVariance(), ref->block_totals,
+                                   m.stats.MeanSquaredError(), m.block_mse, ref->stats.MeanSquaredError(),
+                                   ref->block_mse);
+    if (!m.vs_reference) m.vs_reference_note = "fewer than 2 replicate blocks, or no variance in the reference";
+  }
 }
 
 nlohmann::json RunPlannedGroup(const SweepConfig& config, const GroupSpec& group, EnvTruths& truths,

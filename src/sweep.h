@@ -41,6 +41,12 @@ struct CellMeasurement {
   std::optional<Eigen::VectorXd> estimator_mean;  // the env's exact E[g] (truth_of_estimator)
   std::string estimator_mean_note;                // why estimator_mean is null
   std::optional<double> all_action_total;         // tr Cov of the group's all_action cell
+  std::vector<double> block_totals, block_mse;     // per replicate block (group.h VariantResult)
+  // Against the group's variant with no baseline and otherwise the same estimator (reward-to-go,
+  // offset, axes), on the same trajectories; nullopt for that variant itself, or where the group
+  // has none (vs_reference_note says why).
+  std::optional<PairedComparison> vs_reference;
+  std::string vs_reference_note;
 
   // bias = mean - truth; its standard error per component combines the Monte Carlo one with the
   // truth's own (for a reference truth).
@@ -99,6 +105,8 @@ void AddDecompositions(const EnvModel& env, EnvTruths& truths, const DecomposeSp
 // Measures every variant of `env` at batch size n over `replicates` batches.
 // REQUIRES: n >= MinBatchSize of every variant's baseline.
 // The estimates of the first `sample_count` replicates are kept.
+// Fills each cell's vs_reference (the paired comparison with its group's no-baseline variant).
+void AddPairedComparisons(std::vector<CellMeasurement>& cells);
 std::vector<CellMeasurement> MeasureGroup(const EnvModel& env, EnvTruths& truths, int n,
                                           int64_t replicates, uint64_t seed, int threads,
                                           const std::vector<Variant>& variants,

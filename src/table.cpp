@@ -20,6 +20,8 @@ struct Metric {
   const char* pointer;  // JSON pointer into a cell
   bool higher_is_better;
   bool ranks = true;    // whether a row's best cell means anything (not for a p-value)
+  const char* interval = nullptr;  // JSON pointer to its 95% interval [lo, hi], if the cell has one
+  const char* legend = nullptr;    // what it measures, in which unit, for the legend
 };
 
 constexpr Metric kMetrics[] = {
@@ -33,6 +35,10 @@ constexpr Metric kMetrics[] = {
     {"cosine", "/cosine/mean", true},
     {"wrong_direction_fraction", "/cosine/wrong_direction_fraction", false},
     {"noise_scale", "/noise_scale", false},
+    {"variance_ratio", "/variance/vs_reference/ratio", false, true, "/variance/vs_reference/ratio_ci95",
+     "variance_ratio: tr Cov of the cell over tr Cov of the same estimator without a baseline, on the "
+     "same trajectories (a pure number; below 1: the baseline removes variance), [its 95% interval, "
+     "paired over the replicate blocks]"},
 };
 
 double Get(const nlohmann::json& cell, const char* pointer) {
@@ -42,6 +48,7 @@ double Get(const nlohmann::json& cell, const char* pointer) {
 
 struct Entry {
   double value;       // the metric
+  double lo, hi;      // its 95% interval, NaN if the metric has none
   double variance;    // tr Cov, for the slope
   double variance_se; // its standard error, the slope's weight
   bool degenerate;    // variance at rounding level: no slope point
@@ -104,8 +111,16 @@ std::vector<Block> Collect(const nlohmann::json& report, const TableOptions& o, 
     const bool inconclusive = !std::isfinite(Get(c, "/bias/test/p_value")) ||
                               Get(c, "/bias/test/untested_directions") > 0;
     const nlohmann::json::json_pointer degenerate("/variance/degenerate");
+    double lo = NAN, hi = NAN;
+    if (metric.interval) {
+      const nlohmann::json::json_pointer ip(metric.interval);
+      if (c.contains(ip) && c[ip].is_array() && c[ip].size() == 2 && c[ip][0].is_number() && c[ip][1].is_number())
+        lo = c[ip][0].get<double>(), hi = c[ip][1].get<double>();
+    }
     b.rows[c.at("batch_size").get<int>()][col] = {
         .value = Get(c, metric.pointer),
+        .lo = lo,
+        .hi = hi,
         .variance = Get(c, "/variance/total"),
         .variance_se = Get(c, "/variance/stderr"),
         .degenerate = c.contains(degenerate) && c[degenerate] == true,
@@ -133,6 +148,8 @@ std::string Markdown(const std::vector<Block>& blocks, const Metric& metric) {
         std::string text;
         if (it != entries.end()) {
           text = Format(it->second.value);
+          if (std::isfinite(it->second.lo))
+            text += fmt::format(" [{}, {}]", Format(it->second.lo), Format(it->second.hi));
           if (it->second.biased) text += " ⚠";
           else if (it->second.inconclusive) text += " ?";
           if (col == best) text = "**" + text + "**";
@@ -152,12 +169,14 @@ std::string Markdown(const std::vector<Block>& blocks, const Metric& metric) {
          "report (bias.significant) · ?: bias test inconclusive in some direction · slope: "
          "log–log slope of total variance against N, weighted by the standard errors, ± its "
          "standard error (points used; −1 for independent episodes)\n";
+  if (metric.legend) out += std::string("\n") + metric.legend + "\n";
   return out;
 }
 
 std::string Csv(const std::vector<Block>& blocks, const Metric& metric) {
   std::string out =
-      fmt::format("label,reward_offset,batch_size,variant,{},biased,inconclusive,best\n", metric.name);
+      fmt::format("label,reward_offset,batch_size,variant,{},ci95_lo,ci95_hi,biased,inconclusive,best\n",
+                  metric.name);
   for (const Block& b : blocks)
     for (const auto& [n, entries] : b.rows) {
       const std::string best = (metric.ranks ? b.Best(n, metric.higher_is_better) : std::string());
@@ -165,8 +184,9 @@ std::string Csv(const std::vector<Block>& blocks, const Metric& metric) {
         const auto it = entries.find(col);
         if (it == entries.end()) continue;
         const double v = it->second.value;
-        out += fmt::format("{},{:g},{},{},{},{},{},{}\n", b.label, b.offset, n, col,
-                           std::isfinite(v) ? fmt::format("{:.17g}", v) : "",
+        auto number = [](double x) { return std::isfinite(x) ? fmt::format("{:.17g}", x) : std::string(); };
+        out += fmt::format("{},{:g},{},{},{},{},{},{},{},{}\n", b.label, b.offset, n, col, number(v),
+                           number(it->second.lo), number(it->second.hi),
                            it->second.biased ? 1 : 0, it->second.inconclusive ? 1 : 0,
                            col == best ? 1 : 0);
       }
@@ -188,6 +208,10 @@ std::string Json(const std::vector<Block>& blocks, const Metric& metric) {
         const auto it = entries.find(col);
         const bool have = it != entries.end() && std::isfinite(it->second.value);
         row["values"].push_back(have ? nlohmann::json(it->second.value) : nlohmann::json());
+        if (metric.interval) {
+          const bool ci = it != entries.end() && std::isfinite(it->second.lo);
+          row["ci95"].push_back(ci ? nlohmann::json({it->second.lo, it->second.hi}) : nlohmann::json());
+        }
         row["biased"].push_back(it != entries.end() && it->second.biased);
         row["inconclusive"].push_back(it != entries.end() && it->second.inconclusive);
       }
@@ -216,7 +240,7 @@ std::string TableColumn(const nlohmann::json& cell) {
 
 const char* TableMetrics() {
   return "total_variance, relative_variance, bias_norm, max_z, bias_p_value, detectable_bias, mse, "
-         "cosine, wrong_direction_fraction, noise_scale, decomposition";
+         "cosine, wrong_direction_fraction, noise_scale, variance_ratio, decomposition";
 }
 
 std::string RenderTable(const nlohmann::json& report, const TableOptions& o) {
@@ -226,6 +250,9 @@ std::string RenderTable(const nlohmann::json& report, const TableOptions& o) {
     if (o.metric == m.name) metric = &m;
   if (!metric)
     throw ConfigError("--metric", "unknown metric \"" + o.metric + "\" (known: " + TableMetrics() + ")");
+  if (o.against != "none")
+    throw ConfigError("--against", "\"" + o.against + "\": a report holds each cell's paired comparison "
+                                   "with the same estimator without a baseline only (--against none)");
   const std::vector<Block> blocks = Collect(report, o, *metric);
   if (blocks.empty()) throw ConfigError("", "no cells match the filters");
   if (o.format == "md") return Markdown(blocks, *metric);

@@ -14,6 +14,7 @@ struct TableOptions {
   std::string format = "md";  // md, csv or json
   std::optional<std::string> env{};  // only this label
   std::optional<double> offset{};    // only this reward offset
+  std::string against = "none";      // variance_ratio: the reference variant (only "none" is kept)
 };
 
 // A cell's column name: its baseline ("constant(5)" for a constant), "+rtg" for reward-to-go.
