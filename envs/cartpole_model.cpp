@@ -17,6 +17,7 @@
 #include "json_check.h"
 #include "linear_policy.h"
 #include "nested_mc.h"
+#include "quiet.h"
 #include "reference.h"
 #include "replicates.h"
 
@@ -220,8 +221,9 @@ class CartpoleModel final : public EnvModel {
                                       {"fingerprint", Fingerprint(settings.seed)}};
     if (std::optional<ReferenceEstimate> cached = LoadReference(cache_key)) {
       reference_ = std::move(cached);
-      fmt::print(stderr, "pgvar: reference gradient of {} \"{}\" read from the cache, {}\n", Name(), Label(),
-                 ReferenceCachePath(cache_key));
+      if (!Quiet())
+        fmt::print(stderr, "pgvar: reference gradient of {} \"{}\" read from the cache, {}\n", Name(), Label(),
+                   ReferenceCachePath(cache_key));
       return *reference_;
     }
     const StreamKey key{settings.seed, Hash64(fmt::format("reference|{}|{}", Name(), params.dump()))};
@@ -229,7 +231,8 @@ class CartpoleModel final : public EnvModel {
       return EstimateReference(policy, make_env, key, settings, omp_get_max_threads());
     });
     const std::string path = StoreReference(cache_key, *reference_);
-    fmt::print(stderr, "pgvar: reference gradient of {} \"{}\": {} episodes, |stderr|/|grad| = {:.2f}%, "
+    if (!Quiet())
+      fmt::print(stderr, "pgvar: reference gradient of {} \"{}\": {} episodes, |stderr|/|grad| = {:.2f}%, "
                "{:.1f} s{}\n", Name(), Label(), reference_->episodes, 100 * reference_->RelativeStderr(),
                reference_->seconds, path.empty() ? "" : ", cached in " + path);
     if (!reference_->converged)

@@ -320,6 +320,44 @@ TEST_F(Cli, DiffFlagsSignificantChangesOnly) {
   EXPECT_NE(changed.out.find("**changed**"), std::string::npos);
   EXPECT_EQ(Run("diff " + a + " " + c).status, 0);  // without the flag it only reports
   EXPECT_EQ(Run("diff " + a + " " + Write("x.json", "{}")).status, 2);
+  // The cells of one report only are named, and the columns explained.
+  const std::string d = (dir_ / "d.json").string();
+  ASSERT_EQ(Run("sweep " + Write("d.cfg", R"({"seed": 3, "replicates": 2000, "batch_sizes": [4, 16, 32],
+    "baselines": ["none", "loo"], "envs": [{"name": "bandit", "label": "b", "means": [0, 0.5, 1]}]})") +
+                " --quiet --out " + d).status, 0);
+  const Outcome extra = Run("diff " + a + " " + d);
+  EXPECT_EQ(extra.status, 0) << extra.err;
+  EXPECT_NE(extra.out.find("0 only in A, 2 only in B."), std::string::npos) << extra.out;
+  EXPECT_NE(extra.out.find("Only in B: b N=32 offset=0 loo; b N=32 offset=0 none."), std::string::npos) << extra.out;
+  EXPECT_NE(extra.out.find("Columns: variance A and B"), std::string::npos);
+}
+
+// Flags that do what they say: a filter that matches nothing lists what there is; a flag that does
+// not apply to a train report is an error; --quiet prints nothing but errors and warnings.
+TEST_F(Cli, FlagsThatDoNotApplyOrMatchAreErrors) {
+  const std::string report = (dir_ / "r.json").string();
+  const Outcome quiet = Run("sweep " + Write("good.json", kGood) + " --quiet --out " + report);
+  EXPECT_EQ(quiet.status, 0) << quiet.err;
+  EXPECT_TRUE(quiet.out.empty()) << quiet.out;
+  EXPECT_TRUE(quiet.err.empty()) << quiet.err;
+  const Outcome loud = Run("sweep " + Write("good.json", kGood) + " --out " + report);
+  EXPECT_NE(loud.out.find("| N |"), std::string::npos);
+  EXPECT_NE(loud.err.find("wrote "), std::string::npos);
+  const Outcome none = Run("table " + report + " --env bandit10");
+  EXPECT_EQ(none.status, 2);
+  EXPECT_NE(none.err.find("--env: no cells match --env bandit10 (the report has labels bandit; offsets 0, 10)"),
+            std::string::npos) << none.err;
+  const Outcome offset = Run("table " + report + " --offset 5");
+  EXPECT_NE(offset.err.find("--offset: no cells match --offset 5 (the report has labels bandit; offsets 0, 10)"),
+            std::string::npos) << offset.err;
+  const std::string train = Write("train.json", R"({"schema": "pgvar-train/1", "runs": []})");
+  const Outcome metric = Run("table " + train + " --metric mse");
+  EXPECT_EQ(metric.status, 2);
+  EXPECT_NE(metric.err.find("--metric: " + train + " is a train report"), std::string::npos) << metric.err;
+  const Outcome diff = Run("diff " + train + " " + report);
+  EXPECT_EQ(diff.status, 2);
+  EXPECT_NE(diff.err.find("is a train report (pgvar-train/1): pgvar diff compares sweep reports"),
+            std::string::npos) << diff.err;
 }
 
 }  // namespace

@@ -2,6 +2,8 @@
 
 #include <cmath>
 #include <map>
+#include <utility>
+#include <vector>
 #include <tuple>
 
 #include <fmt/format.h>
@@ -92,11 +94,33 @@ DiffResult DiffReports(const nlohmann::json& a, const nlohmann::json& b, double 
                        Num((*ca)["bias"]["norm"]), Num(cb["bias"]["norm"]), zb, verdict,
                        sig ? "**changed**" : "");
   }
-  int only_a = 0, only_b = 0;
-  for (const auto& [key, c] : in_a) only_a += !in_b.count(key);
-  for (const auto& [key, c] : in_b) only_b += !in_a.count(key);
+  // The cells of one report only, by their keys, so that a reader can find them.
+  auto only = [](const std::map<Key, const nlohmann::json*>& here, const std::map<Key, const nlohmann::json*>& there) {
+    std::vector<std::string> keys;
+    for (const auto& [key, c] : here)
+      if (!there.count(key)) {
+        const auto& [label, n, offset, column] = key;
+        keys.push_back(fmt::format("{} N={} offset={:g} {}", label, n, offset, column));
+      }
+    return keys;
+  };
+  const std::vector<std::string> only_a = only(in_a, in_b), only_b = only(in_b, in_a);
   out += fmt::format("\n{} cells matched, {} changed significantly (variance |z| > {:g}, or a bias verdict that differs); {} only in A, {} only in B.\n",
-                     r.matched, r.significant, z_threshold, only_a, only_b);
+                     r.matched, r.significant, z_threshold, only_a.size(), only_b.size());
+  constexpr size_t kListed = 20;
+  for (const auto& [name, keys] : {std::pair{"A", &only_a}, std::pair{"B", &only_b}}) {
+    if (keys->empty()) continue;
+    out += fmt::format("Only in {}:", name);
+    for (size_t k = 0; k < std::min(keys->size(), kListed); ++k) out += (k ? "; " : " ") + (*keys)[k];
+    out += keys->size() > kListed ? fmt::format("; and {} more.\n", keys->size() - kListed) : ".\n";
+  }
+  out += "\nColumns: variance A and B, tr Cov of the batch estimate in each report; change, B over A in "
+         "percent; z = (B - A) / sqrt(SE_A^2 + SE_B^2) of the total variance, from the two reports' "
+         "standard errors; bias A and B, the norm of the mean estimate minus the truth; bias z, the "
+         "largest |z| over the components of the change of the bias vector (a description only: over "
+         "many components and cells a 4 sigma line on it would flag unchanged cells); verdict, "
+         "bias.significant in A (→ B if it differs); **changed**: |z| above the threshold, or a "
+         "verdict that differs where the unflagged side has p > alpha.\n";
   return r;
 }
 

@@ -27,6 +27,7 @@
 #include "mpi/mpi_executor.h"
 #endif
 #include "report_io.h"
+#include "quiet.h"
 #include "report_checks.h"
 #include "report_schema.h"
 #include "sweep.h"
@@ -54,6 +55,7 @@ void WriteReport(const nlohmann::json& report, const std::string& out) {
     throw std::logic_error(std::string("the report does not match its own schema: ") + e.what());
   }
   pgvar::WriteFileAtomically(out, pgvar::ReportText(report));
+  if (pgvar::Quiet()) return;
   fmt::print("{}", pgvar::RenderTable(report, {}));
   fmt::print(stderr, "wrote {} ({} cells, {} skipped, {:.1f} s)\n", out, report["cells"].size(),
              report["skipped"].size(), report["meta"]["seconds"].get<double>());
@@ -119,6 +121,7 @@ int RunAndWrite(const pgvar::SweepConfig& config, pgvar::SweepOptions& options, 
                 int argc, char** argv);
 
 int Sweep(const SweepArgs& a, int argc, char** argv) {
+  pgvar::SetQuiet(a.quiet);
   const bool embedded = a.config_path.empty();
   const std::string source = embedded ? "(default sweep)" : a.config_path;
   const nlohmann::json j =
@@ -202,7 +205,8 @@ int RunAndWrite(const pgvar::SweepConfig& config, pgvar::SweepOptions& options, 
   const nlohmann::json& report = *result;
   if (options.part) {
     pgvar::WriteFileAtomically(a.out, pgvar::ReportText(report));
-    fmt::print(stderr, "wrote {} (shard {}/{}: {} groups, {:.1f} s); join the shards with pgvar merge\n",
+    if (!a.quiet)
+      fmt::print(stderr, "wrote {} (shard {}/{}: {} groups, {:.1f} s); join the shards with pgvar merge\n",
                a.out, options.shard_index, options.shard_count, report["groups"].size(),
                report["meta"]["seconds"].get<double>());
     return 0;
@@ -280,7 +284,8 @@ int main(int argc, char** argv) {
   sweep->add_option("--checkpoint", sa.checkpoint,
                     "Directory where each finished group is kept as it completes");
   sweep->add_flag("--resume", sa.resume, "Take the groups already kept in --checkpoint DIR");
-  sweep->add_flag("--quiet", sa.quiet, "No progress line");
+  sweep->add_flag("--quiet", sa.quiet,
+                  "Print nothing but warnings and errors: no progress, no table, no notices");
 
   auto* train = app.add_subcommand(
       "train", "Follow each run's gradient estimate: learning curves, iterations to target (pgvar-train/1)");
@@ -310,12 +315,14 @@ int main(int argc, char** argv) {
   double offset = 0;
   std::string env;
   table->add_option("REPORT", report_path, "Report file written by `pgvar sweep`")->required();
-  table->add_option("--metric", topt.metric, std::string("One of: ") + pgvar::TableMetrics())
+  auto* metric_opt = table->add_option("--metric", topt.metric, std::string("One of: ") + pgvar::TableMetrics())
       ->capture_default_str();
   table->add_option("--format", topt.format, "md, csv or json")->capture_default_str();
   auto* env_opt = table->add_option("--env", env, "Only the env with this label");
   auto* offset_opt = table->add_option("--offset", offset, "Only this reward offset");
-  table->add_option("--against", topt.against,
+  table->add_flag("--ci", topt.ci, "md: each value with its 95% interval [lo, hi], where the report has one "
+                  "(csv and json always carry the bounds)");
+  auto* against_opt = table->add_option("--against", topt.against,
                     "variance_ratio: the reference variant (the same estimator without a baseline)")
       ->capture_default_str();
 
@@ -379,6 +386,10 @@ int main(int argc, char** argv) {
     if (*fdcheck) return FdCheck(fd_config, fd_out, fdopt, fd_seed);
     if (*train) return Train(train_config, train_out, train_threads, train_seed);
     if (*diff) {
+      for (const std::string& path : {diff_a, diff_b})
+        if (pgvar::IsTrainReport(pgvar::ParseJsonText(ReadText(path), path)))
+          throw pgvar::ConfigError(path, "is a train report (pgvar-train/1): pgvar diff compares sweep "
+                                         "reports cell by cell; compare training runs with pgvar table on each");
       const pgvar::DiffResult r =
           pgvar::DiffReports(pgvar::ReadReport(diff_a), pgvar::ReadReport(diff_b), diff_z);
       fmt::print("{}", r.text);
@@ -388,6 +399,12 @@ int main(int argc, char** argv) {
     if (*offset_opt) topt.offset = offset;
     if (const nlohmann::json any = pgvar::ParseJsonText(ReadText(report_path), report_path);
         pgvar::IsTrainReport(any)) {
+      // A flag that does not apply is an error, never ignored.
+      for (const auto& [opt, name] : {std::pair{metric_opt, "--metric"}, std::pair{env_opt, "--env"},
+                                      std::pair{offset_opt, "--offset"}, std::pair{against_opt, "--against"}})
+        if (opt->count() > 0)
+          throw pgvar::ConfigError(name, report_path + " is a train report: its table has one layout "
+                                         "(iterations to target per run), and no " + std::string(name));
       fmt::print("{}", pgvar::RenderTrainTable(any, topt.format));
       return 0;
     }

@@ -25,16 +25,26 @@ struct Metric {
 };
 
 constexpr Metric kMetrics[] = {
-    {"total_variance", "/variance/total", false},
-    {"relative_variance", "/relative_variance", false},
-    {"bias_norm", "/bias/norm", false},
-    {"max_z", "/bias/max_z", false},
-    {"bias_p_value", "/bias/test/p_value", true, false},
-    {"detectable_bias", "/bias/detectable", false},
-    {"mse", "/mse", false},
-    {"cosine", "/cosine/mean", true},
-    {"wrong_direction_fraction", "/cosine/wrong_direction_fraction", false},
-    {"noise_scale", "/noise_scale", false},
+    {"total_variance", "/variance/total", false, true, "/variance/ci95",
+     "total_variance: tr Cov of the batch estimate over the replicates, in (units of the gradient)²"},
+    {"relative_variance", "/relative_variance", false, true, nullptr,
+     "relative_variance: tr Cov / ‖∇J‖², a pure number, relative to the squared norm of the true gradient"},
+    {"bias_norm", "/bias/norm", false, true, nullptr,
+     "bias_norm: ‖mean estimate − ∇J‖, absolute, in the gradient's units (compare with ‖∇J‖ above)"},
+    {"max_z", "/bias/max_z", false, true, nullptr,
+     "max_z: the largest |bias component| / its standard error, in standard errors (descriptive; ⚠ is the verdict)"},
+    {"bias_p_value", "/bias/test/p_value", true, false, nullptr,
+     "bias_p_value: the p-value of the cell's joint bias test (bias.test), before the report-wide correction"},
+    {"detectable_bias", "/bias/detectable", false, true, nullptr,
+     "detectable_bias: the smallest bias along ∇J the report's test finds with power 0.8, as a fraction of ‖∇J‖"},
+    {"mse", "/mse", false, true, nullptr,
+     "mse: E‖estimate − ∇J‖² over the replicates, in (units of the gradient)²"},
+    {"cosine", "/cosine/mean", true, true, nullptr,
+     "cosine: the mean cosine between one batch estimate and ∇J, in [−1, 1]"},
+    {"wrong_direction_fraction", "/cosine/wrong_direction_fraction", false, true, nullptr,
+     "wrong_direction_fraction: the fraction of batch estimates with a negative cosine to ∇J"},
+    {"noise_scale", "/noise_scale", false, true, nullptr,
+     "noise_scale: B = N tr Cov / ‖∇J‖², the per-episode variance relative to ‖∇J‖², in episodes"},
     {"variance_ratio", "/variance/vs_reference/ratio", false, true, "/variance/vs_reference/ratio_ci95",
      "variance_ratio: tr Cov of the cell over tr Cov of the same estimator without a baseline, on the "
      "same trajectories (a pure number; below 1: the baseline removes variance), [its 95% interval, "
@@ -60,6 +70,8 @@ struct Entry {
 struct Block {
   std::string label;
   double offset;
+  double objective = NAN, gradient_norm = NAN;  // the truth's J and ‖∇J‖ at this offset
+  std::string truth_source;                     // "exact" or "reference"
   std::vector<std::string> columns;               // in first-seen order
   std::map<int, std::map<std::string, Entry>> rows;  // N -> column -> entry
 
@@ -102,7 +114,14 @@ std::vector<Block> Collect(const nlohmann::json& report, const TableOptions& o, 
     if ((o.env && *o.env != label) || (o.offset && *o.offset != offset)) continue;
     auto it = std::find_if(blocks.begin(), blocks.end(),
                            [&](const Block& b) { return b.label == label && b.offset == offset; });
-    Block& b = it != blocks.end() ? *it : blocks.emplace_back(Block{label, offset, {}, {}});
+    Block& b = it != blocks.end() ? *it : blocks.emplace_back(Block{label, offset, NAN, NAN, "", {}, {}});
+    if (b.truth_source.empty()) {  // one env and offset: one truth for the whole block
+      b.objective = Get(c, "/truth/objective");
+      double g2 = 0;
+      for (const nlohmann::json& x : c.at("truth").at("gradient")) g2 += x.get<double>() * x.get<double>();
+      b.gradient_norm = std::sqrt(g2);
+      b.truth_source = c.at("truth").value("source", "");
+    }
     const std::string col = TableColumn(c);
     if (std::find(b.columns.begin(), b.columns.end(), col) == b.columns.end()) b.columns.push_back(col);
     const nlohmann::json::json_pointer sig("/bias/significant");
@@ -132,10 +151,13 @@ std::vector<Block> Collect(const nlohmann::json& report, const TableOptions& o, 
 
 std::string Format(double x) { return std::isfinite(x) ? fmt::format("{:.4g}", x) : "—"; }
 
-std::string Markdown(const std::vector<Block>& blocks, const Metric& metric) {
+// show_ci: each value with its 95% interval, where the metric has one (variance_ratio always).
+std::string Markdown(const std::vector<Block>& blocks, const Metric& metric, bool show_ci) {
+  show_ci = show_ci || std::string(metric.name) == "variance_ratio";
   std::string out;
   for (const Block& b : blocks) {
-    out += fmt::format("### {} · offset {:g} · {}\n\n| N |", b.label, b.offset, metric.name);
+    out += fmt::format("### {} · offset {:g} · {}\n\nJ = {} · ‖∇J‖ = {} ({} truth)\n\n| N |", b.label,
+                       b.offset, metric.name, Format(b.objective), Format(b.gradient_norm), b.truth_source);
     for (const auto& col : b.columns) out += " " + col + " |";
     out += "\n|---:|";
     for (size_t k = 0; k < b.columns.size(); ++k) out += "---:|";
@@ -148,7 +170,7 @@ std::string Markdown(const std::vector<Block>& blocks, const Metric& metric) {
         std::string text;
         if (it != entries.end()) {
           text = Format(it->second.value);
-          if (std::isfinite(it->second.lo))
+          if (show_ci && std::isfinite(it->second.lo))
             text += fmt::format(" [{}, {}]", Format(it->second.lo), Format(it->second.hi));
           if (it->second.biased) text += " ⚠";
           else if (it->second.inconclusive) text += " ?";
@@ -169,7 +191,7 @@ std::string Markdown(const std::vector<Block>& blocks, const Metric& metric) {
          "report (bias.significant) · ?: bias test inconclusive in some direction · slope: "
          "log–log slope of total variance against N, weighted by the standard errors, ± its "
          "standard error (points used; −1 for independent episodes)\n";
-  if (metric.legend) out += std::string("\n") + metric.legend + "\n";
+  out += std::string("\n") + metric.legend + "\n";
   return out;
 }
 
@@ -198,6 +220,8 @@ std::string Json(const std::vector<Block>& blocks, const Metric& metric) {
   nlohmann::json out = nlohmann::json::array();
   for (const Block& b : blocks) {
     nlohmann::json jb = {{"label", b.label}, {"reward_offset", b.offset}, {"metric", metric.name},
+                         {"legend", metric.legend}, {"objective", b.objective},
+                         {"gradient_norm", b.gradient_norm}, {"truth_source", b.truth_source},
                          {"columns", b.columns}, {"rows", nlohmann::json::array()},
                          {"variance_slope", nlohmann::json::array()}};
     for (const auto& [n, entries] : b.rows) {
@@ -254,8 +278,25 @@ std::string RenderTable(const nlohmann::json& report, const TableOptions& o) {
     throw ConfigError("--against", "\"" + o.against + "\": a report holds each cell's paired comparison "
                                    "with the same estimator without a baseline only (--against none)");
   const std::vector<Block> blocks = Collect(report, o, *metric);
-  if (blocks.empty()) throw ConfigError("", "no cells match the filters");
-  if (o.format == "md") return Markdown(blocks, *metric);
+  if (blocks.empty()) {
+    // Say what there is, so that the next try can match.
+    std::vector<std::string> labels;
+    std::vector<double> offsets;
+    for (const nlohmann::json& c : report.at("cells")) {
+      const std::string l = c.at("label").get<std::string>();
+      const double off = c.at("reward_offset").get<double>();
+      if (std::find(labels.begin(), labels.end(), l) == labels.end()) labels.push_back(l);
+      if (std::find(offsets.begin(), offsets.end(), off) == offsets.end()) offsets.push_back(off);
+    }
+    std::string have_labels, have_offsets;
+    for (const std::string& l : labels) have_labels += (have_labels.empty() ? "" : ", ") + l;
+    for (double off : offsets) have_offsets += fmt::format("{}{:g}", have_offsets.empty() ? "" : ", ", off);
+    throw ConfigError(o.env ? "--env" : "--offset",
+                      fmt::format("no cells match{}{} (the report has labels {}; offsets {})",
+                                  o.env ? " --env " + *o.env : "", o.offset ? fmt::format(" --offset {:g}", *o.offset) : "",
+                                  have_labels.empty() ? "none" : have_labels, have_offsets.empty() ? "none" : have_offsets));
+  }
+  if (o.format == "md") return Markdown(blocks, *metric, o.ci);
   if (o.format == "csv") return Csv(blocks, *metric);
   if (o.format == "json") return Json(blocks, *metric);
   throw ConfigError("--format", "unknown format \"" + o.format + "\" (known: md, csv, json)");

@@ -15,6 +15,7 @@ struct TableOptions {
   std::optional<std::string> env{};  // only this label
   std::optional<double> offset{};    // only this reward offset
   std::string against = "none";      // variance_ratio: the reference variant (only "none" is kept)
+  bool ci = false;                   // md: each value with its 95% interval, where there is one
 };
 
 // A cell's column name: its baseline ("constant(5)" for a constant), "+rtg" for reward-to-go.
