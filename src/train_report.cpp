@@ -332,7 +332,10 @@ std::string RenderTrainTable(const nlohmann::json& report, const std::string& fo
     std::map<int, std::map<std::string, std::string>> rows;
   };
   std::vector<Block> blocks;
-  std::string csv = "label,reward_offset,learning_rate,batch_size,variant,iterations_to_target_mean,ci95,reached_fraction\n";
+  std::string csv =
+      "label,reward_offset,learning_rate,batch_size,variant,iterations_to_target_mean,ci95,reached_fraction,"
+      "seeds_reached,seeds,iterations_to_target_median,final_objective,final_objective_ci95,vs_none_sooner,"
+      "vs_none_later,vs_none_sign_test_p\n";
   for (const nlohmann::json& r : report["runs"]) {
     const std::string label = r.at("label").get<std::string>();
     const double offset = r.at("reward_offset").get<double>(), lr = r.at("learning_rate").get<double>();
@@ -346,23 +349,61 @@ std::string RenderTrainTable(const nlohmann::json& report, const std::string& fo
     if (std::find(b.columns.begin(), b.columns.end(), col) == b.columns.end()) b.columns.push_back(col);
     const nlohmann::json& t = r.at("iterations_to_target");
     const double frac = t.at("reached_fraction").get<double>();
-    std::string text = "never";
-    if (t["mean"].is_number()) {
-      text = fmt::format("{:.4g}", t["mean"].get<double>());
-      if (t["ci95"].is_number()) text += fmt::format(" ± {:.2g}", t["ci95"].get<double>());
-      if (frac < 1) text += fmt::format(" ({:.0f}%)", 100 * frac);
+    // Seeds that never reached the target count as beyond the budget, so a variant that reached
+    // it in fewer seeds cannot look faster: the median over all seeds, censored.
+    std::vector<double> per_seed;
+    int reached = 0;
+    if (t.contains("per_seed"))
+      for (const nlohmann::json& x : t["per_seed"]) {
+        per_seed.push_back(x.is_number() ? x.get<double>() : INFINITY);
+        reached += x.is_number();
+      }
+    const int seeds = static_cast<int>(per_seed.size());
+    std::sort(per_seed.begin(), per_seed.end());
+    const double median = seeds == 0 ? NAN
+                          : seeds % 2 ? per_seed[seeds / 2]
+                                      : 0.5 * (per_seed[seeds / 2 - 1] + per_seed[seeds / 2]);
+    const double budget = r.value("iterations", 0.0);
+    const std::string median_text =
+        std::isfinite(median) ? fmt::format("{:.4g}", median) : fmt::format("> {:g}", budget);
+    const nlohmann::json& fin = r.contains("final_objective") ? r["final_objective"] : nlohmann::json();
+    const bool have_final = fin.is_object() && fin.value("mean", nlohmann::json()).is_number();
+    std::string text = fmt::format("{}/{} · median {}", reached, seeds, median_text);
+    if (have_final) {
+      text += fmt::format(" · J {:.4g}", fin["mean"].get<double>());
+      if (fin.value("ci95", nlohmann::json()).is_number()) text += fmt::format(" ± {:.2g}", fin["ci95"].get<double>());
     }
+    const nlohmann::json& vs = r.contains("vs_none") ? r["vs_none"] : nlohmann::json();
+    const bool have_vs = vs.is_object() && vs.value("sign_test_p", nlohmann::json()).is_number();
+    if (have_vs)
+      text += fmt::format(" · vs none {}↑ {}↓ p {:.2g}", vs.value("sooner", 0), vs.value("later", 0),
+                          vs["sign_test_p"].get<double>());
     const int n = r.at("batch_size").get<int>();
     b.rows[n][col] = text;
-    csv += fmt::format("{},{:g},{:g},{},{},{},{},{}\n", label, offset, lr, n, col,
-                       t["mean"].is_number() ? fmt::format("{:.17g}", t["mean"].get<double>()) : "",
-                       t["ci95"].is_number() ? fmt::format("{:.17g}", t["ci95"].get<double>()) : "", frac);
+    auto number = [](const nlohmann::json& x) { return x.is_number() ? fmt::format("{:.17g}", x.get<double>()) : std::string(); };
+    csv += fmt::format("{},{:g},{:g},{},{},{},{},{},{},{},{},{},{},{},{},{}\n", label, offset, lr, n, col,
+                       number(t["mean"]), number(t["ci95"]), frac, reached, seeds,
+                       std::isfinite(median) ? fmt::format("{:.17g}", median) : std::string(),
+                       have_final ? number(fin["mean"]) : "", have_final ? number(fin.value("ci95", nlohmann::json())) : "",
+                       have_vs ? std::to_string(vs.value("sooner", 0)) : "", have_vs ? std::to_string(vs.value("later", 0)) : "",
+                       have_vs ? number(vs["sign_test_p"]) : "");
   }
   if (format == "csv") return csv;
   std::string out;
   for (const Block& b : blocks) {
-    out += fmt::format("### {} · offset {:g} · learning rate {:g} · iterations to target\n\n| N |", b.label,
+    out += fmt::format("### {} · offset {:g} · learning rate {:g} · iterations to target\n\n", b.label,
                        b.offset, b.lr);
+    if (report.contains("envs") && report["envs"].is_array())
+      for (const nlohmann::json& e : report["envs"])
+        if (e.value("label", "") == b.label && e.value("objective_start", nlohmann::json()).is_number()) {
+          out += fmt::format("J(θ₀) = {:.4g}", e["objective_start"].get<double>());
+          if (e.value("objective_best", nlohmann::json()).is_number())
+            out += fmt::format(" · J* = {:.4g}", e["objective_best"].get<double>());
+          if (e.value("target_value", nlohmann::json()).is_number())
+            out += fmt::format(" · target {:.4g}", e["target_value"].get<double>());
+          out += fmt::format(" ({} J, at offset 0)\n\n", e.value("evaluation", "?"));
+        }
+    out += "| N |";
     for (const auto& c : b.columns) out += " " + c + " |";
     out += "\n|---:|";
     for (size_t k = 0; k < b.columns.size(); ++k) out += "---:|";
@@ -377,9 +418,12 @@ std::string RenderTrainTable(const nlohmann::json& report, const std::string& fo
     }
     out += "\n";
   }
-  out += "Mean over the seeds that reached the target ± the half-width of its 95% interval (the share "
-         "of seeds that reached it, when not all did; never: none did), counted in iterations at the "
-         "evaluated points.\n";
+  out += "k/S: seeds that reached the target of S; median: iterations to target over all S seeds, those "
+         "that never reached it counted as beyond the budget (> budget when half or more never did), so "
+         "that a variant that reached it in fewer seeds never looks faster; J: the final J (at offset 0) "
+         "± the half-width of its 95% interval over the seeds; vs none: seeds that reached it sooner ↑ "
+         "and later ↓ than with no baseline, paired by seed, and the sign test's p. The mean over the "
+         "seeds that reached it is in the csv and the report.\n";
   return out;
 }
 

@@ -4,8 +4,11 @@
 #include <algorithm>
 #include <cmath>
 #include <fstream>
+#include <string>
+#include <vector>
 
 #include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
 
 #include "binary_test_fixture.h"
 #include "json_check.h"
@@ -254,6 +257,37 @@ TEST_F(TrainBinary, ReportIsTheSameOnOneAndTwoThreadsAndTabulates) {
   const Outcome t = Run("table " + (dir_ / "a.json").string());
   EXPECT_EQ(t.status, 0);
   EXPECT_NE(t.out.find("### c · offset 0 · learning rate 0.05 · iterations to target"), std::string::npos) << t.out;
+}
+
+// The table of a training comparison cannot mislead: a variant that reached the target in 4 of 24
+// seeds, early and by luck, is shown with its share and a median beyond the budget, not as the
+// faster one; the final J and the sign test against none stand beside it.
+TEST(TrainTable, AVariantThatReachedTheTargetInFewerSeedsIsNeverShownFaster) {
+  auto run = [](const std::string& baseline, std::vector<nlohmann::json> per_seed, double final_j) {
+    int reached = 0;
+    double sum = 0;
+    for (const nlohmann::json& x : per_seed)
+      if (x.is_number()) ++reached, sum += x.get<double>();
+    nlohmann::json r = {{"label", "b"}, {"reward_offset", 20.0}, {"learning_rate", 1.0}, {"baseline", baseline},
+                        {"reward_to_go", false}, {"batch_size", 16}, {"iterations", 200},
+                        {"iterations_to_target", {{"per_seed", per_seed}, {"reached_fraction", reached / 24.0},
+                                                  {"mean", sum / reached}, {"ci95", 12.0}}},
+                        {"final_objective", {{"mean", final_j}, {"ci95", 0.01}}}};
+    return r;
+  };
+  std::vector<nlohmann::json> lucky(24, nullptr), steady(24, 30);
+  for (int k = 0; k < 4; ++k) lucky[k] = 9;
+  nlohmann::json loo = run("loo", steady, 0.85);
+  loo["vs_none"] = {{"sooner", 20}, {"later", 4}, {"ties", 0}, {"sign_test_p", 0.0015}};
+  const nlohmann::json report = {{"runs", {run("none", lucky, 0.32), loo}},
+                                 {"envs", {{{"label", "b"}, {"objective_start", 0.38}, {"objective_best", 0.9},
+                                            {"target_value", 0.8}, {"evaluation", "exact"}}}}};
+  const std::string md = RenderTrainTable(report, "md");
+  EXPECT_NE(md.find("| 16 | 4/24 · median > 200 · J 0.32 ± 0.01 | 24/24 · median 30 · J 0.85 ± 0.01 · vs none 20↑ 4↓ p 0.0015 |"),
+            std::string::npos) << md;
+  EXPECT_NE(md.find("J(θ₀) = 0.38 · J* = 0.9 · target 0.8 (exact J, at offset 0)"), std::string::npos) << md;
+  const std::string csv = RenderTrainTable(report, "csv");
+  EXPECT_NE(csv.find("b,20,1,16,none,9,12,0.16666666666666666,4,24,,0.32000000000000001,0.01,,,"), std::string::npos) << csv;
 }
 
 }  // namespace
