@@ -113,6 +113,9 @@ nlohmann::json CellJson(const EnvModel& env, const CellMeasurement& m) {
     var["stderr"] = m.ci95 ? nlohmann::json(m.ci95->se) : nlohmann::json();
   }
   var["ci_method"] = "batch means over fixed blocks of replicates, Student t";
+  // Every cell of a group has the same blocks of the same replicates: with these, any two cells of
+  // one (env, N) can be compared paired (pgvar table's ties), not only each with its reference.
+  var["block_totals"] = m.block_totals;
   var["exact_total"] = m.exact_total ? nlohmann::json(*m.exact_total) : nlohmann::json();
   if (!m.exact_total) var["exact_note"] = m.exact_note;
   if (m.decompose) {

@@ -279,6 +279,30 @@ TEST_F(Cli, ReportsOutOfRangeOrOfTheWrongShapeAreRefused) {
   EXPECT_NE(o.err.find("again (also cells[0])"), std::string::npos) << o.err;
 }
 
+// "Best" is never decided by the last bits: on a bandit at the uniform policy the optimal and the
+// value baselines are the same estimator (every arm's score has the same norm, so b* = J), and
+// the table marks them tied, in no bold, whichever rounds lower.
+TEST_F(Cli, TiesAreMarkedNotBolded) {
+  const std::string report = (dir_ / "r.json").string();
+  ASSERT_EQ(Run("sweep " + Write("tie.json", R"({"seed": 5, "replicates": 400, "batch_sizes": [4, 16],
+    "reward_offsets": [0, 50], "baselines": ["none", "optimal", "value"],
+    "envs": [{"name": "bandit", "label": "b", "means": [0, 0.5, 1, 1.5]}]})") + " --quiet --out " + report).status, 0);
+  for (const char* offset : {"0", "50"}) {
+    const Outcome t = Run(std::string("table ") + report + " --offset " + offset);
+    ASSERT_EQ(t.status, 0) << t.err;
+    for (const char* n : {"| 4 |", "| 16 |"}) {
+      const size_t at = t.out.find(n);
+      ASSERT_NE(at, std::string::npos) << t.out;
+      const std::string row = t.out.substr(at, t.out.find('\n', at) - at);
+      EXPECT_EQ(row.find("**"), std::string::npos) << row;
+      EXPECT_EQ(std::count(row.begin(), row.end(), '|') - 1, 4) << row;
+      int marks = 0;
+      for (size_t k = row.find("≈"); k != std::string::npos; k = row.find("≈", k + 1)) ++marks;
+      EXPECT_EQ(marks, 2) << row;
+    }
+  }
+}
+
 // A config may say why: // and /* */ comments are skipped.
 TEST_F(Cli, ConfigsMayHaveComments) {
   const std::string config = Write("commented.json", R"({"seed": 3,  // the README's example has these

@@ -83,6 +83,7 @@ void CheckCell(const nlohmann::json& c, const std::string& where, const std::str
   k.InRange("/bias/test/untested_directions", 0, INFINITY, "a count");
   k.InRange("/variance/total", 0, INFINITY, "a total variance");
   k.EachAtLeast("/variance/per_component", 0, "variance");
+  k.EachAtLeast("/variance/block_totals", 0, "block's total variance");
   k.InRange("/variance/stderr", 0, INFINITY, "a standard error");
   k.InRange("/variance/exact_total", 0, INFINITY, "a total variance");
   if (const nlohmann::json* ci = k.At("/variance/ci95")) {

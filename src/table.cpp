@@ -20,32 +20,35 @@ struct Metric {
   const char* pointer;  // JSON pointer into a cell
   bool higher_is_better;
   bool ranks = true;    // whether a row's best cell means anything (not for a p-value)
+  // Whether the metric is the total variance up to a factor shared by a row (relative variance,
+  // noise scale): ties are then judged by the paired variance ratio of the two cells.
+  bool variance_like = false;
   const char* interval = nullptr;  // JSON pointer to its 95% interval [lo, hi], if the cell has one
   const char* legend = nullptr;    // what it measures, in which unit, for the legend
 };
 
 constexpr Metric kMetrics[] = {
-    {"total_variance", "/variance/total", false, true, "/variance/ci95",
+    {"total_variance", "/variance/total", false, true, true, "/variance/ci95",
      "total_variance: tr Cov of the batch estimate over the replicates, in (units of the gradient)²"},
-    {"relative_variance", "/relative_variance", false, true, nullptr,
+    {"relative_variance", "/relative_variance", false, true, true, nullptr,
      "relative_variance: tr Cov / ‖∇J‖², a pure number, relative to the squared norm of the true gradient"},
-    {"bias_norm", "/bias/norm", false, true, nullptr,
+    {"bias_norm", "/bias/norm", false, true, false, nullptr,
      "bias_norm: ‖mean estimate − ∇J‖, absolute, in the gradient's units (compare with ‖∇J‖ above)"},
-    {"max_z", "/bias/max_z", false, true, nullptr,
+    {"max_z", "/bias/max_z", false, true, false, nullptr,
      "max_z: the largest |bias component| / its standard error, in standard errors (descriptive; ⚠ is the verdict)"},
-    {"bias_p_value", "/bias/test/p_value", true, false, nullptr,
+    {"bias_p_value", "/bias/test/p_value", true, false, false, nullptr,
      "bias_p_value: the p-value of the cell's joint bias test (bias.test), before the report-wide correction"},
-    {"detectable_bias", "/bias/detectable", false, true, nullptr,
+    {"detectable_bias", "/bias/detectable", false, true, false, nullptr,
      "detectable_bias: the smallest bias along ∇J the report's test finds with power 0.8, as a fraction of ‖∇J‖"},
-    {"mse", "/mse", false, true, nullptr,
+    {"mse", "/mse", false, true, false, nullptr,
      "mse: E‖estimate − ∇J‖² over the replicates, in (units of the gradient)²"},
-    {"cosine", "/cosine/mean", true, true, nullptr,
+    {"cosine", "/cosine/mean", true, true, false, nullptr,
      "cosine: the mean cosine between one batch estimate and ∇J, in [−1, 1]"},
-    {"wrong_direction_fraction", "/cosine/wrong_direction_fraction", false, true, nullptr,
+    {"wrong_direction_fraction", "/cosine/wrong_direction_fraction", false, true, false, nullptr,
      "wrong_direction_fraction: the fraction of batch estimates with a negative cosine to ∇J"},
-    {"noise_scale", "/noise_scale", false, true, nullptr,
+    {"noise_scale", "/noise_scale", false, true, true, nullptr,
      "noise_scale: B = N tr Cov / ‖∇J‖², the per-episode variance relative to ‖∇J‖², in episodes"},
-    {"variance_ratio", "/variance/vs_reference/ratio", false, true, "/variance/vs_reference/ratio_ci95",
+    {"variance_ratio", "/variance/vs_reference/ratio", false, true, false, "/variance/vs_reference/ratio_ci95",
      "variance_ratio: tr Cov of the cell over tr Cov of the same estimator without a baseline, on the "
      "same trajectories (a pure number; below 1: the baseline removes variance), [its 95% interval, "
      "paired over the replicate blocks]"},
@@ -56,6 +59,14 @@ double Get(const nlohmann::json& cell, const char* pointer) {
   return cell.contains(ptr) && cell[ptr].is_number() ? cell[ptr].get<double>() : NAN;
 }
 
+std::vector<double> BlockTotals(const nlohmann::json& cell) {
+  const nlohmann::json::json_pointer p("/variance/block_totals");
+  std::vector<double> out;
+  if (cell.contains(p) && cell[p].is_array())
+    for (const nlohmann::json& x : cell[p]) out.push_back(x.get<double>());
+  return out;
+}
+
 struct Entry {
   double value;       // the metric
   double lo, hi;      // its 95% interval, NaN if the metric has none
@@ -64,6 +75,7 @@ struct Entry {
   bool degenerate;    // variance at rounding level: no slope point
   bool biased;        // bias.significant: flagged by the report's family-wise test
   bool inconclusive;  // the bias test could not test every direction (bias.test)
+  std::vector<double> block_totals;  // variance.block_totals: the group's blocks, for paired ties
 };
 
 // One table: an env label at one reward offset.
@@ -85,6 +97,27 @@ struct Block {
         best = col, best_value = e.value;
     }
     return best;
+  }
+  // The columns of row n tied with `best`: equal to rounding, or, for a variance-like metric, with
+  // a paired 95% interval of their variance ratio that contains 1 (the same replicate blocks).
+  // Empty when `best` stands alone.
+  std::vector<std::string> TiedWith(int n, const std::string& best, bool variance_like) const {
+    std::vector<std::string> tied;
+    if (best.empty()) return tied;
+    const Entry& b = rows.at(n).at(best);
+    for (const auto& [col, e] : rows.at(n)) {
+      if (col == best || !std::isfinite(e.value) || e.biased || e.inconclusive) continue;
+      bool tie = std::abs(e.value - b.value) <= 1e-9 * std::max(std::abs(e.value), std::abs(b.value));
+      if (!tie && variance_like && e.variance > 0 && b.variance > 0) {
+        const auto p = ComparePaired(e.variance, e.block_totals, b.variance, b.block_totals, 0,
+                                     std::vector<double>(e.block_totals.size(), 0.0), 0,
+                                     std::vector<double>(b.block_totals.size(), 0.0));
+        tie = p && p->ratio_ci.lo <= 1.0 && 1.0 <= p->ratio_ci.hi;
+      }
+      if (tie) tied.push_back(col);
+    }
+    if (!tied.empty()) tied.push_back(best);
+    return tied;
   }
   // Slope of log tr Cov against log N for a column, weighted by each point's standard error,
   // over the points that have one and are not degenerate.
@@ -144,7 +177,8 @@ std::vector<Block> Collect(const nlohmann::json& report, const TableOptions& o, 
         .variance_se = Get(c, "/variance/stderr"),
         .degenerate = c.contains(degenerate) && c[degenerate] == true,
         .biased = c[sig].get<bool>(),
-        .inconclusive = inconclusive};
+        .inconclusive = inconclusive,
+        .block_totals = BlockTotals(c)};
   }
   return blocks;
 }
@@ -164,6 +198,7 @@ std::string Markdown(const std::vector<Block>& blocks, const Metric& metric, boo
     out += "\n";
     for (const auto& [n, entries] : b.rows) {
       const std::string best = (metric.ranks ? b.Best(n, metric.higher_is_better) : std::string());
+      const std::vector<std::string> tied = b.TiedWith(n, best, metric.variance_like);
       out += fmt::format("| {} |", n);
       for (const auto& col : b.columns) {
         const auto it = entries.find(col);
@@ -174,7 +209,8 @@ std::string Markdown(const std::vector<Block>& blocks, const Metric& metric, boo
             text += fmt::format(" [{}, {}]", Format(it->second.lo), Format(it->second.hi));
           if (it->second.biased) text += " ⚠";
           else if (it->second.inconclusive) text += " ?";
-          if (col == best) text = "**" + text + "**";
+          if (std::find(tied.begin(), tied.end(), col) != tied.end()) text += " ≈";
+          else if (col == best) text = "**" + text + "**";
         }
         out += " " + text + " |";
       }
@@ -187,7 +223,9 @@ std::string Markdown(const std::vector<Block>& blocks, const Metric& metric, boo
     }
     out += "\n\n";
   }
-  out += "**bold**: best in the row among cells not flagged · ⚠: bias significant over the whole "
+  out += "**bold**: best in the row among cells not flagged, and not tied · ≈: tied for the best (equal "
+         "to rounding, or for a variance the paired 95% interval of the two cells' variance ratio, on "
+         "the same replicates, contains 1) · ⚠: bias significant over the whole "
          "report (bias.significant) · ?: bias test inconclusive in some direction · slope: "
          "log–log slope of total variance against N, weighted by the standard errors, ± its "
          "standard error (points used; −1 for independent episodes)\n";
@@ -197,20 +235,22 @@ std::string Markdown(const std::vector<Block>& blocks, const Metric& metric, boo
 
 std::string Csv(const std::vector<Block>& blocks, const Metric& metric) {
   std::string out =
-      fmt::format("label,reward_offset,batch_size,variant,{},ci95_lo,ci95_hi,biased,inconclusive,best\n",
+      fmt::format("label,reward_offset,batch_size,variant,{},ci95_lo,ci95_hi,biased,inconclusive,best,tied\n",
                   metric.name);
   for (const Block& b : blocks)
     for (const auto& [n, entries] : b.rows) {
       const std::string best = (metric.ranks ? b.Best(n, metric.higher_is_better) : std::string());
+      const std::vector<std::string> tied = b.TiedWith(n, best, metric.variance_like);
       for (const auto& col : b.columns) {
+        const bool is_tied = std::find(tied.begin(), tied.end(), col) != tied.end();
         const auto it = entries.find(col);
         if (it == entries.end()) continue;
         const double v = it->second.value;
         auto number = [](double x) { return std::isfinite(x) ? fmt::format("{:.17g}", x) : std::string(); };
-        out += fmt::format("{},{:g},{},{},{},{},{},{},{},{}\n", b.label, b.offset, n, col, number(v),
+        out += fmt::format("{},{:g},{},{},{},{},{},{},{},{},{}\n", b.label, b.offset, n, col, number(v),
                            number(it->second.lo), number(it->second.hi),
                            it->second.biased ? 1 : 0, it->second.inconclusive ? 1 : 0,
-                           col == best ? 1 : 0);
+                           col == best && !is_tied ? 1 : 0, is_tied ? 1 : 0);
       }
     }
   return out;
@@ -225,7 +265,9 @@ std::string Json(const std::vector<Block>& blocks, const Metric& metric) {
                          {"columns", b.columns}, {"rows", nlohmann::json::array()},
                          {"variance_slope", nlohmann::json::array()}};
     for (const auto& [n, entries] : b.rows) {
-      nlohmann::json row = {{"batch_size", n}, {"best", (metric.ranks ? b.Best(n, metric.higher_is_better) : std::string())},
+      const std::string best = metric.ranks ? b.Best(n, metric.higher_is_better) : std::string();
+      const std::vector<std::string> tied = b.TiedWith(n, best, metric.variance_like);
+      nlohmann::json row = {{"batch_size", n}, {"best", tied.empty() ? best : std::string()}, {"tied", tied},
                             {"values", nlohmann::json::array()}, {"biased", nlohmann::json::array()},
                             {"inconclusive", nlohmann::json::array()}};
       for (const auto& col : b.columns) {
