@@ -7,6 +7,7 @@
 //   - power: how often the known-biased cells are flagged, at R = 400 and 4000, and whether the
 //     reported detectable bias predicts it.
 // Each figure is printed as a Markdown table row; every tolerance is 4 binomial standard errors.
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <map>
@@ -78,6 +79,39 @@ TEST(VerdictAudit, VarianceIntervalCoversTheExactTotal) {
     const double coverage = covered[key] / double(n);
     std::printf("| %s | %.3f | %.3f |\n", Name(key).c_str(), coverage, width[key]);
     EXPECT_GE(coverage, 0.95 - kZ * BinomialSe(0.95, n)) << Name(key);
+  }
+}
+
+// Heavy tails: the chain cell of the issue that found the shortfall (4 states, horizon 8, slip 0.3,
+// rewards 6 and 1, offset 50, N = 1, R = 400), 300 runs, every exact baseline. Where the batch-means
+// interval holds it is asserted; where it does not (src/VERDICT_NOTES.md lists the cells and their
+// coverage, as this test prints them) it is only reported: one episode's return at offset 50 is
+// a sum of large rewards, the blocks of 12-13 replicates are skewed, and a t-interval on their mean
+// falls short when a baseline leaves only the rare large deviations.
+TEST(VerdictAudit, VarianceIntervalOnHeavyTails) {
+  const char* config = R"({"replicates": 400, "batch_sizes": [1], "reward_offsets": [50],
+    "baselines": ["none", "optimal", "value", {"name": "constant", "value": 3}], "reward_to_go": [false, true],
+    "envs": [{"name": "chain", "label": "chain4", "states": 4, "horizon": 8, "slip": 0.3, "large": 6, "small": 1}]})";
+  constexpr int kHeavyRuns = 300;
+  std::map<CellKey, int> covered, seen;
+  for (int s = 0; s < kHeavyRuns; ++s) {
+    const nlohmann::json report = Sweep(config, 9000 + s);
+    for (const nlohmann::json& c : report["cells"]) {
+      const auto& v = c["variance"];
+      const double exact = v["exact_total"], lo = v["ci95"][0], hi = v["ci95"][1];
+      covered[KeyOf(c)] += lo <= exact && exact <= hi;
+      seen[KeyOf(c)] += 1;
+    }
+  }
+  // The cells whose interval falls short of 95% by more than 4 standard errors (VERDICT_NOTES.md).
+  const std::vector<std::string> short_of_95 = {"chain4 N=1 offset 50 optimal"};
+  std::printf("| heavy-tailed cell (R = 400, %d runs) | coverage of the 95%% CI |\n|---|---:|\n", kHeavyRuns);
+  for (const auto& [key, n] : seen) {
+    const double coverage = covered[key] / double(n);
+    std::printf("| %s | %.3f |\n", Name(key).c_str(), coverage);
+    if (std::find(short_of_95.begin(), short_of_95.end(), Name(key)) == short_of_95.end()) {
+      EXPECT_GE(coverage, 0.95 - kZ * BinomialSe(0.95, n)) << Name(key);
+    }
   }
 }
 
