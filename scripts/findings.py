@@ -44,6 +44,16 @@ def total(c):
     return c["variance"]["total"]
 
 
+def cut(c):
+    """How many times a baseline cuts the variance of its no-baseline twin, with the paired 95%
+    interval from the same trajectories (variance.vs_reference), as text."""
+    p = (c.get("variance") or {}).get("vs_reference")
+    if not p or not p.get("ratio") or not all(p["ratio_ci95"]):
+        return ""
+    lo, hi = p["ratio_ci95"]
+    return " (paired 95%% interval of the cut, on the same trajectories: %s× to %s×)" % (fmt(1 / hi), fmt(1 / lo))
+
+
 def bias_ratio(c):
     """Projection of the mean estimate on the truth, as a fraction of |grad J|."""
     g = c["truth"]["gradient"]
@@ -297,8 +307,8 @@ def main():
         a, b = r.find(label, 16, 100, "none"), r.find(label, 16, 100, "loo")
         if a and b:
             say("**Offset trap, bandit `%s`:** at N = 16 and offset 100, no baseline has total variance "
-                "%s, loo %s: loo cuts it by %s×. At offset 0 the two are %s and %s."
-                % (label, fmt(total(a)), fmt(total(b)), fmt(total(a) / total(b)),
+                "%s, loo %s: loo cuts it by %s×%s. At offset 0 the two are %s and %s."
+                % (label, fmt(total(a)), fmt(total(b)), fmt(total(a) / total(b)), cut(b),
                    fmt(total(r.find(label, 16, 0, "none"))), fmt(total(r.find(label, 16, 0, "loo")))))
         for n in (2, 4):
             c = r.find(label, n, 0, "batch_mean")
@@ -325,8 +335,8 @@ def main():
             a, c = r.find(label, 16, 100, "none+rtg"), r.find(label, 16, 100, b)
             if a and c:
                 say("**Offset 100, chain `%s`, N = 16:** %s cuts the total variance of reward-to-go "
-                    "by %s× (%s → %s)." % (label, b.split("+")[0], fmt(total(a) / total(c)),
-                                          fmt(total(a)), fmt(total(c))))
+                    "by %s× (%s → %s)%s." % (label, b.split("+")[0], fmt(total(a) / total(c)),
+                                            fmt(total(a)), fmt(total(c)), cut(c)))
         c = r.find(label, 2, 0, "fitted_value_same_batch+rtg")
         d = r.find(label, 2, 0, "fitted_value+rtg")
         if c and d:
@@ -344,8 +354,8 @@ def main():
         b = r.find(label, 16, 0, "time+rtg")
         if a and b:
             say("**Cart-pole `%s` (reference truth):** at N = 16, the time baseline cuts the total "
-                "variance of reward-to-go by %s× (%s → %s); relative variance %s → %s."
-                % (label, fmt(total(a) / total(b)), fmt(total(a)), fmt(total(b)),
+                "variance of reward-to-go by %s× (%s → %s)%s; relative variance %s → %s."
+                % (label, fmt(total(a) / total(b)), fmt(total(a)), fmt(total(b)), cut(b),
                    fmt(a["relative_variance"]), fmt(b["relative_variance"])))
         offsets = sorted({c["reward_offset"] for c in r.cells if c["label"] == label})
         if len(offsets) > 1:
