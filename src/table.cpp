@@ -29,9 +29,11 @@ struct Metric {
 
 constexpr Metric kMetrics[] = {
     {"total_variance", "/variance/total", false, true, true, "/variance/ci95",
-     "total_variance: tr Cov of the batch estimate over the replicates, in (units of the gradient)²"},
+     "total_variance: tr Cov of the batch estimate over the replicates, in (units of the gradient)²; "
+     "--ci: its batch-means 95% interval"},
     {"relative_variance", "/relative_variance", false, true, true, nullptr,
-     "relative_variance: tr Cov / ‖∇J‖², a pure number, relative to the squared norm of the true gradient"},
+     "relative_variance: tr Cov / ‖∇J‖², a pure number, relative to the squared norm of the true gradient; "
+     "--ci: the variance's interval over ‖∇J‖² (exact truths only)"},
     {"bias_norm", "/bias/norm", false, true, false, nullptr,
      "bias_norm: ‖mean estimate − ∇J‖, absolute, in the gradient's units (compare with ‖∇J‖ above)"},
     {"max_z", "/bias/max_z", false, true, false, nullptr,
@@ -45,9 +47,11 @@ constexpr Metric kMetrics[] = {
     {"cosine", "/cosine/mean", true, true, false, nullptr,
      "cosine: the mean cosine between one batch estimate and ∇J, in [−1, 1]"},
     {"wrong_direction_fraction", "/cosine/wrong_direction_fraction", false, true, false, nullptr,
-     "wrong_direction_fraction: the fraction of batch estimates with a negative cosine to ∇J"},
+     "wrong_direction_fraction: the fraction of batch estimates with a negative cosine to ∇J; --ci: "
+     "Wilson's 95% interval over the replicates"},
     {"noise_scale", "/noise_scale", false, true, true, nullptr,
-     "noise_scale: B = N tr Cov / ‖∇J‖², the per-episode variance relative to ‖∇J‖², in episodes"},
+     "noise_scale: B = N tr Cov / ‖∇J‖², the per-episode variance relative to ‖∇J‖², in episodes; "
+     "--ci: the variance's interval times N / ‖∇J‖² (exact truths only)"},
     {"variance_ratio", "/variance/vs_reference/ratio", false, true, false, "/variance/vs_reference/ratio_ci95",
      "variance_ratio: tr Cov of the cell over tr Cov of the same estimator without a baseline, on the "
      "same trajectories (a pure number; below 1: the baseline removes variance), [its 95% interval, "
@@ -57,6 +61,43 @@ constexpr Metric kMetrics[] = {
 double Get(const nlohmann::json& cell, const char* pointer) {
   const nlohmann::json::json_pointer ptr(pointer);
   return cell.contains(ptr) && cell[ptr].is_number() ? cell[ptr].get<double>() : NAN;
+}
+
+bool HasInterval(const Metric& m) {
+  const std::string name = m.name;
+  return m.interval || name == "relative_variance" || name == "noise_scale" || name == "wrong_direction_fraction";
+}
+
+// A cell's 95% interval of the metric, (NaN, NaN) where it has none: read from the report, or
+// derived from what it holds (the variance's interval scaled by 1/|grad J|^2, times N for the
+// noise scale, where the truth is exact; Wilson's interval for a fraction of the replicates).
+std::pair<double, double> IntervalOf(const Metric& m, const nlohmann::json& c) {
+  auto pair_at = [&](const char* pointer) -> std::pair<double, double> {
+    const nlohmann::json::json_pointer ip(pointer);
+    if (c.contains(ip) && c[ip].is_array() && c[ip].size() == 2 && c[ip][0].is_number() && c[ip][1].is_number())
+      return {c[ip][0].get<double>(), c[ip][1].get<double>()};
+    return {NAN, NAN};
+  };
+  if (m.interval) return pair_at(m.interval);
+  const std::string name = m.name;
+  if (name == "relative_variance" || name == "noise_scale") {
+    if (c.at("truth").value("source", "") != "exact") return {NAN, NAN};  // |grad J| has an error of its own
+    double g2 = 0;
+    for (const nlohmann::json& x : c.at("truth").at("gradient")) g2 += x.get<double>() * x.get<double>();
+    const auto [lo, hi] = pair_at("/variance/ci95");
+    const double k = (name == "noise_scale" ? c.at("batch_size").get<double>() : 1.0) / g2;
+    if (!(g2 > 0)) return {NAN, NAN};
+    return {lo * k, hi * k};
+  }
+  if (name == "wrong_direction_fraction") {
+    const double p = Get(c, "/cosine/wrong_direction_fraction"), n = Get(c, "/replicates");
+    if (!std::isfinite(p) || !(n > 0)) return {NAN, NAN};
+    const double z = 1.959963984540054, z2 = z * z;
+    const double center = (p + z2 / (2 * n)) / (1 + z2 / n);
+    const double half = z * std::sqrt(p * (1 - p) / n + z2 / (4 * n * n)) / (1 + z2 / n);
+    return {std::max(0.0, center - half), std::min(1.0, center + half)};
+  }
+  return {NAN, NAN};
 }
 
 std::vector<double> BlockTotals(const nlohmann::json& cell) {
@@ -163,12 +204,7 @@ std::vector<Block> Collect(const nlohmann::json& report, const TableOptions& o, 
     const bool inconclusive = !std::isfinite(Get(c, "/bias/test/p_value")) ||
                               Get(c, "/bias/test/untested_directions") > 0;
     const nlohmann::json::json_pointer degenerate("/variance/degenerate");
-    double lo = NAN, hi = NAN;
-    if (metric.interval) {
-      const nlohmann::json::json_pointer ip(metric.interval);
-      if (c.contains(ip) && c[ip].is_array() && c[ip].size() == 2 && c[ip][0].is_number() && c[ip][1].is_number())
-        lo = c[ip][0].get<double>(), hi = c[ip][1].get<double>();
-    }
+    const auto [lo, hi] = IntervalOf(metric, c);
     b.rows[c.at("batch_size").get<int>()][col] = {
         .value = Get(c, metric.pointer),
         .lo = lo,
@@ -274,7 +310,7 @@ std::string Json(const std::vector<Block>& blocks, const Metric& metric) {
         const auto it = entries.find(col);
         const bool have = it != entries.end() && std::isfinite(it->second.value);
         row["values"].push_back(have ? nlohmann::json(it->second.value) : nlohmann::json());
-        if (metric.interval) {
+        if (HasInterval(metric)) {
           const bool ci = it != entries.end() && std::isfinite(it->second.lo);
           row["ci95"].push_back(ci ? nlohmann::json({it->second.lo, it->second.hi}) : nlohmann::json());
         }
