@@ -1,14 +1,16 @@
 """Checks a pgvar report against src/report_schema.json, the description the C++ writer and
-readers use too (src/report_schema.cpp implements the same subset of JSON Schema: type,
-required, properties, items, enum). Standard library only.
+readers use too, with Debian's python3-jsonschema (scripts/setup.sh installs it). The C++ reader
+implements the subset the schema uses (type, required, properties, items, enum) and then checks
+what a schema cannot (src/report_checks.h); the scripts read reports pgvar wrote.
 
     from report_schema import load_report
     report = load_report(path)   # prints one message and exits 2 on any problem
 """
 import json
-import math
 import os
 import sys
+
+import jsonschema
 
 SCHEMA_PATH = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "src", "report_schema.json")
 
@@ -17,69 +19,17 @@ class SchemaError(Exception):
     pass
 
 
-def _describe(v):
-    if v is None:
-        return "null"
-    if isinstance(v, bool):
-        return "a boolean"
-    if isinstance(v, str):
-        return "a string"
-    if isinstance(v, list):
-        return "an array"
-    if isinstance(v, dict):
-        return "an object"
-    return "a number"
+def _path(parts):
+    """The JSON path as the C++ reader writes it: cells[3].variance.total."""
+    out = ""
+    for p in parts:
+        out += "[%d]" % p if isinstance(p, int) else ("." if out else "") + p
+    return out or "(the report)"
 
 
-def _has_type(v, t):
-    if t == "object":
-        return isinstance(v, dict)
-    if t == "array":
-        return isinstance(v, list)
-    if t == "string":
-        return isinstance(v, str)
-    if t == "boolean":
-        return isinstance(v, bool)
-    if t == "null":
-        return v is None
-    if t == "integer":
-        return isinstance(v, int) and not isinstance(v, bool)
-    if t == "number":  # JSON has no NaN or infinity; Python's parser lets them through
-        return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
-    return False
-
-
-def _expected(t):
-    def one(x):
-        return "an " + x if x in ("integer", "array", "object") else x if x == "null" else "a " + x
-    if isinstance(t, str):
-        return one(t)
-    names = [one(x) for x in t]
-    return ", ".join(names[:-1]) + " or " + names[-1] if len(names) > 1 else names[0]
-
-
-def _join(path, key):
-    return key if not path else path + "." + key
-
-
-def _check(v, s, path):
-    shown = path or "(the report)"
-    if "type" in s:
-        types = [s["type"]] if isinstance(s["type"], str) else s["type"]
-        if not any(_has_type(v, t) for t in types):
-            raise SchemaError("%s: expected %s, got %s" % (shown, _expected(s["type"]), _describe(v)))
-    if "enum" in s and v not in s["enum"]:
-        raise SchemaError("%s: expected one of %s, got %s" % (shown, json.dumps(s["enum"]), json.dumps(v)))
-    if isinstance(v, dict):
-        for key in s.get("required", []):
-            if key not in v:
-                raise SchemaError("%s: missing" % _join(path, key))
-        for key, sub in s.get("properties", {}).items():
-            if key in v:
-                _check(v[key], sub, _join(path, key))
-    if isinstance(v, list) and "items" in s:
-        for i, x in enumerate(v):
-            _check(x, s["items"], "%s[%d]" % (path, i))
+def _no_constant(name):
+    # JSON has no NaN or infinity; Python's parser would let them through.
+    raise ValueError("%s is not JSON (expected a finite number)" % name)
 
 
 def validate(report):
@@ -92,7 +42,9 @@ def validate(report):
     if isinstance(report, dict) and isinstance(report.get("schema"), str) and report["schema"] != schema["title"]:
         raise SchemaError('schema: "%s" is not a schema this script reads (it reads "%s")'
                           % (report["schema"], schema["title"]))
-    _check(report, schema, "")
+    error = jsonschema.exceptions.best_match(jsonschema.Draft7Validator(schema).iter_errors(report))
+    if error is not None:
+        raise SchemaError("%s: %s" % (_path(error.absolute_path), error.message))
 
 
 def load_report(path, prog=None):
@@ -100,7 +52,7 @@ def load_report(path, prog=None):
     prog = prog or os.path.basename(sys.argv[0])
     try:
         with open(path) as f:
-            report = json.load(f)
+            report = json.load(f, parse_constant=_no_constant)
         validate(report)
     except (OSError, ValueError, SchemaError) as e:
         print("%s: error: %s: %s" % (prog, path, e), file=sys.stderr)
