@@ -1,4 +1,4 @@
-#!/usr/bin/env python3
+#!/usr/bin/python3
 """The study's findings (results/FINDINGS.md), computed from a report, so that every number there
 comes from it.
 

@@ -27,6 +27,36 @@ def _path(parts):
     return out or "(the report)"
 
 
+def _describe(v):
+    if v is None:
+        return "null"
+    if isinstance(v, bool):
+        return "a boolean"
+    if isinstance(v, str):
+        return "a string"
+    if isinstance(v, list):
+        return "an array"
+    if isinstance(v, dict):
+        return "an object"
+    return "a number"
+
+
+def _expected(t):
+    def one(x):
+        return "an " + x if x in ("integer", "array", "object") else x if x == "null" else "a " + x
+    names = [one(x) for x in ([t] if isinstance(t, str) else t)]
+    return ", ".join(names[:-1]) + " or " + names[-1] if len(names) > 1 else names[0]
+
+
+def _message(error):
+    """jsonschema's finding in the words the C++ reader uses for the same one."""
+    if error.validator == "type":
+        return "expected %s, got %s" % (_expected(error.validator_value), _describe(error.instance))
+    if error.validator == "enum":
+        return "expected one of %s, got %s" % (json.dumps(error.validator_value), json.dumps(error.instance))
+    return error.message
+
+
 def _no_constant(name):
     # JSON has no NaN or infinity; Python's parser would let them through.
     raise ValueError("%s is not JSON (expected a finite number)" % name)
@@ -43,8 +73,12 @@ def validate(report):
         raise SchemaError('schema: "%s" is not a schema this script reads (it reads "%s")'
                           % (report["schema"], schema["title"]))
     error = jsonschema.exceptions.best_match(jsonschema.Draft7Validator(schema).iter_errors(report))
-    if error is not None:
-        raise SchemaError("%s: %s" % (_path(error.absolute_path), error.message))
+    if error is None:
+        return
+    if error.validator == "required":  # the C++ reader names the missing key's own path
+        missing = [k for k in error.validator_value if k not in error.instance]
+        raise SchemaError("%s: missing" % _path(list(error.absolute_path) + missing[:1]))
+    raise SchemaError("%s: %s" % (_path(error.absolute_path), _message(error)))
 
 
 def load_report(path, prog=None):

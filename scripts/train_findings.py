@@ -1,4 +1,4 @@
-#!/usr/bin/env python3
+#!/usr/bin/python3
 """The README's training findings, computed from the committed train reports.
 
     scripts/train_findings.py [--brief] results/train-default.json results/train-budget.json

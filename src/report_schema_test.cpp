@@ -80,7 +80,8 @@ TEST_F(ReportReaders, TableDiffAndTheScriptsRefuseABadReportWithItsPath) {
     EXPECT_EQ(std::count(o.err.begin(), o.err.end(), '\n'), 1) << o.err;
   }
   // The scripts read the same schema file.
-  const std::string findings = "python3 " + std::string(PGVAR_SOURCE_DIR) + "/scripts/findings.py " + bad +
+  // Debian's python3, which has the scripts' packages (scripts/setup.sh), whatever is on PATH.
+  const std::string findings = "/usr/bin/python3 " + std::string(PGVAR_SOURCE_DIR) + "/scripts/findings.py " + bad +
                                " > /dev/null 2> " + (dir_ / "err.txt").string();
   EXPECT_EQ(WEXITSTATUS(std::system(findings.c_str())), 2);
   EXPECT_NE(Read((dir_ / "err.txt").string()).find(want), std::string::npos);
