@@ -46,10 +46,13 @@ def listed(binary):
 
 
 def exact_filter(names):
-    """A --benchmark_filter regex that matches exactly these names (and nothing they prefix).
-    Google Benchmark matches the filter against the name without its /real_time suffix."""
+    """A --benchmark_filter regex that matches exactly these names (and nothing they prefix), with
+    or without their /real_time suffix."""
     bare = [re.sub(r"/real_time$", "", n) for n in names]
-    return "^(" + "|".join(re.escape(n) for n in bare) + ")(/iterations:[0-9]+)?(/real_time)?$"
+    # Only the regex's special characters: Google Benchmark's regex refuses escapes such as \-
+    # (Python's re.escape writes them) and then matches nothing, silently.
+    special = re.compile(r"([][().*+?^$|\\{}])")
+    return "^(" + "|".join(special.sub(r"\\\1", n) for n in bare) + ")(/iterations:[0-9]+)?(/real_time)?$"
 
 
 def main(argv):
@@ -60,7 +63,17 @@ def main(argv):
     if not names:
         print("bench_selection: no benchmark left in %s" % argv[2], file=sys.stderr)
         return 2
-    print("\n".join(names) if argv[1] == "--list" else exact_filter(names))
+    if argv[1] == "--list":
+        print("\n".join(names))
+        return 0
+    f = exact_filter(names)
+    matched = subprocess.run([argv[2], "--benchmark_list_tests=true", "--benchmark_filter=" + f],
+                             capture_output=True, text=True).stdout.split()
+    if sorted(matched) != sorted(names):  # a filter the binary reads otherwise would skip the gate
+        print("bench_selection: the filter matches %d of the %d names in %s" % (len(matched), len(names), argv[2]),
+              file=sys.stderr)
+        return 2
+    print(f)
     return 0
 
 

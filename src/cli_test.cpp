@@ -62,6 +62,10 @@ TEST_F(Cli, NonPositiveBatchSize) {
   ExpectRejected(R"({"batch_sizes": [4, 0], "envs": [{"name": "bandit", "means": [0, 1]}]})",
                  "batch_sizes[1]: expected an integer in [1, 1000000], got 0");
 }
+TEST_F(Cli, RepeatedOffset) {
+  ExpectRejected(R"({"reward_offsets": [0, 10, 0], "envs": [{"name": "bandit", "means": [0, 1]}]})",
+                 "reward_offsets[2]: 0 is listed twice");
+}
 TEST_F(Cli, NonPositiveReplicates) {
   ExpectRejected(R"({"replicates": -5, "envs": [{"name": "bandit", "means": [0, 1]}]})",
                  "replicates: expected an integer in [2,");
@@ -270,6 +274,14 @@ TEST_F(Cli, ReportsOutOfRangeOrOfTheWrongShapeAreRefused) {
       EXPECT_TRUE(o.out.empty()) << command;
     }
   }
+  // What sweeps do write is read: a cosine that rounds past 1, offsets that differ past 6 digits.
+  nlohmann::json rounded = good;
+  rounded["cells"][0]["cosine"]["mean"] = 1.0000000000000002;
+  EXPECT_EQ(Run("table " + Write("rounded.json", rounded.dump())).status, 0);
+  const std::string close = (dir_ / "close.json").string();
+  ASSERT_EQ(Run("sweep " + Write("close.cfg", R"({"replicates": 32, "batch_sizes": [2], "reward_offsets": [1000000, 1000001],
+    "envs": [{"name": "bandit", "means": [0, 1]}]})") + " --quiet --out " + close).status, 0);
+  EXPECT_EQ(Run("table " + close).status, 0);
   // The same cell twice.
   nlohmann::json twice = good;
   twice["cells"].push_back(good["cells"][0]);

@@ -269,6 +269,10 @@ SweepConfig ParseConfig(const nlohmann::json& j) {
   if (j.contains("reward_offsets")) {
     c.reward_offsets = NumberArray(j["reward_offsets"], "reward_offsets");
     if (c.reward_offsets.empty()) throw ConfigError("reward_offsets", "expected at least one offset");
+    for (size_t i = 0; i < c.reward_offsets.size(); ++i)  // the same cells twice, under one key
+      if (std::find(c.reward_offsets.begin(), c.reward_offsets.begin() + i, c.reward_offsets[i]) !=
+          c.reward_offsets.begin() + i)
+        throw ConfigError(Index("reward_offsets", i), fmt::format("{} is listed twice", c.reward_offsets[i]));
   }
   if (j.contains("baselines")) c.baselines = ParseBaselines(j["baselines"], "baselines");
   if (j.contains("reward_to_go")) c.reward_to_go = ParseRewardToGo(j["reward_to_go"], "reward_to_go");

@@ -50,9 +50,10 @@ std::string ReadText(const std::string& path) {
 // Checks a report against its schema, writes it atomically and prints its table.
 void WriteReport(const nlohmann::json& report, const std::string& out) {
   try {
-    pgvar::ValidateReport(report);  // the writer keeps to the schema its readers check
+    pgvar::ValidateReport(report);      // the writer keeps to the schema its readers check,
+    pgvar::CheckReportMeaning(report);  // and to what they check beyond it
   } catch (const pgvar::ConfigError& e) {
-    throw std::logic_error(std::string("the report does not match its own schema: ") + e.what());
+    throw std::logic_error(std::string("the report does not pass its own readers' checks: ") + e.what());
   }
   pgvar::WriteFileAtomically(out, pgvar::ReportText(report));
   if (pgvar::Quiet()) return;

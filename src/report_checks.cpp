@@ -100,15 +100,22 @@ void CheckCell(const nlohmann::json& c, const std::string& where, const std::str
   k.InRange("/relative_variance", 0, INFINITY, "a relative variance");
   k.InRange("/noise_scale", 0, INFINITY, "a noise scale");
   k.InRange("/mse", 0, INFINITY, "a mean squared error");
-  k.InRange("/cosine/mean", -1, 1, "a cosine");
+  // A cosine of an estimate parallel to the gradient rounds to 1 + 2^-52 at times.
+  k.InRange("/cosine/mean", -1 - 1e-12, 1 + 1e-12, "a cosine");
   k.InRange("/cosine/wrong_direction_fraction", 0, 1, "a fraction");
   k.InRange("/throughput/seconds", 0, INFINITY, "a time");
 }
 
-// The key a cell is found by (pgvar diff, tables): label, N, offset, column.
+// What makes a cell this cell: its label, N, offset and estimator, every number exact (as JSON
+// writes it: shortest round trip), so that offsets 1e6 and 1e6 + 1 are two cells.
 std::string KeyText(const nlohmann::json& c) {
-  return fmt::format("{} N={} offset={:g} {}", c["label"].get<std::string>(), c["batch_size"].get<int64_t>(),
-                     c["reward_offset"].get<double>(), TableColumn(c));
+  nlohmann::json key = nlohmann::json::object();
+  for (const char* k : {"label", "batch_size", "reward_offset", "baseline", "baseline_value", "reward_to_go",
+                        "gae_lambda", "estimator_discount", "discount_weighting", "normalize_advantages",
+                        "estimator"})
+    if (c.contains(k)) key[k] = c[k];
+  return fmt::format("{} N={} offset={} {} ({})", c["label"].get<std::string>(), c["batch_size"].get<int64_t>(),
+                     c["reward_offset"].dump(), TableColumn(c), key.dump());
 }
 
 }  // namespace

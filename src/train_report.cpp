@@ -364,8 +364,14 @@ std::string RenderTrainTable(const nlohmann::json& report, const std::string& fo
                           : seeds % 2 ? per_seed[seeds / 2]
                                       : 0.5 * (per_seed[seeds / 2 - 1] + per_seed[seeds / 2]);
     const double budget = r.value("iterations", 0.0);
-    const std::string median_text =
-        std::isfinite(median) ? fmt::format("{:.4g}", median) : fmt::format("> {:g}", budget);
+    // Half the seeds or more never reached it: the median is beyond the budget, or, with exactly
+    // half and an even count, above the mean of the last to reach it and the budget.
+    std::string median_text = fmt::format("{:.4g}", median);
+    if (!std::isfinite(median)) {
+      const bool half = seeds % 2 == 0 && seeds > 0 && std::isfinite(per_seed[seeds / 2 - 1]);
+      median_text = half ? fmt::format("> {:.4g}", 0.5 * (per_seed[seeds / 2 - 1] + budget))
+                         : fmt::format("> {:g}", budget);
+    }
     const nlohmann::json& fin = r.contains("final_objective") ? r["final_objective"] : nlohmann::json();
     const bool have_final = fin.is_object() && fin.value("mean", nlohmann::json()).is_number();
     std::string text = fmt::format("{}/{} · median {}", reached, seeds, median_text);

@@ -286,6 +286,11 @@ TEST(TrainTable, AVariantThatReachedTheTargetInFewerSeedsIsNeverShownFaster) {
   EXPECT_NE(md.find("| 16 | 4/24 · median > 200 · J 0.32 ± 0.01 | 24/24 · median 30 · J 0.85 ± 0.01 · vs none 20↑ 4↓ p 0.0015 |"),
             std::string::npos) << md;
   EXPECT_NE(md.find("J(θ₀) = 0.38 · J* = 0.9 · target 0.8 (exact J, at offset 0)"), std::string::npos) << md;
+  // Exactly half reached it: the median is above the mean of the last to reach it and the budget.
+  std::vector<nlohmann::json> half(24, nullptr);
+  for (int k = 0; k < 12; ++k) half[k] = 10 + 5 * k;  // the 12th at 65
+  const std::string md_half = RenderTrainTable(nlohmann::json{{"runs", {run("none", half, 0.5)}}}, "md");
+  EXPECT_NE(md_half.find("12/24 · median > 132.5 ·"), std::string::npos) << md_half;
   const std::string csv = RenderTrainTable(report, "csv");
   EXPECT_NE(csv.find("b,20,1,16,none,9,12,0.16666666666666666,4,24,,0.32000000000000001,0.01,,,"), std::string::npos) << csv;
 }
