@@ -50,17 +50,20 @@ if(NOT PGVAR_GIT_COMMIT)
 endif()
 string(TOUPPER "${CMAKE_BUILD_TYPE}" _pgvar_bt)
 
-# The core library: everything in src/ and envs/ but the tests and the command-line front end.
-file(GLOB PGVAR_CORE_SOURCES CONFIGURE_DEPENDS src/*.cpp envs/*.cpp)
-list(FILTER PGVAR_CORE_SOURCES EXCLUDE REGEX "_test\\.cpp$|/main\\.cpp$")
+# The core library: everything in src/ and envs/ but the tests, the command-line front end
+# (src/cli/main.cpp), the MPI executor (linked into pgvar only) and the fuzz targets.
+file(GLOB_RECURSE PGVAR_CORE_SOURCES CONFIGURE_DEPENDS src/*.cpp envs/*.cpp)
+list(FILTER PGVAR_CORE_SOURCES EXCLUDE REGEX "_test\\.cpp$|/cli/main\\.cpp$|/sweep/mpi/|/fuzz/")
 add_library(pgvar_core STATIC ${PGVAR_CORE_SOURCES})
 add_library(pgvar::core ALIAS pgvar_core)
-# The report schema (src/report_schema.json) compiled in: one description for the writer and the
+# The report schema (src/report/report_schema.json) compiled in: one description for the writer and the
 # readers, with no file to find at run time. Re-configured when the .json changes.
-set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS src/report_schema.json)
-file(READ ${CMAKE_SOURCE_DIR}/src/report_schema.json PGVAR_REPORT_SCHEMA_TEXT)
-configure_file(src/report_schema_text.h.in ${CMAKE_BINARY_DIR}/generated/report_schema_text.h @ONLY)
-target_include_directories(pgvar_core PUBLIC src envs ${RANDOM123_INCLUDE_DIR}
+set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS src/report/report_schema.json)
+file(READ ${CMAKE_SOURCE_DIR}/src/report/report_schema.json PGVAR_REPORT_SCHEMA_TEXT)
+configure_file(src/report/report_schema_text.h.in ${CMAKE_BINARY_DIR}/generated/report_schema_text.h @ONLY)
+# Includes name their layer from the root: "core/rollout.h" (src/), "envs/chain/chain.h" (the
+# repository root).
+target_include_directories(pgvar_core PUBLIC src ${CMAKE_SOURCE_DIR} ${RANDOM123_INCLUDE_DIR}
                            ${CMAKE_BINARY_DIR}/generated)
 target_link_libraries(pgvar_core PUBLIC Eigen3::Eigen Boost::headers box2d::box2d fmt::fmt
                       nlohmann_json::nlohmann_json OpenMP::OpenMP_CXX)
@@ -70,22 +73,22 @@ target_compile_options(pgvar_core PUBLIC -Wall -Wextra $<$<BOOL:${PGVAR_WERROR}>
 # unrelated file was recompiled. Without it every expression rounds as it is written, in every
 # build and at every call site.
 target_compile_options(pgvar_core PUBLIC -ffp-contract=off)
-# GCC 12's intrinsics headers warn about their own code once inlined (src/intrinsics_prelude.h).
+# GCC 12's intrinsics headers warn about their own code once inlined (src/core/intrinsics_prelude.h).
 if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
-  target_compile_options(pgvar_core PUBLIC -include ${CMAKE_SOURCE_DIR}/src/intrinsics_prelude.h)
+  target_compile_options(pgvar_core PUBLIC -include ${CMAKE_SOURCE_DIR}/src/core/intrinsics_prelude.h)
 endif()
 if(PGVAR_NATIVE)
   target_compile_options(pgvar_core PUBLIC -march=native)
 endif()
 # Only the two files that write build facts into reports see them: a new commit then recompiles
 # those two, not the whole core (and ccache keeps the rest across commits).
-set_source_files_properties(src/run_meta.cpp src/fdcheck.cpp PROPERTIES COMPILE_DEFINITIONS
+set_source_files_properties(src/sweep/run_meta.cpp src/cli/fdcheck.cpp PROPERTIES COMPILE_DEFINITIONS
   "PGVAR_VERSION=\"${PROJECT_VERSION}\";PGVAR_GIT_COMMIT=\"${PGVAR_GIT_COMMIT}\"")
 target_compile_definitions(pgvar_core PRIVATE
   PGVAR_COMPILER="${CMAKE_CXX_COMPILER_ID} ${CMAKE_CXX_COMPILER_VERSION}"
   PGVAR_FLAGS="${CMAKE_CXX_FLAGS} ${CMAKE_CXX_FLAGS_${_pgvar_bt}} -ffp-contract=off$<$<BOOL:${PGVAR_NATIVE}>: -march=native>")
 
-add_executable(pgvar src/main.cpp)
+add_executable(pgvar src/cli/main.cpp)
 target_link_libraries(pgvar PRIVATE pgvar::core CLI11::CLI11)
 
 # MPI (Debian libopenmpi-dev): `mpirun -n R pgvar sweep` spreads the groups over ranks. On when
@@ -97,8 +100,7 @@ if(PGVAR_MPI)
   find_package(MPI COMPONENTS CXX)
   if(MPI_CXX_FOUND)
     set(PGVAR_HAVE_MPI ON)
-    target_sources(pgvar PRIVATE src/mpi/mpi_executor.cpp)
-    target_include_directories(pgvar PRIVATE src)
+    target_sources(pgvar PRIVATE src/sweep/mpi/mpi_executor.cpp)
     target_link_libraries(pgvar PRIVATE MPI::MPI_CXX)
     target_compile_definitions(pgvar PRIVATE PGVAR_HAVE_MPI=1)
   else()
@@ -126,12 +128,13 @@ if(PGVAR_BUILD_TESTS)
     add_dependencies(${name} pgvar)
     gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT ${PGVAR_TEST_TIMEOUT})
   endfunction()
-  file(GLOB PGVAR_TEST_SOURCES CONFIGURE_DEPENDS src/*_test.cpp envs/*_test.cpp)
+  file(GLOB_RECURSE PGVAR_TEST_SOURCES CONFIGURE_DEPENDS src/*_test.cpp envs/*_test.cpp)
+  list(FILTER PGVAR_TEST_SOURCES EXCLUDE REGEX "/sweep/mpi/")
   foreach(source ${PGVAR_TEST_SOURCES})
     pgvar_add_test(${source})
   endforeach()
   if(PGVAR_HAVE_MPI)
-    pgvar_add_test(src/mpi/mpi_sweep_test.cpp)
+    pgvar_add_test(src/sweep/mpi/mpi_sweep_test.cpp)
   endif()
   # The committed reference study: its tables, findings and README blocks regenerate identically.
   add_test(NAME docs_match_committed_report

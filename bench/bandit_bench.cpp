@@ -6,13 +6,13 @@
 #include <benchmark/benchmark.h>
 #include <nlohmann/json.hpp>
 
-#include "bandit.h"
+#include "envs/bandit/bandit.h"
 #include "bench_common.h"
-#include "env_model.h"
-#include "rollout.h"
-#include "softmax.h"
-#include "sweep.h"
-#include "tabular_groups.h"
+#include "model/env_model.h"
+#include "core/rollout.h"
+#include "core/softmax.h"
+#include "sweep/sweep.h"
+#include "envs/tabular/tabular_groups.h"
 
 namespace pgvar::bench {
 namespace {

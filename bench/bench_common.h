@@ -31,10 +31,10 @@
 
 #include <Eigen/Core>
 
-#include "baseline.h"
-#include "group.h"
-#include "rng.h"
-#include "rollout.h"
+#include "core/baseline.h"
+#include "core/group.h"
+#include "core/rng.h"
+#include "core/rollout.h"
 
 namespace pgvar::bench {
 
@@ -69,7 +69,7 @@ inline benchmark::internal::Benchmark* GroupMatrix(benchmark::internal::Benchmar
       ->Unit(benchmark::kMillisecond);
 }
 
-// The plan of one cell group with one variant, as MeasureGroup (src/sweep.cpp) fills it.
+// The plan of one cell group with one variant, as MeasureGroup (src/sweep/sweep.cpp) fills it.
 inline GroupPlan MakePlan(const std::string& what, int batch, int64_t replicates, int threads,
                           bool rtg, bool loo, const Eigen::VectorXd& truth) {
   GroupPlan plan;

@@ -4,17 +4,17 @@
 // the uniform random policy, ~21 steps an episode).
 //
 // Arg profiling: 1 = Box2D's step profiling on (its b2Timer clock reads, the library's default
-// behaviour), 0 = off (pgvar's default; see envs/CARTPOLE_NOTES.md). Everything else runs with
+// behaviour), 0 = off (pgvar's default; see envs/cartpole/CARTPOLE_NOTES.md). Everything else runs with
 // pgvar's default (off). Arg policy: 0 = linear softmax (discrete), 1 = linear Gaussian.
 #include <box2d/box2d.h>
 #include <benchmark/benchmark.h>
 
 #include "bench_common.h"
-#include "cartpole.h"
-#include "cartpole_analytic.h"
-#include "cartpole_groups.h"
-#include "linear_policy.h"
-#include "rollout.h"
+#include "envs/cartpole/cartpole.h"
+#include "envs/cartpole/cartpole_analytic.h"
+#include "envs/cartpole/cartpole_groups.h"
+#include "envs/cartpole/linear_policy.h"
+#include "core/rollout.h"
 
 namespace pgvar::bench {
 namespace {

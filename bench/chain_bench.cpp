@@ -4,10 +4,10 @@
 #include <benchmark/benchmark.h>
 
 #include "bench_common.h"
-#include "chain.h"
-#include "rollout.h"
-#include "softmax.h"
-#include "tabular_groups.h"
+#include "envs/chain/chain.h"
+#include "core/rollout.h"
+#include "core/softmax.h"
+#include "envs/tabular/tabular_groups.h"
 
 namespace pgvar::bench {
 namespace {

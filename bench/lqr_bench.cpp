@@ -7,10 +7,10 @@
 #include <benchmark/benchmark.h>
 
 #include "bench_common.h"
-#include "lqr.h"
-#include "lqr_env.h"
-#include "lqr_groups.h"
-#include "rollout.h"
+#include "envs/lqr/lqr.h"
+#include "envs/lqr/lqr_env.h"
+#include "envs/lqr/lqr_groups.h"
+#include "core/rollout.h"
 
 namespace pgvar::bench {
 namespace {

@@ -10,7 +10,7 @@
 // shared_by_cells so that rollouts shared by several cells count once), against the wall time of
 // the whole iteration (UseRealTime): parsing, truths and JSON count against the rate.
 //
-// The cart-pole has no closed-form truth: its reference (src/reference.h) is computed once and
+// The cart-pole has no closed-form truth: its reference (src/model/reference.h) is computed once and
 // cached on disk. Here the cache is a temporary directory of this process's own
 // (PGVAR_REFERENCE_DIR while a BM_Sweep runs), so that the benchmark neither reads nor writes
 // results/reference nor depends on the working directory; one untimed RunSweep before the first
@@ -29,8 +29,8 @@
 #include <nlohmann/json.hpp>
 
 #include "bench_common.h"
-#include "config.h"
-#include "sweep.h"
+#include "config/config.h"
+#include "sweep/sweep.h"
 
 namespace pgvar::bench {
 namespace {

@@ -145,7 +145,7 @@ def fmt(x):
 
 def weighted_loglog_slope(x, y, se):
     """Slope of log y on log x weighted by (y / se)^2, and its standard error, inflated by
-    sqrt(chi^2 / (n - 2)) when the points scatter more than their errors say: src/stats.cpp's
+    sqrt(chi^2 / (n - 2)) when the points scatter more than their errors say: src/stats/stats.cpp's
     WeightedLogLogSlope, so that the README and `pgvar table` fit alike."""
     lx, ly = [math.log(v) for v in x], [math.log(v) for v in y]
     w = [(v / e) ** 2 for v, e in zip(y, se)]

@@ -11,7 +11,7 @@ Writes, per env label:
   scatter-LABEL.png                replicate estimates projected on the true gradient direction
                                    and on the orthogonal direction of largest spread, small and
                                    large N, with and without a baseline (cells that kept samples);
-  decomposition-LABEL.png          the variance decomposition (src/DECOMPOSITION_NOTES.md) at one
+  decomposition-LABEL.png          the variance decomposition (src/stats/DECOMPOSITION_NOTES.md) at one
                                    N: per offset, stacked bars per baseline of the shares of state,
                                    action, trajectory and cross-time in tr Cov (envs with
                                    "decompose": true).

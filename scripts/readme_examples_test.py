@@ -1,5 +1,5 @@
 """The configs the docs show run as pasted: every ```json block of README.md (a whole config), and
-every ```json block of envs/*_NOTES.md and src/*_NOTES.md that is a whole config (it has "envs")
+every ```json block of the *_NOTES.md under envs/ and src/ that is a whole config (it has "envs")
 or an env object (it has "name": run in a small sweep around it), is written to a file as it
 stands, comments included, and given to `pgvar sweep` (or `pgvar train`, when it has a "train"
 object), which must exit 0.
@@ -54,8 +54,8 @@ def strip_comments(text):
 def main():
     pgvar = sys.argv[1]
     examples = [("README.md", b, True) for b in blocks(os.path.join(ROOT, "README.md"))]
-    for notes in sorted(glob.glob(os.path.join(ROOT, "envs", "*_NOTES.md")) +
-                        glob.glob(os.path.join(ROOT, "src", "*_NOTES.md"))):
+    for notes in sorted(glob.glob(os.path.join(ROOT, "envs", "**", "*_NOTES.md"), recursive=True) +
+                        glob.glob(os.path.join(ROOT, "src", "**", "*_NOTES.md"), recursive=True)):
         examples += [(os.path.relpath(notes, ROOT), b, False) for b in blocks(notes)]
     failed = ran = 0
     with tempfile.TemporaryDirectory() as tmp:

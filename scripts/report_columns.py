@@ -1,5 +1,5 @@
-"""A report cell's column label, as `pgvar table` writes it (src/table.cpp, TableColumn, and the
-estimator axes' tags of src/estimator_axes.cpp): the one copy the scripts share, so that a new
+"""A report cell's column label, as `pgvar table` writes it (src/report/table.cpp, TableColumn, and the
+estimator axes' tags of src/model/estimator_axes.cpp): the one copy the scripts share, so that a new
 estimator axis changes one function here."""
 
 

@@ -1,7 +1,7 @@
-"""Checks a pgvar report against src/report_schema.json, the description the C++ writer and
+"""Checks a pgvar report against src/report/report_schema.json, the description the C++ writer and
 readers use too, with Debian's python3-jsonschema (scripts/setup.sh installs it). The C++ reader
 implements the subset the schema uses (type, required, properties, items, enum) and then checks
-what a schema cannot (src/report_checks.h); the scripts read reports pgvar wrote.
+what a schema cannot (src/report/report_checks.h); the scripts read reports pgvar wrote.
 
     from report_schema import load_report
     report = load_report(path)   # prints one message and exits 2 on any problem
@@ -12,7 +12,7 @@ import sys
 
 import jsonschema
 
-SCHEMA_PATH = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "src", "report_schema.json")
+SCHEMA_PATH = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "src", "report", "report_schema.json")
 
 
 class SchemaError(Exception):

@@ -3,11 +3,11 @@
 
     scripts/train_findings.py [--brief] results/train-default.json results/train-budget.json
 
-Prints Markdown bullets; scripts/check-docs checks that src/TRAIN_NOTES.md holds exactly this
+Prints Markdown bullets; scripts/check-docs checks that src/train/TRAIN_NOTES.md holds exactly this
 text, and README.md the --brief one (the offset trap on the bandit, reward-to-go on the chain, the
 critical batch size). Only the
 standard library. Paired comparisons are by seed: runs of one env, N and seed share their first
-batch (src/TRAIN_NOTES.md); a seed that never reaches the target counts as later than any that does.
+batch (src/train/TRAIN_NOTES.md); a seed that never reaches the target counts as later than any that does.
 """
 import json
 import math

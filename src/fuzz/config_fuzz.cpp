@@ -4,8 +4,8 @@
 #include <cstdint>
 #include <string>
 
-#include "config.h"
-#include "json_check.h"
+#include "config/config.h"
+#include "config/json_check.h"
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   const std::string text(reinterpret_cast<const char*>(data), size);

@@ -7,7 +7,7 @@
 
 #include <nlohmann/json.hpp>
 
-#include "reference.h"
+#include "model/reference.h"
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   const std::string text(reinterpret_cast<const char*>(data), size);

@@ -5,10 +5,10 @@
 #include <cstdint>
 #include <string>
 
-#include "diff.h"
-#include "json_check.h"
-#include "report_io.h"
-#include "table.h"
+#include "report/diff.h"
+#include "config/json_check.h"
+#include "report/report_io.h"
+#include "report/table.h"
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   const std::string text(reinterpret_cast<const char*>(data), size);

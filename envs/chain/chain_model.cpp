@@ -1,0 +1,174 @@
+// The chain as the sweep sees it: config parsing and the EnvModel.
+#include <algorithm>
+#include <cmath>
+
+#include <fmt/format.h>
+
+#include "envs/chain/chain.h"
+#include "envs/chain/chain_estimator_truth.h"
+#include "envs/chain/chain_oracle.h"
+#include "model/env_model.h"
+#include "envs/tabular/tabular_groups.h"
+#include "config/json_check.h"
+#include "stats/nested_mc.h"
+#include "core/softmax.h"
+
+namespace pgvar {
+namespace {
+
+class ChainModel : public EnvModel {
+ public:
+  explicit ChainModel(ChainDef def)
+      : def_(std::move(def)), policy_(ChainLogits(def_)), oracle_(def_) {}
+
+  std::string_view Name() const override { return "chain"; }
+  nlohmann::json Params() const override {
+    const Eigen::MatrixXd logits = ChainLogits(def_);
+    nlohmann::json rows = nlohmann::json::array();
+    for (int s = 0; s < logits.rows(); ++s) rows.push_back({logits(s, 0), logits(s, 1)});
+    return {{"states", def_.states},   {"slip", def_.slip},       {"step_reward", def_.step_reward},
+            {"large", def_.large},     {"small", def_.small},     {"horizon", def_.horizon},
+            {"discount", def_.discount}, {"logits", rows}};
+  }
+  int NumParams() const override { return policy_.NumParams(); }
+  int Horizon() const override { return def_.horizon; }
+  double Discount() const override { return def_.discount; }
+  const ExactOracle* Oracle() const override { return &oracle_; }
+  int TabularStates() const override { return def_.states; }
+  RolloutSupport Support() const override { return kRolloutSupportOf<ChainEnv::Observation>; }
+  Truth TruthAt(double offset) const override {
+    return {.source = "exact", .objective = oracle_.Objective(offset),
+            .gradient = oracle_.Gradient(offset)};
+  }
+  // The logits table row by row, as the policy's gradient is laid out.
+  Eigen::VectorXd PolicyParams() const override {
+    const Eigen::MatrixXd logits = ChainLogits(def_);
+    Eigen::VectorXd theta(logits.size());
+    for (int s = 0; s < logits.rows(); ++s)
+      for (int a = 0; a < kChainActions; ++a) theta[s * kChainActions + a] = logits(s, a);
+    return theta;
+  }
+  std::unique_ptr<EnvModel> WithPolicyParams(const Eigen::VectorXd& params) const override {
+    ChainDef def = def_;
+    def.logits.resize(def_.states, kChainActions);
+    for (int s = 0; s < def_.states; ++s)
+      for (int a = 0; a < kChainActions; ++a) def.logits(s, a) = params[s * kChainActions + a];
+    auto out = std::make_unique<ChainModel>(std::move(def));
+    out->SetLabel(Label());
+    return out;
+  }
+  // J* of the best policy the stationary tabular softmax can come near: the best deterministic
+  // stationary policy, by exhaustive search with an exact forward pass for each (2^n of them, up to
+  // n = kMaxSearchStates). Past that, the time-dependent dynamic-programming optimum, an upper
+  // bound the policy class may not reach (on the default chain 62.57 against 60.43: near the end
+  // of the horizon, going back for the small reward beats going forward).
+  static constexpr int kMaxSearchStates = 16;
+  std::optional<double> BestObjective(std::string*) const override {
+    if (def_.states > kMaxSearchStates) return TimeDependentOptimum();
+    double best = -INFINITY;
+    std::vector<double> d(def_.states), next(def_.states);
+    for (uint32_t forward = 0; forward < (1u << def_.states); ++forward) {
+      std::fill(d.begin(), d.end(), 0.0);
+      d[0] = 1;
+      double j = 0, disc = 1;
+      for (int t = 0; t < def_.horizon; ++t, disc *= def_.discount) {
+        std::fill(next.begin(), next.end(), 0.0);
+        for (int s = 0; s < def_.states; ++s) {
+          const int a = (forward >> s) & 1;
+          const ChainMove kept = ChainApply(def_, s, a), flipped = ChainApply(def_, s, 1 - a);
+          j += disc * d[s] * ((1 - def_.slip) * kept.reward + def_.slip * flipped.reward);
+          next[kept.next] += d[s] * (1 - def_.slip);
+          next[flipped.next] += d[s] * def_.slip;
+        }
+        d.swap(next);
+      }
+      best = std::max(best, j);
+    }
+    return best;
+  }
+  // V_0(0) of the optimal time-dependent policy: V_H = 0, V_t(s) = max_a E[r + gamma V_{t+1}(s')].
+  double TimeDependentOptimum() const {
+    std::vector<double> next(def_.states, 0.0), v(def_.states);
+    for (int t = def_.horizon - 1; t >= 0; --t) {
+      for (int s = 0; s < def_.states; ++s) {
+        double best = -INFINITY;
+        for (int a = 0; a < kChainActions; ++a) {
+          const ChainMove kept = ChainApply(def_, s, a), flipped = ChainApply(def_, s, 1 - a);
+          const double q = (1 - def_.slip) * (kept.reward + def_.discount * next[kept.next]) +
+                           def_.slip * (flipped.reward + def_.discount * next[flipped.next]);
+          best = std::max(best, q);
+        }
+        v[s] = best;
+      }
+      next.swap(v);
+    }
+    return next[0];
+  }
+  // The mean over steps t < H of the expected entropy of pi(. | s_t), s_t from the oracle's
+  // exact state distribution d_t: the entropy of the states the policy visits.
+  std::optional<double> PolicyEntropy() const override {
+    double h = 0;
+    for (int t = 0; t < def_.horizon; ++t)
+      for (int s = 0; s < def_.states; ++s) {
+        double hs = 0;
+        for (int a = 0; a < kChainActions; ++a)
+          if (const double p = policy_.Prob(s, a); p > 0) hs -= p * std::log(p);
+        h += oracle_.StateProb(t, s) * hs;
+      }
+    return h / def_.horizon;
+  }
+  std::optional<ActionValueTable> ActionValues() const override { return ChainActionValues(def_); }
+  std::optional<Eigen::VectorXd> EstimatorMean(const Variant& v, int n, std::string* why) const override {
+    return ChainVariantMean(def_, v, n, why);
+  }
+  GroupResult Run(const GroupPlan& plan) const override {
+    return RunGroup<ChainEnv>(plan, policy_, std::function<ChainEnv()>([this] { return ChainEnv(def_); }));
+  }
+  bool SupportsNestedDecomposition() const override { return true; }
+  std::vector<VarianceDecomposition> NestedDecomposition(const std::vector<NestedVariant>& variants,
+                                                         const DecomposeSpec& spec, StreamKey key,
+                                                         int threads) const override {
+    const bool value = std::any_of(variants.begin(), variants.end(), [](const auto& v) { return v.value; });
+    const ValueTable table = value ? ValueBaseline() : ValueTable{};
+    return NestedDecompose<ChainEnv>(policy_, std::function<ChainEnv()>([this] { return ChainEnv(def_); }),
+                                     variants, &table, spec, key, threads);
+  }
+
+ private:
+  ChainDef def_;
+  TabularSoftmax policy_;
+  ChainOracle oracle_;
+};
+
+}  // namespace
+
+std::unique_ptr<EnvModel> ParseChain(const nlohmann::json& j, const std::string& path) {
+  CheckObject(j, path, {"name", "label", "states", "slip", "step_reward", "large", "small",
+                        "horizon", "discount", "logits"});
+  ChainDef def;
+  auto number = [&](const char* key, double& field) {
+    if (j.contains(key)) field = Number(j[key], Join(path, key));
+  };
+  if (j.contains("states")) def.states = static_cast<int>(Integer(j["states"], Join(path, "states"), 2, 1000));
+  if (j.contains("horizon"))
+    def.horizon = static_cast<int>(Integer(j["horizon"], Join(path, "horizon"), 1, 100000));
+  number("slip", def.slip);
+  number("step_reward", def.step_reward);
+  number("large", def.large);
+  number("small", def.small);
+  number("discount", def.discount);
+  if (def.slip < 0 || def.slip > 1)
+    throw ConfigError(Join(path, "slip"), fmt::format("expected a probability in [0, 1], got {}", def.slip));
+  if (!(def.discount > 0 && def.discount <= 1))
+    throw ConfigError(Join(path, "discount"), fmt::format("expected a number in (0, 1], got {}", def.discount));
+  if (j.contains("logits")) def.logits = NumberMatrix(j["logits"], Join(path, "logits"), def.states, 2);
+  // Before the oracle allocates its tables (ChainOracle::kMaxTableCells).
+  if (static_cast<double>(def.states) * def.horizon > ChainOracle::kMaxTableCells)
+    throw ConfigError(Join(path, j.contains("horizon") ? "horizon" : "states"),
+                      fmt::format("states * horizon = {} * {} is past the chain's limit of {:g} (the "
+                                  "exact oracle's tables take 32 bytes per state and step)",
+                                  def.states, def.horizon, ChainOracle::kMaxTableCells));
+  return std::make_unique<ChainModel>(std::move(def));
+}
+
+}  // namespace pgvar

@@ -1,9 +1,0 @@
-// The one instantiation of the lqr env's group runners (see lqr_groups.h).
-#include "lqr_groups.h"
-
-namespace pgvar {
-
-PGVAR_LQR_GROUPS(, Lqr21Env, Lqr21Policy)
-PGVAR_LQR_GROUPS(, LqrAnyEnv, LqrAnyPolicy)
-
-}  // namespace pgvar
