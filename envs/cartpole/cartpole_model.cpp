@@ -20,6 +20,7 @@
 #include "cli/quiet.h"
 #include "model/reference.h"
 #include "core/replicates.h"
+#include "model/stream_key.h"
 
 namespace pgvar {
 namespace {
@@ -226,7 +227,7 @@ class CartpoleModel final : public EnvModel {
                    ReferenceCachePath(cache_key));
       return *reference_;
     }
-    const StreamKey key{settings.seed, Hash64(fmt::format("reference|{}|{}", Name(), params.dump()))};
+    const StreamKey key{settings.seed, EnvStreamHash("reference", Name(), params)};
     reference_ = WithPolicy(spec_.params, [&](const auto& policy, const auto& make_env) {
       return EstimateReference(policy, make_env, key, settings, omp_get_max_threads());
     });

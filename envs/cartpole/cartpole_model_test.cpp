@@ -31,6 +31,7 @@
 #include "model/reference.h"
 #include "core/rollout.h"
 #include "sweep/sweep.h"
+#include "model/stream_key.h"
 
 // ---- Allocation counter for the hot-loop test ----
 namespace {
@@ -275,7 +276,7 @@ TEST(CartpoleReference, CachedUnderItsKeyAndReloadedBitIdentical) {
   EXPECT_EQ(j["key"]["env"], "cartpole_analytic");
   EXPECT_EQ(j["key"]["params"]["max_steps"], 100);
   EXPECT_EQ(j["key"]["reference"]["target_relative_stderr"], 0.02);
-  EXPECT_EQ(file.filename().string(), fmt::format("{:016x}.json", Hash64(j["key"].dump())));
+  EXPECT_EQ(file.filename().string(), fmt::format("{:016x}.json", Hash64(CanonicalEncoding(j["key"]))));
 
   // A new model with the same spec reads the file: the very same numbers. Poisoning the file's
   // numbers shows that they come from it.

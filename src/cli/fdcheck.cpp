@@ -9,6 +9,7 @@
 #include "core/group.h"
 #include "config/json_check.h"
 #include "report/json_num.h"
+#include "model/stream_key.h"
 
 namespace pgvar {
 namespace {
@@ -43,8 +44,7 @@ FdCheckEnv CheckOne(const EnvModel& env, uint64_t seed, const FdCheckOptions& o)
 
   // The score-function gradient: the sweep's estimator, reward-to-go with the time baseline.
   GroupPlan plan;
-  const std::string spec = fmt::format("{}|{}", env.Name(), out.params.dump());
-  plan.key = {seed, Hash64("fdcheck|score|" + spec)};
+  plan.key = {seed, EnvStreamHash("fdcheck|score", env.Name(), out.params)};
   plan.batch_size = static_cast<int>(std::clamp<int64_t>(o.score_batch, 2, std::max<int64_t>(2, o.episodes)));
   plan.replicates = std::max<int64_t>(2, (o.episodes + plan.batch_size - 1) / plan.batch_size);
   plan.threads = o.threads;
@@ -61,7 +61,7 @@ FdCheckEnv CheckOne(const EnvModel& env, uint64_t seed, const FdCheckOptions& o)
   out.score_episodes = plan.replicates * plan.batch_size;
 
   // Finite differences with common random numbers.
-  const StreamKey key{seed, Hash64("fdcheck|fd|" + spec)};
+  const StreamKey key{seed, EnvStreamHash("fdcheck|fd", env.Name(), out.params)};
   const MeanSe j = MeanAndStderr(env.ReturnsAt(theta, key, o.episodes, o.threads));
   out.objective = j.mean;
   out.objective_stderr = j.se;

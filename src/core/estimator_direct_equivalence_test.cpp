@@ -351,10 +351,7 @@ ChainDef SmallChain(double discount) {
   return {.states = 4, .step_reward = 0.5, .horizon = 8, .discount = discount, .logits = logits};
 }
 
-// The sweep's key (sweep.cpp, MeasureGroup): the env spec and N.
-StreamKey SweepKey(const EnvModel& model, uint64_t seed, int n) {
-  return {seed, Hash64(fmt::format("{}|{}|N={}", model.Name(), model.Params().dump(), n))};
-}
+StreamKey SweepKey(const EnvModel& model, uint64_t seed, int n) { return GroupStreamKey(model, n, seed); }
 
 // The naive estimate of chain variant `v` on one batch (and its fit batch).
 Naive NaiveChain(const Batch<int>& batch, const Batch<int>& fit, const Variant& v,

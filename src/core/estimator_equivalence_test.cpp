@@ -545,9 +545,7 @@ void CheckSweepPath(const EnvModel& model, const std::function<E()>& make_env,
     const std::vector<CellMeasurement> cells =
         MeasureGroup(model, n, replicates, seed, 2, variants, replicates);
     ASSERT_EQ(cells.size(), variants.size());
-    // The sweep's key (sweep.cpp, MeasureGroup): the trajectories depend on the env spec and N.
-    const StreamKey key{seed,
-                        Hash64(fmt::format("{}|{}|N={}", model.Name(), model.Params().dump(), n))};
+    const StreamKey key = GroupStreamKey(model, n, seed);
     for (int64_t r = 0; r < replicates; ++r) {
       const auto batch = Replay(env, policy, key, Purpose::kBatch, r, n);
       const auto fit = Replay(env, policy, key, Purpose::kFitBatch, r, n);

@@ -43,8 +43,10 @@ constexpr uint64_t Hash64(std::string_view text, uint64_t h = 0xcbf29ce484222325
 // Names the random numbers a Stream draws; anything cached from streams records it. It names the
 // words (which counter each comes from), not how they are computed: the first version refilled 8
 // blocks at a time, and its name stayed when refills grew, since the words did not change
-// (rng_test, Stream.IsPhiloxOfItsCounterBlockByBlock).
-inline constexpr const char* kStreamVersion = "philox4x32-10, 8-block refills";
+// (rng_test, Stream.IsPhiloxOfItsCounterBlockByBlock). The third part names how env streams are
+// keyed: by a canonical encoding of the env's parameters (model/stream_key.h), where they were
+// keyed by the JSON library's printing of them.
+inline constexpr const char* kStreamVersion = "philox4x32-10, 8-block refills, canonical parameter keys";
 
 // splitmix64's finaliser: a bijective mix of 64 bits.
 constexpr uint64_t Mix64(uint64_t x) {

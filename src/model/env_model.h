@@ -35,7 +35,8 @@ class EnvModel {
 
   // The env name used in configs ("bandit").
   virtual std::string_view Name() const = 0;
-  // Every parameter, defaults filled in: written to the report and hashed into stream keys.
+  // Every parameter, defaults filled in: written to the report and, canonically
+  // encoded (model/stream_key.h), hashed into stream keys.
   virtual nlohmann::json Params() const = 0;
   virtual int NumParams() const = 0;
   virtual int Horizon() const = 0;

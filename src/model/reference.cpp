@@ -9,6 +9,7 @@
 #include <fmt/format.h>
 
 #include "report/report_io.h"
+#include "model/stream_key.h"
 
 namespace pgvar {
 namespace {
@@ -121,7 +122,7 @@ std::string ReferenceCacheDir() {
 std::string ReferenceCachePath(const nlohmann::json& key) {
   const std::string dir = ReferenceCacheDir();
   if (dir.empty()) return "";
-  return (std::filesystem::path(dir) / fmt::format("{:016x}.json", Hash64(key.dump()))).string();
+  return (std::filesystem::path(dir) / fmt::format("{:016x}.json", Hash64(CanonicalEncoding(key)))).string();
 }
 
 std::optional<ReferenceEstimate> LoadReference(const nlohmann::json& key) {

@@ -62,7 +62,7 @@ std::optional<ReferenceEstimate> ReferenceFromJson(const nlohmann::json& j);
 // $XDG_CACHE_HOME/pgvar/reference or ~/.cache/pgvar/reference ("" without a home).
 std::string ReferenceCacheDir();
 // The cache file of `key` (any JSON describing everything the reference depends on):
-// DIR/<16 hex digits of Hash64(key.dump())>.json. Empty if there is no cache.
+// DIR/<16 hex digits of Hash64(CanonicalEncoding(key)), model/stream_key.h>.json. Empty if there is no cache.
 std::string ReferenceCachePath(const nlohmann::json& key);
 // The cached reference of `key`, if a file exists, parses, and records exactly this key.
 std::optional<ReferenceEstimate> LoadReference(const nlohmann::json& key);

@@ -182,13 +182,18 @@ TEST(VerdictAudit, FalseFlagsCalibrationAndPower) {
                 "(alpha %.2f, bound %.3f) |\n",
                 a == &small ? 400 : 4000, a->unbiased_cells, a->reports_with_false_flag, a->runs,
                 rate, kAlpha, kAlpha + kZ * BinomialSe(kAlpha, a->runs));
-    EXPECT_LE(rate, kAlpha + kZ * BinomialSe(kAlpha, a->runs));
+    // Asserted at R = 4000 only. At R = 400 the single-episode cells below are anti-conservative,
+    // so Holm's family-wise bound need not hold there: the rate is printed, and VERDICT_NOTES.md
+    // gives it.
+    if (a == &large) {
+      EXPECT_LE(rate, kAlpha + kZ * BinomialSe(kAlpha, a->runs));
+    }
   }
 
   // Calibration, one cell kind at a time (independent over runs): P(p < 0.05) for unbiased cells.
-  // Asserted at R = 4000. At R = 400 Hotelling's test is anti-conservative on the single-episode
-  // bandit cells whose estimate is strongly skewed (the score times an offset return): printed,
-  // and the README says so.
+  // Asserted at R = 4000. At R = 400 Hotelling's test is anti-conservative on single-episode cells
+  // whose estimate is strongly skewed (the score times a return): printed, and VERDICT_NOTES.md
+  // says so.
   for (const FamilyAudit* a : {&small, &large}) {
     const int r = a == &small ? 400 : 4000;
     std::printf("\n| unbiased cell (R = %d) | P(p < 0.05) |\n|---|---:|\n", r);

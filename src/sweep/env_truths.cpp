@@ -10,6 +10,7 @@
 #include "model/estimator_axes.h"
 #include "core/rng.h"
 #include "sweep/sweep.h"
+#include "model/stream_key.h"
 
 namespace pgvar {
 
@@ -76,7 +77,7 @@ std::vector<std::optional<VarianceDecomposition>> EnvTruths::Decompositions(
                                                                               : 0.0,
                           .value = e.baseline == ExactBaseline::kValue});
     // Keyed by the env alone: every batch size's groups, wherever they run, get the same numbers.
-    const StreamKey key{seed, Hash64(fmt::format("decompose|{}|{}", env_.Name(), env_.Params().dump()))};
+    const StreamKey key{seed, EnvStreamHash("decompose", env_.Name(), env_.Params())};
     const std::vector<VarianceDecomposition> ds =
         OnOneEigenThread([&] { return env_.NestedDecomposition(variants, spec, key, threads); });
     for (size_t k = 0; k < nested.size(); ++k)

@@ -15,6 +15,7 @@
 #include "report/decomposition_report.h"
 #include "core/eigen_threads.h"
 #include "model/estimator_axes.h"
+#include "model/stream_key.h"
 #include "sweep/merge.h"
 #include "report/json_num.h"
 #include "report/report_io.h"
@@ -29,14 +30,17 @@ std::vector<CellMeasurement> MeasureGroup(const EnvModel& env, int n, int64_t re
   return MeasureGroup(env, truths, n, replicates, seed, threads, variants, sample_count, decompose);
 }
 
+StreamKey GroupStreamKey(const EnvModel& env, int n, uint64_t seed) {
+  return {seed, EnvStreamHash(fmt::format("group|N={}", n), env.Name(), env.Params())};
+}
+
 std::vector<CellMeasurement> MeasureGroup(const EnvModel& env, EnvTruths& truths, int n,
                                           int64_t replicates, uint64_t seed, int threads,
                                           const std::vector<Variant>& variants,
                                           int64_t sample_count, const DecomposeSpec& decompose) {
   const ExactOracle* oracle = env.Oracle();
   GroupPlan plan;
-  // The trajectories depend on the env spec and the batch size, and on nothing else.
-  plan.key = {seed, Hash64(fmt::format("{}|{}|N={}", env.Name(), env.Params().dump(), n))};
+  plan.key = GroupStreamKey(env, n, seed);
   plan.batch_size = n;
   plan.replicates = replicates;
   plan.threads = threads;

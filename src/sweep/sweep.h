@@ -102,6 +102,10 @@ class EnvTruths {
 void AddDecompositions(const EnvModel& env, EnvTruths& truths, const DecomposeSpec& spec, uint64_t seed,
                        int threads, std::vector<CellMeasurement>& cells);
 
+// The key of a group's trajectories: they depend on the env's parameters and the batch size, and on
+// nothing else (model/stream_key.h).
+StreamKey GroupStreamKey(const EnvModel& env, int n, uint64_t seed);
+
 // Measures every variant of `env` at batch size n over `replicates` batches.
 // REQUIRES: n >= MinBatchSize of every variant's baseline.
 // The estimates of the first `sample_count` replicates are kept.

@@ -105,6 +105,32 @@ TEST_F(SweepStages, ShardsMergeIntoTheWholeReport) {
   }
 }
 
+// An env's cells are its own: swept alone, or after other envs, its trajectories and every number
+// measured from them come out bit for bit the same. Only what Holm's step-down takes from the
+// whole report (the flag, and the detectable bias at level alpha/m) may differ with m.
+TEST_F(SweepStages, AnEnvsCellsDoNotDependOnTheRestOfTheSweep) {
+  nlohmann::json alone = nlohmann::json::parse(kConfig);
+  alone["envs"] = nlohmann::json::array({alone["envs"][2]});
+  const Outcome o = Run("sweep " + Write("alone.json", alone.dump()) + " --quiet --out " + Path("alone-report.json"));
+  ASSERT_EQ(o.status, 0) << o.err;
+  auto own_numbers = [](const std::string& report_text, const std::string& label) {
+    const nlohmann::json report = nlohmann::json::parse(report_text);
+    nlohmann::json cells = nlohmann::json::array();
+    for (nlohmann::json c : report["cells"]) {
+      if (c["label"] != label) continue;
+      c.erase("throughput");
+      c["bias"].erase("significant");
+      c["bias"].erase("detectable");
+      cells.push_back(c);
+    }
+    return cells;
+  };
+  Whole();
+  const nlohmann::json in_whole = own_numbers(Read(Path("whole.json")), "l");
+  ASSERT_FALSE(in_whole.empty());
+  EXPECT_EQ(own_numbers(Read(Path("alone-report.json")), "l").dump(), in_whole.dump());
+}
+
 TEST_F(SweepStages, MergeRefusesMissingRepeatedAndForeignShards) {
   std::string parts;
   for (int i = 0; i < 3; ++i) {

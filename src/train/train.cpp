@@ -10,6 +10,7 @@
 #include "model/baseline_spec.h"
 #include "core/group.h"
 #include "sweep/sweep_plan.h"
+#include "model/stream_key.h"
 
 namespace pgvar {
 namespace {
@@ -39,7 +40,7 @@ class Stepper {
 };
 
 // What the streams of an env's trainings depend on: its spec at theta_0.
-uint64_t EnvHash(const EnvModel& env) { return Hash64(fmt::format("{}|{}", env.Name(), env.Params().dump())); }
+uint64_t EnvHash(const EnvModel& env) { return EnvStreamHash("train", env.Name(), env.Params()); }
 
 StreamKey TrainKey(uint64_t seed, uint64_t env_hash, int n, int seed_index, int iteration) {
   const uint64_t base = Hash64(fmt::format("train|N={}|seed={}", n, seed_index), env_hash);
