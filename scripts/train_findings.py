@@ -14,6 +14,15 @@ import math
 import sys
 
 
+
+def no_fit_reason(c):
+    """Why a budget block has no B_crit: the fit needs 3 batch sizes that reached the target, and
+    episodes that grow with N (a positive slope and intercept)."""
+    reached = sum(p["episodes_to_target_median"] is not None for p in c["per_batch_size"])
+    if reached < 3:
+        return "— (only %d batch sizes reached the target; the fit needs 3)" % reached
+    return "— (the %d batch sizes that reached the target do not fit S_min (N + B_crit) with both positive)" % reached
+
 def load(path):
     with open(path) as f:
         r = json.load(f)
@@ -136,7 +145,7 @@ def main():
             "median episodes to target by N %s; fewest at N = %s; fitted E(N) = S_min (N + B_crit) gives B_crit = %s%s, "
             "against the noise scale B = %s at θ₀."
             % (c["label"], c["variant"], fmt(bud["episodes"]), pts, c["fewest_episodes_batch_size"],
-               fmt(fit["critical_batch"]) if fit else "— (too few N reached it)", ratio, fmt(b0)))
+               fmt(fit["critical_batch"]) if fit else no_fit_reason(c), ratio, fmt(b0)))
     for r, name in ((default, "train-default"), (budget, "train-budget")):
         # Its wall clock and machine are in meta, not here: they change from run to run.
         say("**The %s run:** %d runs × %d seeds; its time and machine are in the report's `meta`."
@@ -167,9 +176,10 @@ def brief_findings(default, budget, say):
                                                          fmt(c["noise_scale_start"]["value"])))
         if fit and c["noise_scale_start"]["value"]:
             ratios.append(fit["critical_batch"] / c["noise_scale_start"]["value"])
-    say("**Critical batch size** at %s episodes (fitted E(N) = S_min (N + B_crit)): %s; B_crit/B from %s to %s."
-        % (fmt(budget["budget"]["episodes"]), "; ".join(parts), fmt(min(ratios)) if ratios else "—",
-           fmt(max(ratios)) if ratios else "—"))
+    spread = ("none fitted" if not ratios else "%s" % fmt(ratios[0]) if len(ratios) == 1
+              else "from %s to %s" % (fmt(min(ratios)), fmt(max(ratios))))
+    say("**Critical batch size** at %s episodes (fitted E(N) = S_min (N + B_crit)): %s; B_crit/B %s."
+        % (fmt(budget["budget"]["episodes"]), "; ".join(parts), spread))
 
 
 if __name__ == "__main__":
