@@ -578,7 +578,8 @@ TEST_F(FdCheckCli, BadInputIsExitStatus2WithAPathNamedMessage) {
   const std::string good = Write("good.json", R"({"envs": [{"name": "cartpole_analytic"}]})");
   ExpectRejected(Write("bandit.json", R"({"envs": [{"name": "bandit", "means": [0, 1]}]})"),
                  "pgvar: error: envs[0]: env \"bandit\" (bandit) cannot rerun its episodes at perturbed "
-                 "parameters, so fdcheck does not support it");
+                 "parameters, so fdcheck does not support it (supported: " +
+                     pgvar::EnvNamesWhere([](const pgvar::EnvModel& e) { return e.SupportsFiniteDiff(); }) + ")");
   ExpectRejected(Write("bad.json", R"({"envs": [{"name": "cartpole", "weights": [[0,0,0,0,0],[0,0,0,0]]}]})"),
                  "pgvar: error: envs[0].weights[1]: expected 5 numbers, got 4");
   ExpectRejected(good + " --eps -1", "--eps");

@@ -101,8 +101,9 @@ std::vector<FdCheckEnv> RunFdCheck(const SweepConfig& config, const FdCheckOptio
     if (!config.envs[e]->SupportsFiniteDiff())
       throw ConfigError(Index("envs", e),
                         fmt::format("env \"{}\" ({}) cannot rerun its episodes at perturbed parameters, "
-                                    "so fdcheck does not support it (supported: cartpole, cartpole_analytic, lqr)",
-                                    config.envs[e]->Label(), config.envs[e]->Name()));
+                                    "so fdcheck does not support it (supported: {})",
+                                    config.envs[e]->Label(), config.envs[e]->Name(),
+                                    EnvNamesWhere([](const EnvModel& env) { return env.SupportsFiniteDiff(); })));
   std::vector<FdCheckEnv> out;
   for (const auto& env : config.envs) out.push_back(CheckOne(*env, config.seed, o));
   return out;

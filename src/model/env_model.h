@@ -3,6 +3,7 @@
 // rollout is a template over the concrete environment and policy.
 #pragma once
 
+#include <functional>
 #include <memory>
 #include <optional>
 #include <stdexcept>
@@ -158,7 +159,11 @@ class EnvModel {
 // Builds an env from its config object. `path` is its JSON path ("envs[0]") for messages.
 // Throws ConfigError.
 std::unique_ptr<EnvModel> MakeEnv(const nlohmann::json& spec, const std::string& path);
-// Names of the known envs, for messages.
+// Names of the registered envs (those whose example spec has the capability, if one is given), in
+// registration order: every list of envs outside an env's folder is made from these.
+std::vector<std::string> EnvNames(const std::function<bool(const EnvModel&)>& has_capability = {});
+// The same, comma-separated, for messages.
 std::string KnownEnvNames();
+std::string EnvNamesWhere(const std::function<bool(const EnvModel&)>& has_capability);
 
 }  // namespace pgvar
