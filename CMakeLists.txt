@@ -61,6 +61,10 @@ add_library(pgvar::core ALIAS pgvar_core)
 set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS src/report/report_schema.json)
 file(READ ${CMAKE_SOURCE_DIR}/src/report/report_schema.json PGVAR_REPORT_SCHEMA_TEXT)
 configure_file(src/report/report_schema_text.h.in ${CMAKE_BINARY_DIR}/generated/report_schema_text.h @ONLY)
+# The default study (src/config/default_sweep.json), compiled in the same way.
+set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS src/config/default_sweep.json)
+file(READ ${CMAKE_SOURCE_DIR}/src/config/default_sweep.json PGVAR_DEFAULT_SWEEP_TEXT)
+configure_file(src/config/default_sweep_text.h.in ${CMAKE_BINARY_DIR}/generated/default_sweep_text.h @ONLY)
 # Includes name their layer from the root: "core/rollout.h" (src/), "envs/chain/chain.h" (the
 # repository root).
 target_include_directories(pgvar_core PUBLIC src ${CMAKE_SOURCE_DIR} ${RANDOM123_INCLUDE_DIR}

@@ -8,6 +8,7 @@
 #include "model/baseline_spec.h"
 #include "config/json_check.h"
 #include "core/rng.h"
+#include "default_sweep_text.h"
 
 namespace pgvar {
 namespace {
@@ -336,59 +337,6 @@ SweepConfig ParseConfig(const nlohmann::json& j) {
   return c;
 }
 
-const char* DefaultSweepConfig() {
-  // The reference study (results/sweep-default.json). About a minute on 2 cores, most of it the
-  // lqr's exact covariances (envs/lqr/LQR_NOTES.md).
-  return R"({
-  "seed": 7,
-  "replicates": 4000,
-  "batch_sizes": [1, 2, 4, 8, 16, 32, 64],
-  "reward_offsets": [0, 10, 100],
-  "reward_to_go": [false, true],
-  "envs": [
-    {"name": "bandit", "label": "bandit10", "means": [0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9],
-     "stddev": 1.0, "sample_estimates": 200, "reward_to_go": [false],
-     "baselines": ["none", "batch_mean", "loo", "optimal", "optimal_batch", {"name": "constant", "value": 5}],
-     "decompose": true},
-    {"name": "chain", "label": "chain5",
-     "baselines": ["none", "batch_mean", "loo", "time", "value", "optimal", "fitted_value",
-                   "fitted_value_same_batch"], "decompose": true},
-    {"name": "cartpole", "label": "cartpole", "policy": "softmax", "replicates": 1000,
-     "baselines": ["none", "batch_mean", "loo", "time", "fitted_value"], "decompose": true},
-    {"name": "chain", "label": "chain5-gae", "reward_to_go": [true],
-     "baselines": ["value", "fitted_value", "time"], "gae_lambda": [0, 0.5, 0.8, 0.9, 0.95, 1]},
-    {"name": "chain", "label": "chain5-disc", "reward_to_go": [true], "baselines": ["none", "value"],
-     "estimator_discount": [null, 0.9, 0.99], "discount_weighting": ["textbook", "common"],
-     "normalize_advantages": [false, true]},
-    {"name": "chain", "label": "chain5-aa", "reward_to_go": [true], "baselines": ["none", "value", "time"],
-     "estimators": ["score_function", "all_action"]},
-    {"name": "cartpole", "label": "cartpole-gae", "policy": "softmax", "replicates": 400,
-     "reward_to_go": [true], "baselines": ["time", "fitted_value"], "gae_lambda": [0.5, 0.9, 0.97, 1]},
-    {"name": "cartpole", "label": "cartpole-disc", "policy": "softmax", "replicates": 400,
-     "reward_to_go": [true], "baselines": ["none"], "estimator_discount": [null, 0.95, 0.99],
-     "discount_weighting": ["textbook", "common"], "normalize_advantages": [false, true]},
-    {"name": "lqr", "label": "di", "horizon": 20,
-     "A": [[1, 0.1], [0, 1]], "B": [[0], [0.1]], "Q": [[1, 0], [0, 0.1]], "R": [[0.01]],
-     "W": [[1e-3, 0], [0, 1e-3]], "x0_mean": [1, 0], "x0_cov": [[0.1, 0], [0, 0.1]],
-     "K": [[0.8, 1.2]], "log_std": -1,
-     "baselines": ["none", "batch_mean", "loo", "time", "value", "optimal", "fitted_value"], "decompose": true},
-    {"name": "lqr", "label": "di-H5", "horizon": 5,
-     "A": [[1, 0.1], [0, 1]], "B": [[0], [0.1]], "Q": [[1, 0], [0, 0.1]], "R": [[0.01]],
-     "W": [[1e-3, 0], [0, 1e-3]], "x0_mean": [1, 0], "x0_cov": [[0.1, 0], [0, 0.1]],
-     "K": [[0.8, 1.2]], "log_std": -1,
-     "baselines": ["none"]},
-    {"name": "lqr", "label": "di-H10", "horizon": 10,
-     "A": [[1, 0.1], [0, 1]], "B": [[0], [0.1]], "Q": [[1, 0], [0, 0.1]], "R": [[0.01]],
-     "W": [[1e-3, 0], [0, 1e-3]], "x0_mean": [1, 0], "x0_cov": [[0.1, 0], [0, 0.1]],
-     "K": [[0.8, 1.2]], "log_std": -1,
-     "baselines": ["none"]},
-    {"name": "lqr", "label": "di-H40", "horizon": 40,
-     "A": [[1, 0.1], [0, 1]], "B": [[0], [0.1]], "Q": [[1, 0], [0, 0.1]], "R": [[0.01]],
-     "W": [[1e-3, 0], [0, 1e-3]], "x0_mean": [1, 0], "x0_cov": [[0.1, 0], [0, 0.1]],
-     "K": [[0.8, 1.2]], "log_std": -1,
-     "baselines": ["none"]}
-  ]
-})";
-}
+const char* DefaultSweepConfig() { return detail::kDefaultSweepText; }
 
 }  // namespace pgvar
