@@ -1,5 +1,5 @@
 // Bandit (K = 10 arms, means 0.1 a, stddev 1, uniform softmax): the layers, the cell-group
-// matrix, the issue-2 target benchmark (BM_BanditRolloutScore: the whole sweep path, N = 64,
+// matrix, the target benchmark (BM_BanditRolloutScore: the whole sweep path, N = 64,
 // loo) and a plain reference loop doing that work with std::mt19937_64, in the same binary.
 #include <random>
 
@@ -38,7 +38,7 @@ Stream BenchStream(const char* what) {
   return Stream(StreamKey{1, Hash64(what)}, Purpose::kTest, 0, 0);
 }
 
-// The issue-2 target: MeasureGroup (what `pgvar sweep` runs per cell group), N = 64, loo.
+// The target: MeasureGroup (what `pgvar sweep` runs per cell group), N = 64, loo.
 // Unchanged since the foundation, so the regression gate can compare it with older commits.
 void BM_BanditRolloutScore(benchmark::State& state) {
   const auto env = pgvar::MakeEnv(BanditSpec(), "bench");

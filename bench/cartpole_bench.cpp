@@ -1,5 +1,5 @@
 // Cart-pole on Box2D (Cartpole) and on the classic equations (CartpoleAnalytic): the layers,
-// the rollout-and-score core per env step (issue 4: BM_CartpoleRolloutScore, softmax and
+// the rollout-and-score core per env step (BM_CartpoleRolloutScore, softmax and
 // gaussian, target <= 1.10x BM_RawBox2DStep) and the cell-group matrix (linear softmax, W = 0:
 // the uniform random policy, ~21 steps an episode).
 //

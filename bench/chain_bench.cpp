@@ -1,5 +1,5 @@
 // Chain (NChain, n = 5, H = 20, slip 0.2, uniform tabular softmax over 5 x 2 logits): the
-// layers and the cell-group matrix. Issue-3 target: BM_ChainGroup/.../batch:64/threads:2,
+// layers and the cell-group matrix. Target: BM_ChainGroup/.../batch:64/threads:2,
 // >= 100 M env steps/s.
 #include <benchmark/benchmark.h>
 

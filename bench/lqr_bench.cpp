@@ -1,6 +1,6 @@
-// LQR, the double integrator of issue 13 (n = 2, m = 1, H = 20, W = 1e-3 I, x0_cov = 0.1 I,
+// LQR, the double integrator (n = 2, m = 1, H = 20, W = 1e-3 I, x0_cov = 0.1 I,
 // K = [0.8, 1.2], log_std = -1; the fixed-size instantiation of lqr_groups.h): the layers, the
-// cell-group matrix, and the floor of its random numbers. Issue-13 target: the rollout within 2x
+// cell-group matrix, and the floor of its random numbers. Target: the rollout within 2x
 // of BM_LqrNormalsFloor, the cost of exactly the normals an episode draws (lqr_env.h: rank x0_cov
 // at the reset; per step m for the policy and rank W for the noise, none on the last step
 // without a final cost) from the repo's streams, one stream per episode as the rollout makes.

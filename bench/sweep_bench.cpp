@@ -42,7 +42,7 @@ struct SweepCase {
 
 // One cell each: bandit K = 10 (means 0 .. 0.9, stddev 1) N = 64 loo; the default chain
 // (n = 5, H = 20) N = 64 none; the default cart-pole (Box2D, linear softmax, W = 0) N = 64 loo;
-// the double integrator of issue 13 (H = 20) N = 64 loo (loo has no exact covariance: the cell
+// the double integrator (H = 20) N = 64 loo (loo has no exact covariance: the cell
 // times the sweep, not the oracle).
 constexpr SweepCase kCases[] = {
     {"bandit", R"({"seed": 7, "replicates": 16384, "batch_sizes": [64], "baselines": ["loo"],

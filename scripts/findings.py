@@ -28,7 +28,7 @@ class Report:
 
     def labels(self, env, plain=True):
         """The env's labels; plain: only those whose every cell has the estimator axes at their
-        defaults (the study's axis blocks, issue 14, have findings of their own)."""
+        defaults (the study's axis blocks have findings of their own)."""
         seen, studies = [], set(c["label"] for c in self.cells if axis_tags(c))
         for c in self.cells:
             if c["env"] == env and c["label"] not in seen and (not plain or c["label"] not in studies):
@@ -159,7 +159,7 @@ def weighted_loglog_slope(x, y, se):
 
 
 def lqr_findings(r, say):
-    """The offset at a fixed horizon, and the variance against the horizon (issue 13)."""
+    """The offset at a fixed horizon, and the variance against the horizon."""
     by_horizon = {}
     for c in r.cells:
         if c["env"] == "lqr":
@@ -210,7 +210,7 @@ def lqr_findings(r, say):
 
 
 def estimator_findings(r, say):
-    """Issue 14's study blocks: GAE, an estimator discount, normalisation, all_action."""
+    """The estimator axes' study blocks: GAE, an estimator discount, normalisation, all_action."""
     n = 16
     for label in [l for l in r.labels("chain", plain=False) if l.endswith("-gae")] + \
             [l for l in r.labels("cartpole", plain=False) if l.endswith("-gae")]:

@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""The numpy baseline of issue 11: the work of one sweep cell, written as a careful user would
+"""The numpy baseline: the work of one sweep cell, written as a careful user would
 write it in vectorised numpy, and `pgvar sweep` on the same cell, end to end, in one session.
 
     scripts/numpy_reference.py [--build DIR] [--rounds N] [--threads T] [--json FILE]

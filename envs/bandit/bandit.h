@@ -33,9 +33,8 @@ class BanditEnv {
       : means_(def.means), stddev_(def.stddev), bernoulli_(def.rewards == BanditRewards::kBernoulli) {}
 
   int Reset(Stream&) { return 0; }
-  // Inlined now that Stream::Normal's rare slow path is a cold call of its own. (With the whole
-  // ziggurat inline, the caller's loop was slower than with a call per step: BM_BanditEnvStep
-  // 10.1 -> 14.9 ns.)
+  // Inlined: Stream::Normal keeps its rare slow path a cold call of its own, so the caller's loop
+  // holds only the fast path (inlining the whole ziggurat made the loop slower; results/bench/).
   StepResult<int> Step(int arm, Stream& rng) {
     const double r = bernoulli_ ? (rng.Uniform() <= means_[arm] ? 1.0 : 0.0)
                                 : means_[arm] + stddev_[arm] * rng.Normal();

@@ -100,7 +100,7 @@ TEST(ChainSweep, ConfigErrorsNameThePath) {
 }
 
 // The oracle's tables grow with states * horizon: the limit is checked before anything is
-// allocated, at config time with the path (before: 3.2 GB for the largest chain accepted).
+// allocated, at config time with the path.
 TEST(ChainSweep, TablesPastTheLimitAreRejectedBeforeAllocating) {
   try {
     MakeEnv({{"name", "chain"}, {"states", 1000}, {"horizon", 100000}}, "envs[0]");

@@ -22,7 +22,7 @@ namespace {
 
 constexpr double kZ = 4.0;
 
-// The double integrator of issue 13.
+// The double integrator (DoubleIntegrator in lqr.h).
 const nlohmann::json kDi = nlohmann::json::parse(R"({"name": "lqr", "label": "di",
   "A": [[1, 0.1], [0, 1]], "B": [[0], [0.1]],
   "Q": [[1, 0], [0, 0.1]], "R": [[0.01]], "Q_final": [[0, 0], [0, 0]],

@@ -1,4 +1,4 @@
-// The estimator axes beyond baseline, reward-to-go and offset (issue 14), each described once, as
+// The estimator axes beyond baseline, reward-to-go and offset, each described once, as
 // data: its config key (top level or per env), its report field and default, how a config value
 // is checked and applied to a Variant, its column tag in `table` and `diff`, and when a cell of
 // it cannot exist. Config parsing, the plan (the grid and the skipped cells), CellJson and the

@@ -1,4 +1,4 @@
-// Where the variance of the score-function estimator comes from (issue 15; the math, the
+// Where the variance of the score-function estimator comes from (the math, the
 // estimators and their cost: src/stats/DECOMPOSITION_NOTES.md).
 //
 // With g = sum_t g_t, g_t = s_t (u_t - b_t(s_t)) (oracle.h), the law of total variance splits

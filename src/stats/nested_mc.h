@@ -42,7 +42,7 @@ namespace pgvar {
 
 // An env whose whole state (what its next steps depend on, besides the stream) can be saved and
 // put back: after Restore(s), stepping gives bit for bit what stepping from where Snapshot() was
-// taken gave. Issue 10's env snapshot/restore; tested per env.
+// taken gave; tested per env.
 template <class E>
 concept Restorable = Environment<E> && requires(E& env, const E& cenv, const typename E::Saved& s) {
   { cenv.Snapshot() } -> std::same_as<typename E::Saved>;

@@ -77,7 +77,7 @@ int TrainSettings::EvalEveryAt(int n, int largest_n) const {
 namespace {
 
 // Training follows the score-function estimators of the batch-sums path only (the rollout's
-// direct path, for the issue-14 axes, is not wired into a training step), and the variance
+// direct path, for the estimator axes, is not wired into a training step), and the variance
 // decomposition belongs to the sweep: a config asking for either is refused, not ignored.
 void RefuseWhatTrainingDoesNotFollow(const nlohmann::json& sweep, const SweepConfig& c) {
   const AxisValues defaults = DefaultAxisValues();

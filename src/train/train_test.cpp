@@ -54,7 +54,7 @@ TEST(TrainConfig, EveryBadFieldIsNamedByItsPath) {
 }
 
 // Training follows only the estimators of the batch-sums path, and does not decompose: a config
-// asking for an issue-14 axis or for "decompose" is refused at its path, not silently followed
+// asking for an estimator axis or for "decompose" is refused at its path, not silently followed
 // with the plain estimator.
 TEST(TrainConfig, EstimatorAxesAndTheDecompositionAreRefusedAtTheirPath) {
   const char* chain = R"({"name": "chain", "label": "c", "horizon": 5})";
