@@ -1,18 +1,18 @@
 // Bandit (K = 10 arms, means 0.1 a, stddev 1, uniform softmax): the layers, the cell-group
 // matrix, the target benchmark (BM_BanditRolloutScore: the whole sweep path, N = 64,
 // loo) and a plain reference loop doing that work with std::mt19937_64, in the same binary.
+#include <benchmark/benchmark.h>
+
+#include <nlohmann/json.hpp>
 #include <random>
 
-#include <benchmark/benchmark.h>
-#include <nlohmann/json.hpp>
-
-#include "envs/bandit/bandit.h"
 #include "bench_common.h"
-#include "model/env_model.h"
 #include "core/rollout.h"
 #include "core/softmax.h"
-#include "sweep/sweep.h"
+#include "envs/bandit/bandit.h"
 #include "envs/tabular/tabular_groups.h"
+#include "model/env_model.h"
+#include "sweep/sweep.h"
 
 namespace pgvar::bench {
 namespace {
@@ -103,7 +103,8 @@ void BM_BanditEnvStep(benchmark::State& state) {
     benchmark::DoNotOptimize(r.reward);
     arm = arm == kArms - 1 ? 0 : arm + 1;
   }
-  ReportRates(state, static_cast<double>(state.iterations()), static_cast<double>(state.iterations()));
+  ReportRates(state, static_cast<double>(state.iterations()),
+              static_cast<double>(state.iterations()));
 }
 
 // Layer 2: the policy's sample and the tabular score bookkeeping of one step (the rollout adds
@@ -122,7 +123,8 @@ void BM_BanditPolicySampleScore(benchmark::State& state) {
     reward += 0.5;
   }
   benchmark::DoNotOptimize(wr.data());
-  ReportRates(state, static_cast<double>(state.iterations()), static_cast<double>(state.iterations()));
+  ReportRates(state, static_cast<double>(state.iterations()),
+              static_cast<double>(state.iterations()));
 }
 
 // Layer 3: BatchRollout::Run, one thread, one batch of N per iteration (no per-step needs:
@@ -140,7 +142,8 @@ void BM_BanditGroup(benchmark::State& state) {
   const TabularSoftmax policy = BanditPolicy(def);
   const BanditOracle oracle(def);
   GroupBody(state, "bandit", 4 * kGroupEpisodes, oracle.Gradient(0.0), [&](const GroupPlan& plan) {
-    return RunGroup<BanditEnv>(plan, policy, std::function<BanditEnv()>([&] { return BanditEnv(def); }));
+    return RunGroup<BanditEnv>(plan, policy,
+                               std::function<BanditEnv()>([&] { return BanditEnv(def); }));
   });
 }
 

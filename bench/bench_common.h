@@ -20,16 +20,15 @@
 // (one episode is one sample of the single-episode gradient estimator).
 #pragma once
 
+#include <benchmark/benchmark.h>
+#include <fmt/format.h>
+
+#include <Eigen/Core>
 #include <algorithm>
 #include <cstdint>
 #include <functional>
 #include <string>
 #include <vector>
-
-#include <benchmark/benchmark.h>
-#include <fmt/format.h>
-
-#include <Eigen/Core>
 
 #include "core/baseline.h"
 #include "core/group.h"

@@ -4,17 +4,17 @@
 // the uniform random policy, ~21 steps an episode).
 //
 // Arg profiling: 1 = Box2D's step profiling on (its b2Timer clock reads, the library's default
-// behaviour), 0 = off (pgvar's default; see envs/cartpole/CARTPOLE_NOTES.md). Everything else runs with
-// pgvar's default (off). Arg policy: 0 = linear softmax (discrete), 1 = linear Gaussian.
-#include <box2d/box2d.h>
+// behaviour), 0 = off (pgvar's default; see envs/cartpole/CARTPOLE_NOTES.md). Everything else runs
+// with pgvar's default (off). Arg policy: 0 = linear softmax (discrete), 1 = linear Gaussian.
 #include <benchmark/benchmark.h>
+#include <box2d/box2d.h>
 
 #include "bench_common.h"
+#include "core/rollout.h"
 #include "envs/cartpole/cartpole.h"
 #include "envs/cartpole/cartpole_analytic.h"
 #include "envs/cartpole/cartpole_groups.h"
 #include "envs/cartpole/linear_policy.h"
-#include "core/rollout.h"
 
 namespace pgvar::bench {
 namespace {
@@ -134,8 +134,10 @@ void PolicySampleScore(benchmark::State& state, const P& policy) {
 }
 
 void BM_CartpolePolicySampleScore(benchmark::State& state) {
-  if (state.range(0) == 0) PolicySampleScore(state, LinearSoftmaxPolicy());
-  else PolicySampleScore(state, GaussianLinearPolicy());
+  if (state.range(0) == 0)
+    PolicySampleScore(state, LinearSoftmaxPolicy());
+  else
+    PolicySampleScore(state, GaussianLinearPolicy());
 }
 
 // Layer 3: BatchRollout::Run, one thread, one batch of N per iteration, per env step.
@@ -148,13 +150,17 @@ void RolloutScore(benchmark::State& state, const P& policy) {
 }
 
 void BM_CartpoleRolloutScore(benchmark::State& state) {
-  if (state.range(0) == 0) RolloutScore<Cartpole>(state, LinearSoftmaxPolicy());
-  else RolloutScore<CartpoleContinuous>(state, GaussianLinearPolicy());
+  if (state.range(0) == 0)
+    RolloutScore<Cartpole>(state, LinearSoftmaxPolicy());
+  else
+    RolloutScore<CartpoleContinuous>(state, GaussianLinearPolicy());
 }
 
 void BM_CartpoleAnalyticRolloutScore(benchmark::State& state) {
-  if (state.range(0) == 0) RolloutScore<CartpoleAnalytic>(state, LinearSoftmaxPolicy());
-  else RolloutScore<CartpoleAnalyticContinuous>(state, GaussianLinearPolicy());
+  if (state.range(0) == 0)
+    RolloutScore<CartpoleAnalytic>(state, LinearSoftmaxPolicy());
+  else
+    RolloutScore<CartpoleAnalyticContinuous>(state, GaussianLinearPolicy());
 }
 
 // Layer 4: the cell group (see bench_common.h), linear softmax.
@@ -167,7 +173,9 @@ void Group(benchmark::State& state, const char* what, int64_t episodes) {
   });
 }
 
-void BM_CartpoleGroup(benchmark::State& state) { Group<Cartpole>(state, "cartpole", kGroupEpisodes); }
+void BM_CartpoleGroup(benchmark::State& state) {
+  Group<Cartpole>(state, "cartpole", kGroupEpisodes);
+}
 void BM_CartpoleAnalyticGroup(benchmark::State& state) {
   Group<CartpoleAnalytic>(state, "cartpole_analytic", kGroupEpisodes);
 }
@@ -183,7 +191,8 @@ void RegisterCartpoleBenchmarks(const Options& o) {
       ->ArgName("profiling")
       ->Arg(0)
       ->Arg(1);
-  Iters(benchmark::RegisterBenchmark("BM_CartpoleAnalyticStep", BM_CartpoleAnalyticStep), o, 1 << 16);
+  Iters(benchmark::RegisterBenchmark("BM_CartpoleAnalyticStep", BM_CartpoleAnalyticStep), o,
+        1 << 16);
   Iters(benchmark::RegisterBenchmark("BM_CartpolePolicySampleScore", BM_CartpolePolicySampleScore),
         o, 1 << 16)
       ->ArgName("policy")
@@ -198,8 +207,8 @@ void RegisterCartpoleBenchmarks(const Options& o) {
       ->ArgNames({"policy", "batch"})
       ->ArgsProduct({{0, 1}, {64}});
   GroupMatrix(Iters(benchmark::RegisterBenchmark("BM_CartpoleGroup", BM_CartpoleGroup), o, 1));
-  GroupMatrix(Iters(benchmark::RegisterBenchmark("BM_CartpoleAnalyticGroup", BM_CartpoleAnalyticGroup),
-                    o, 1));
+  GroupMatrix(Iters(
+      benchmark::RegisterBenchmark("BM_CartpoleAnalyticGroup", BM_CartpoleAnalyticGroup), o, 1));
 }
 
 }  // namespace pgvar::bench

@@ -4,9 +4,9 @@
 #include <benchmark/benchmark.h>
 
 #include "bench_common.h"
-#include "envs/chain/chain.h"
 #include "core/rollout.h"
 #include "core/softmax.h"
+#include "envs/chain/chain.h"
 #include "envs/tabular/tabular_groups.h"
 
 namespace pgvar::bench {
@@ -100,7 +100,8 @@ void BM_ChainGroup(benchmark::State& state) {
   const TabularSoftmax policy(ChainLogits(def));
   const Eigen::VectorXd truth = Eigen::VectorXd::Constant(policy.NumParams(), 0.1);
   GroupBody(state, "chain", kGroupEpisodes, truth, [&](const GroupPlan& plan) {
-    return RunGroup<ChainEnv>(plan, policy, std::function<ChainEnv()>([&] { return ChainEnv(def); }));
+    return RunGroup<ChainEnv>(plan, policy,
+                              std::function<ChainEnv()>([&] { return ChainEnv(def); }));
   });
 }
 

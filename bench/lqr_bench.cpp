@@ -7,10 +7,10 @@
 #include <benchmark/benchmark.h>
 
 #include "bench_common.h"
+#include "core/rollout.h"
 #include "envs/lqr/lqr.h"
 #include "envs/lqr/lqr_env.h"
 #include "envs/lqr/lqr_groups.h"
-#include "core/rollout.h"
 
 namespace pgvar::bench {
 namespace {
@@ -66,7 +66,8 @@ void BM_LqrPolicySampleScore(benchmark::State& state) {
   benchmark::DoNotOptimize(s.data());
   benchmark::DoNotOptimize(xi.data());
   benchmark::DoNotOptimize(yi.data());
-  ReportRates(state, static_cast<double>(state.iterations()), static_cast<double>(state.iterations()) / 20);
+  ReportRates(state, static_cast<double>(state.iterations()),
+              static_cast<double>(state.iterations()) / 20);
 }
 
 // Layer 3: BatchRollout::Run, one thread, one batch of N per iteration.
@@ -111,7 +112,8 @@ void BM_LqrGroup(benchmark::State& state) {
   const Lqr21Policy policy(2, 1, Theta());
   const Eigen::VectorXd truth = Eigen::VectorXd::Constant(policy.NumParams(), 0.1);
   GroupBody(state, "lqr", kGroupEpisodes, truth, [&](const GroupPlan& plan) {
-    return RunGroup<Lqr21Env>(plan, policy, std::function<Lqr21Env()>([&] { return Lqr21Env(def); }));
+    return RunGroup<Lqr21Env>(plan, policy,
+                              std::function<Lqr21Env()>([&] { return Lqr21Env(def); }));
   });
 }
 
@@ -119,8 +121,11 @@ void BM_LqrGroup(benchmark::State& state) {
 
 void RegisterLqrBenchmarks(const Options& o) {
   Iters(benchmark::RegisterBenchmark("BM_LqrEnvStep", BM_LqrEnvStep), o, 1 << 18);
-  Iters(benchmark::RegisterBenchmark("BM_LqrPolicySampleScore", BM_LqrPolicySampleScore), o, 1 << 18);
-  Iters(benchmark::RegisterBenchmark("BM_LqrRollout", BM_LqrRollout), o, 256)->ArgName("batch")->Arg(64);
+  Iters(benchmark::RegisterBenchmark("BM_LqrPolicySampleScore", BM_LqrPolicySampleScore), o,
+        1 << 18);
+  Iters(benchmark::RegisterBenchmark("BM_LqrRollout", BM_LqrRollout), o, 256)
+      ->ArgName("batch")
+      ->Arg(64);
   Iters(benchmark::RegisterBenchmark("BM_LqrNormalsFloor", BM_LqrNormalsFloor), o, 256);
   GroupMatrix(Iters(benchmark::RegisterBenchmark("BM_LqrGroup", BM_LqrGroup), o, 1));
 }

@@ -3,9 +3,9 @@
 //                   registered), so that a run is a fixed workload: for instruction counts
 //                   under valgrind (scripts/bench-regress --callgrind), not for timing.
 // Benchmarks are registered here, after the flags are read (see bench_common.h).
-#include <cstring>
-
 #include <benchmark/benchmark.h>
+
+#include <cstring>
 
 #include "bench_common.h"
 
@@ -13,7 +13,8 @@ int main(int argc, char** argv) {
   pgvar::bench::Options options;
   int kept = 1;
   for (int i = 1; i < argc; ++i) {
-    if (std::strcmp(argv[i], "--pgvar_fixed") == 0 || std::strcmp(argv[i], "--pgvar_fixed=1") == 0 ||
+    if (std::strcmp(argv[i], "--pgvar_fixed") == 0 ||
+        std::strcmp(argv[i], "--pgvar_fixed=1") == 0 ||
         std::strcmp(argv[i], "--pgvar_fixed=true") == 0)
       options.fixed = true;
     else

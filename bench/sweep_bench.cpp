@@ -10,23 +10,23 @@
 // shared_by_cells so that rollouts shared by several cells count once), against the wall time of
 // the whole iteration (UseRealTime): parsing, truths and JSON count against the rate.
 //
-// The cart-pole has no closed-form truth: its reference (src/model/reference.h) is computed once and
-// cached on disk. Here the cache is a temporary directory of this process's own
+// The cart-pole has no closed-form truth: its reference (src/model/reference.h) is computed once
+// and cached on disk. Here the cache is a temporary directory of this process's own
 // (PGVAR_REFERENCE_DIR while a BM_Sweep runs), so that the benchmark neither reads nor writes
 // results/reference nor depends on the working directory; one untimed RunSweep before the first
 // timed loop fills it (~0.3 s, once a process), and each timed iteration, which parses a fresh
 // EnvModel, loads it from there (a small JSON file) as `pgvar sweep` does with a warm cache.
+#include <benchmark/benchmark.h>
+#include <fmt/format.h>
+
 #include <cstdlib>
 #include <filesystem>
+#include <nlohmann/json.hpp>
 #include <optional>
 #include <set>
 #include <stdexcept>
 #include <string>
 #include <system_error>
-
-#include <benchmark/benchmark.h>
-#include <fmt/format.h>
-#include <nlohmann/json.hpp>
 
 #include "bench_common.h"
 #include "config/config.h"
@@ -70,7 +70,8 @@ class ReferenceCacheDir {
 
  private:
   ReferenceCacheDir() {
-    std::string tmpl = (std::filesystem::temp_directory_path() / "pgvar_bench_reference.XXXXXX").string();
+    std::string tmpl =
+        (std::filesystem::temp_directory_path() / "pgvar_bench_reference.XXXXXX").string();
     if (::mkdtemp(tmpl.data()) == nullptr) throw std::runtime_error("mkdtemp failed for " + tmpl);
     path_ = tmpl;
   }
@@ -89,8 +90,10 @@ class ScopedReferenceCache {
     ::setenv("PGVAR_REFERENCE_DIR", ReferenceCacheDir::Path().c_str(), 1);
   }
   ~ScopedReferenceCache() {
-    if (old_) ::setenv("PGVAR_REFERENCE_DIR", old_->c_str(), 1);
-    else ::unsetenv("PGVAR_REFERENCE_DIR");
+    if (old_)
+      ::setenv("PGVAR_REFERENCE_DIR", old_->c_str(), 1);
+    else
+      ::unsetenv("PGVAR_REFERENCE_DIR");
   }
   ScopedReferenceCache(const ScopedReferenceCache&) = delete;
   ScopedReferenceCache& operator=(const ScopedReferenceCache&) = delete;
@@ -101,7 +104,8 @@ class ScopedReferenceCache {
 
 // One run of the sweep path, as `pgvar sweep` does it between reading the file and writing one.
 nlohmann::json RunOnce(const SweepCase& c, int threads) {
-  const SweepConfig config = ParseConfig(ParseJsonText(c.config, fmt::format("BM_Sweep/env:{}", c.env)));
+  const SweepConfig config =
+      ParseConfig(ParseJsonText(c.config, fmt::format("BM_Sweep/env:{}", c.env)));
   SweepOptions options;
   options.threads = threads;
   return RunSweep(config, options);
@@ -132,7 +136,8 @@ void BM_Sweep(benchmark::State& state, const SweepCase& c) {
 
 void RegisterSweepBenchmarks(const Options& o) {
   for (const SweepCase& c : kCases)
-    Iters(benchmark::RegisterBenchmark(fmt::format("BM_Sweep/env:{}", c.env).c_str(), BM_Sweep, c), o, 1)
+    Iters(benchmark::RegisterBenchmark(fmt::format("BM_Sweep/env:{}", c.env).c_str(), BM_Sweep, c),
+          o, 1)
         ->ArgName("threads")
         ->Arg(1)
         ->Arg(2)

@@ -9,11 +9,11 @@
 // drawn index (score tables), and a dependent chain through it. About 1 ms an iteration here.
 // Do not change it: a change moves every ratio of the history (the hash in the cache path
 // changes, and records carry the reference's hash, so detect compares like with like).
+#include <benchmark/benchmark.h>
+
 #include <cmath>
 #include <cstdint>
 #include <vector>
-
-#include <benchmark/benchmark.h>
 
 namespace {
 

@@ -1,13 +1,13 @@
 #include "envs/bandit/bandit.h"
 
+#include <fmt/format.h>
+
 #include <algorithm>
 #include <cmath>
 
-#include <fmt/format.h>
-
-#include "model/env_model.h"
-#include "envs/tabular/tabular_groups.h"
 #include "config/json_check.h"
+#include "envs/tabular/tabular_groups.h"
+#include "model/env_model.h"
 #include "stats/nested_mc.h"
 
 namespace pgvar {
@@ -28,7 +28,7 @@ BanditOracle::BanditOracle(const BanditDef& def) {
     pi_[a] = policy.Prob(0, a);
     mu_[a] = def.means[a];
     var_[a] = def.rewards == BanditRewards::kBernoulli ? mu_[a] * (1 - mu_[a])
-                                                        : def.stddev[a] * def.stddev[a];
+                                                       : def.stddev[a] * def.stddev[a];
   }
 }
 
@@ -42,10 +42,14 @@ double BanditOracle::StateValue(int, int, double offset) const { return Objectiv
 
 double BanditOracle::BaselineOf(const EpisodeEstimator& e) const {
   switch (e.baseline) {
-    case ExactBaseline::kNone: return 0.0;
-    case ExactBaseline::kConstant: return e.constant;
-    case ExactBaseline::kValue: return Objective(e.offset);
-    case ExactBaseline::kOptimal: return OptimalBaseline(e.reward_to_go, e.offset);
+    case ExactBaseline::kNone:
+      return 0.0;
+    case ExactBaseline::kConstant:
+      return e.constant;
+    case ExactBaseline::kValue:
+      return Objective(e.offset);
+    case ExactBaseline::kOptimal:
+      return OptimalBaseline(e.reward_to_go, e.offset);
   }
   return 0.0;
 }
@@ -98,8 +102,11 @@ class BanditModel : public EnvModel {
   int TabularStates() const override { return 1; }
   RolloutSupport Support() const override { return kRolloutSupportOf<BanditEnv::Observation>; }
   Truth TruthAt(double offset) const override {
-    return {.source = "exact", .objective = oracle_.Objective(offset), .objective_stderr = std::nullopt,
-            .gradient = oracle_.Gradient(offset), .gradient_stderr = std::nullopt,
+    return {.source = "exact",
+            .objective = oracle_.Objective(offset),
+            .objective_stderr = std::nullopt,
+            .gradient = oracle_.Gradient(offset),
+            .gradient_stderr = std::nullopt,
             .gradient_covariance = std::nullopt};
   }
   Eigen::VectorXd PolicyParams() const override {
@@ -126,21 +133,23 @@ class BanditModel : public EnvModel {
   }
   // One state, one step: Q_0(0, a) is the arm's mean.
   std::optional<ActionValueTable> ActionValues() const override {
-    return ActionValueTable{.states = 1, .actions = static_cast<int>(def_.means.size()), .q = def_.means};
+    return ActionValueTable{
+        .states = 1, .actions = static_cast<int>(def_.means.size()), .q = def_.means};
   }
   GroupResult Run(const GroupPlan& plan) const override {
-    return RunGroup<BanditEnv>(plan, policy_, std::function<BanditEnv()>([this] {
-                                 return BanditEnv(def_);
-                               }));
+    return RunGroup<BanditEnv>(plan, policy_,
+                               std::function<BanditEnv()>([this] { return BanditEnv(def_); }));
   }
   bool SupportsNestedDecomposition() const override { return true; }
   std::vector<VarianceDecomposition> NestedDecomposition(const std::vector<NestedVariant>& variants,
                                                          const DecomposeSpec& spec, StreamKey key,
                                                          int threads) const override {
-    const bool value = std::any_of(variants.begin(), variants.end(), [](const auto& v) { return v.value; });
+    const bool value =
+        std::any_of(variants.begin(), variants.end(), [](const auto& v) { return v.value; });
     const ValueTable table = value ? ValueBaseline() : ValueTable{};
-    return NestedDecompose<BanditEnv>(policy_, std::function<BanditEnv()>([this] { return BanditEnv(def_); }),
-                                      variants, &table, spec, key, threads);
+    return NestedDecompose<BanditEnv>(
+        policy_, std::function<BanditEnv()>([this] { return BanditEnv(def_); }), variants, &table,
+        spec, key, threads);
   }
 
  private:
@@ -154,19 +163,25 @@ class BanditModel : public EnvModel {
 std::unique_ptr<EnvModel> ParseBandit(const nlohmann::json& j, const std::string& path) {
   CheckObject(j, path, {"name", "label", "means", "stddev", "rewards", "logits"});
   BanditDef def;
-  if (!j.contains("means")) throw ConfigError(Join(path, "means"), "required: one mean reward per arm");
+  if (!j.contains("means"))
+    throw ConfigError(Join(path, "means"), "required: one mean reward per arm");
   def.means = NumberArray(j["means"], Join(path, "means"));
   const int k = static_cast<int>(def.means.size());
-  if (k < 2) throw ConfigError(Join(path, "means"), fmt::format("a bandit needs at least 2 arms, got {}", k));
+  if (k < 2)
+    throw ConfigError(Join(path, "means"),
+                      fmt::format("a bandit needs at least 2 arms, got {}", k));
   if (j.contains("rewards")) {
     const std::string r = String(j["rewards"], Join(path, "rewards"));
-    if (r == "bernoulli") def.rewards = BanditRewards::kBernoulli;
+    if (r == "bernoulli")
+      def.rewards = BanditRewards::kBernoulli;
     else if (r != "gaussian")
-      throw ConfigError(Join(path, "rewards"), "expected \"gaussian\" or \"bernoulli\", got \"" + r + "\"");
+      throw ConfigError(Join(path, "rewards"),
+                        "expected \"gaussian\" or \"bernoulli\", got \"" + r + "\"");
   }
   if (def.rewards == BanditRewards::kBernoulli) {
     if (j.contains("stddev"))
-      throw ConfigError(Join(path, "stddev"), "Bernoulli rewards have no stddev (their variance is m(1-m))");
+      throw ConfigError(Join(path, "stddev"),
+                        "Bernoulli rewards have no stddev (their variance is m(1-m))");
     for (int a = 0; a < k; ++a)
       if (def.means[a] < 0 || def.means[a] > 1)
         throw ConfigError(Index(Join(path, "means"), a),
@@ -175,15 +190,19 @@ std::unique_ptr<EnvModel> ParseBandit(const nlohmann::json& j, const std::string
     def.stddev.assign(k, 1.0);
     if (j.contains("stddev")) {
       const auto& s = j["stddev"];
-      if (s.is_array()) def.stddev = NumberArray(s, Join(path, "stddev"), k, "one per arm");
-      else def.stddev.assign(k, Number(s, Join(path, "stddev")));
+      if (s.is_array())
+        def.stddev = NumberArray(s, Join(path, "stddev"), k, "one per arm");
+      else
+        def.stddev.assign(k, Number(s, Join(path, "stddev")));
       for (int a = 0; a < k; ++a)
         if (def.stddev[a] < 0)
-          throw ConfigError(s.is_array() ? Index(Join(path, "stddev"), a) : Join(path, "stddev"),
-                            fmt::format("a standard deviation must be >= 0, got {}", def.stddev[a]));
+          throw ConfigError(
+              s.is_array() ? Index(Join(path, "stddev"), a) : Join(path, "stddev"),
+              fmt::format("a standard deviation must be >= 0, got {}", def.stddev[a]));
     }
   }
-  if (j.contains("logits")) def.logits = NumberArray(j["logits"], Join(path, "logits"), k, "one per arm");
+  if (j.contains("logits"))
+    def.logits = NumberArray(j["logits"], Join(path, "logits"), k, "one per arm");
   return std::make_unique<BanditModel>(std::move(def));
 }
 

@@ -1,17 +1,16 @@
 // K-armed bandit: one step per episode, arm a pays N(means[a], stddev[a]^2) or Bernoulli(means[a]).
 #pragma once
 
+#include <Eigen/Core>
 #include <memory>
 #include <stdexcept>
 #include <string>
 #include <vector>
 
-#include <Eigen/Core>
-
 #include "core/concepts.h"
-#include "model/oracle.h"
 #include "core/rng.h"
 #include "core/softmax.h"
+#include "model/oracle.h"
 
 namespace pgvar {
 
@@ -30,7 +29,9 @@ class BanditEnv {
   using Action = int;
 
   explicit BanditEnv(const BanditDef& def)
-      : means_(def.means), stddev_(def.stddev), bernoulli_(def.rewards == BanditRewards::kBernoulli) {}
+      : means_(def.means),
+        stddev_(def.stddev),
+        bernoulli_(def.rewards == BanditRewards::kBernoulli) {}
 
   int Reset(Stream&) { return 0; }
   // Inlined: Stream::Normal keeps its rare slow path a cold call of its own, so the caller's loop

@@ -1,10 +1,10 @@
 // The bandit's closed-form variance decomposition: its terms add up to the exact covariance,
 // state and cross_time vanish, and each term agrees with the nested Monte Carlo
 // (src/stats/nested_mc.h) within 4 standard errors.
+#include <gtest/gtest.h>
+
 #include <cmath>
 #include <functional>
-
-#include <gtest/gtest.h>
 
 #include "envs/bandit/bandit.h"
 #include "stats/nested_mc.h"
@@ -13,18 +13,23 @@ namespace pgvar {
 namespace {
 
 BanditDef SomeBandit() {
-  return BanditDef{.means = {0.0, 0.5, 1.0, -0.3}, .stddev = {1.0, 0.5, 2.0, 0.0},
-                   .rewards = BanditRewards::kGaussian, .logits = {0.1, 0.0, -0.2, 0.4}};
+  return BanditDef{.means = {0.0, 0.5, 1.0, -0.3},
+                   .stddev = {1.0, 0.5, 2.0, 0.0},
+                   .rewards = BanditRewards::kGaussian,
+                   .logits = {0.1, 0.0, -0.2, 0.4}};
 }
 
 TEST(BanditDecomposition, AddsUpToTheExactCovariance) {
-  for (const BanditDef& def : {SomeBandit(), BanditDef{.means = {0.2, 0.9, 0.5}, .stddev = {},
-                                                       .rewards = BanditRewards::kBernoulli, .logits = {}}}) {
+  for (const BanditDef& def : {SomeBandit(), BanditDef{.means = {0.2, 0.9, 0.5},
+                                             .stddev = {},
+                                             .rewards = BanditRewards::kBernoulli,
+                                             .logits = {}}}) {
     const BanditOracle oracle(def);
-    for (const ExactBaseline b : {ExactBaseline::kNone, ExactBaseline::kConstant, ExactBaseline::kValue,
-                                  ExactBaseline::kOptimal})
+    for (const ExactBaseline b : {ExactBaseline::kNone, ExactBaseline::kConstant,
+                                  ExactBaseline::kValue, ExactBaseline::kOptimal})
       for (const double c : {0.0, 10.0, 100.0}) {
-        const EpisodeEstimator e{.reward_to_go = false, .baseline = b, .constant = 5.0, .offset = c};
+        const EpisodeEstimator e{
+            .reward_to_go = false, .baseline = b, .constant = 5.0, .offset = c};
         const auto d = oracle.EpisodeDecomposition(e, nullptr);
         ASSERT_TRUE(d.has_value());
         const double total = oracle.EpisodeCovariance(e, nullptr)->trace();
@@ -42,17 +47,23 @@ TEST(BanditDecomposition, AgreesWithNestedMonteCarloWithin4StandardErrors) {
   const BanditOracle oracle(def);
   const TabularSoftmax policy = BanditPolicy(def);
   const double bstar = oracle.OptimalBaseline(false, 10.0);
-  const std::vector<NestedVariant> vs = {{.reward_to_go = false, .offset = 0, .constant = 0, .value = false},
-                                         {.reward_to_go = false, .offset = 10, .constant = 0, .value = false},
-                                         {.reward_to_go = false, .offset = 10, .constant = bstar, .value = false}};
+  const std::vector<NestedVariant> vs = {
+      {.reward_to_go = false, .offset = 0, .constant = 0, .value = false},
+      {.reward_to_go = false, .offset = 10, .constant = 0, .value = false},
+      {.reward_to_go = false, .offset = 10, .constant = bstar, .value = false}};
   const std::vector<EpisodeEstimator> es = {
       {.reward_to_go = false, .baseline = ExactBaseline::kNone, .constant = 0, .offset = 0},
       {.reward_to_go = false, .baseline = ExactBaseline::kNone, .constant = 0, .offset = 10},
       {.reward_to_go = false, .baseline = ExactBaseline::kOptimal, .constant = 0, .offset = 10}};
-  const DecomposeSpec spec{.on = true, .force_nested = true, .outer = 20000, .actions = 4, .continuations = 4,
-                              .total_episodes = 20000};
-  const auto nested = NestedDecompose<BanditEnv>(policy, std::function<BanditEnv()>([&] { return BanditEnv(def); }),
-                                                 vs, nullptr, spec, {5, 6}, 2);
+  const DecomposeSpec spec{.on = true,
+                           .force_nested = true,
+                           .outer = 20000,
+                           .actions = 4,
+                           .continuations = 4,
+                           .total_episodes = 20000};
+  const auto nested =
+      NestedDecompose<BanditEnv>(policy, std::function<BanditEnv()>([&] { return BanditEnv(def); }),
+                                 vs, nullptr, spec, {5, 6}, 2);
   for (size_t k = 0; k < es.size(); ++k) {
     const auto exact = *oracle.EpisodeDecomposition(es[k], nullptr);
     const auto& n = nested[k];

@@ -2,9 +2,9 @@
 // standard error measured in the same run; seeds are fixed.
 #include "envs/bandit/bandit.h"
 
-#include <cmath>
-
 #include <gtest/gtest.h>
+
+#include <cmath>
 #include <nlohmann/json.hpp>
 
 #include "model/env_model.h"
@@ -24,17 +24,22 @@ BanditDef TestDef() {
 }
 
 std::unique_ptr<EnvModel> TestEnv(const std::string& rewards = "gaussian") {
-  nlohmann::json j = {{"name", "bandit"}, {"means", {0.0, 0.5, 1.0, -0.3}},
-                      {"logits", {0.2, -0.4, 0.1, 0.6}}, {"rewards", rewards}};
-  if (rewards == "gaussian") j["stddev"] = {1.0, 0.5, 2.0, 1.0};
-  else j["means"] = {0.1, 0.5, 0.9, 0.3};
+  nlohmann::json j = {{"name", "bandit"},
+                      {"means", {0.0, 0.5, 1.0, -0.3}},
+                      {"logits", {0.2, -0.4, 0.1, 0.6}},
+                      {"rewards", rewards}};
+  if (rewards == "gaussian")
+    j["stddev"] = {1.0, 0.5, 2.0, 1.0};
+  else
+    j["means"] = {0.1, 0.5, 0.9, 0.3};
   return MakeEnv(j, "env");
 }
 
 double Exact(const EnvModel& env, BaselineKind kind, double b, double c, int n) {
-  const EpisodeEstimator e{false, kind == BaselineKind::kNone ? ExactBaseline::kNone
-                                  : kind == BaselineKind::kConstant ? ExactBaseline::kConstant
-                                                                     : ExactBaseline::kOptimal,
+  const EpisodeEstimator e{false,
+                           kind == BaselineKind::kNone       ? ExactBaseline::kNone
+                           : kind == BaselineKind::kConstant ? ExactBaseline::kConstant
+                                                             : ExactBaseline::kOptimal,
                            b, c};
   return env.Oracle()->EpisodeCovariance(e, nullptr)->trace() / n;
 }
@@ -48,7 +53,8 @@ TEST(BanditOracle, GradientMatchesFiniteDifferencesOfJ) {
     BanditDef up = def, dn = def;
     up.logits[k] += eps;
     dn.logits[k] -= eps;
-    const double fd = (BanditOracle(up).Objective(0.0) - BanditOracle(dn).Objective(0.0)) / (2 * eps);
+    const double fd =
+        (BanditOracle(up).Objective(0.0) - BanditOracle(dn).Objective(0.0)) / (2 * eps);
     EXPECT_NEAR(g[k], fd, 1e-8) << k;
   }
 }
@@ -83,9 +89,10 @@ TEST(BanditMonteCarlo, MeanAndTotalVarianceMatchTheOracle) {
         EXPECT_LT(m.MaxZ().value(), kZ);
         ASSERT_TRUE(m.exact_total.has_value());
         ASSERT_TRUE(m.ci95.has_value());
-        EXPECT_NEAR(m.exact_total.value(),
-                    Exact(*env, m.variant.baseline.kind, m.variant.baseline.value, m.variant.offset, n),
-                    1e-12);
+        EXPECT_NEAR(
+            m.exact_total.value(),
+            Exact(*env, m.variant.baseline.kind, m.variant.baseline.value, m.variant.offset, n),
+            1e-12);
         EXPECT_LT(std::abs(m.stats.TotalVariance() - *m.exact_total), kZ * m.ci95->se);
       }
     }
@@ -103,9 +110,9 @@ std::pair<double, double> BiasRatio(const CellMeasurement& m) {
 TEST(BanditMonteCarlo, BatchMeanIsBiasedByNMinusOneOverNAndLooIsNot) {
   const auto env = TestEnv();
   for (int n : {2, 4}) {
-    const auto cells = MeasureGroup(*env, n, 40000, 5, 2,
-                                    {{{BaselineKind::kBatchMean}, false, 0.0},
-                                     {{BaselineKind::kLoo}, false, 0.0}});
+    const auto cells = MeasureGroup(
+        *env, n, 40000, 5, 2,
+        {{{BaselineKind::kBatchMean}, false, 0.0}, {{BaselineKind::kLoo}, false, 0.0}});
     const auto [bm, bm_se] = BiasRatio(cells[0]);
     const auto [loo, loo_se] = BiasRatio(cells[1]);
     RecordProperty("batch_mean_ratio_N" + std::to_string(n), std::to_string(bm));
@@ -143,7 +150,8 @@ TEST(BanditMonteCarlo, ConfidenceIntervalCoversTheExactTotal) {
   const int trials = 200;
   int covered = 0;
   for (int s = 0; s < trials; ++s) {
-    const auto cells = MeasureGroup(*env, 4, 400, 1000 + s, 2, {{{BaselineKind::kNone}, false, 1.0}});
+    const auto cells =
+        MeasureGroup(*env, 4, 400, 1000 + s, 2, {{{BaselineKind::kNone}, false, 1.0}});
     const CellMeasurement& m = cells[0];
     covered += m.ci95->lo <= *m.exact_total && *m.exact_total <= m.ci95->hi;
   }

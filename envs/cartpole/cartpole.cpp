@@ -1,9 +1,9 @@
 #include "envs/cartpole/cartpole.h"
 
+#include <box2d/box2d.h>
+
 #include <atomic>
 #include <cmath>
-
-#include <box2d/box2d.h>
 
 // The interposition needs ELF dynamic linking and b2Timer's Linux layout.
 #if defined(__linux__) && !defined(PGVAR_NO_B2TIMER_INTERPOSITION)
@@ -33,9 +33,9 @@ Box2DCartpole::Box2DCartpole(const Def& def)
       world_(std::make_unique<b2World>(b2Vec2(0.0f, -static_cast<float>(cartpole::kGravity)))) {
   using namespace cartpole;
   b2World& w = *world_;
-  w.SetAllowSleeping(false);       // a balanced pole is slow, and must not be frozen
-  w.SetWarmStarting(false);        // each step a function of (state, force) alone
-  w.SetContinuousPhysics(false);   // nothing collides: no time-of-impact pass
+  w.SetAllowSleeping(false);      // a balanced pole is slow, and must not be frozen
+  w.SetWarmStarting(false);       // each step a function of (state, force) alone
+  w.SetContinuousPhysics(false);  // nothing collides: no time-of-impact pass
   w.SetSubStepping(false);
   w.SetAutoClearForces(true);
 
@@ -76,7 +76,7 @@ Box2DCartpole::Box2DCartpole(const Def& def)
   b2RevoluteJointDef hinge;
   hinge.bodyA = cart_;
   hinge.bodyB = pole_;
-  hinge.localAnchorA.SetZero();                                      // the cart's centre
+  hinge.localAnchorA.SetZero();                                        // the cart's centre
   hinge.localAnchorB.Set(0.0f, -static_cast<float>(kPoleHalfLength));  // the pole's bottom end
   hinge.referenceAngle = 0.0f;
   hinge.enableLimit = false;
@@ -117,9 +117,17 @@ CartpoleObs Box2DCartpole::State() const {
 Box2DCartpole::Saved Box2DCartpole::Snapshot() const {
   const b2Vec2 cp = cart_->GetPosition(), cv = cart_->GetLinearVelocity();
   const b2Vec2 pp = pole_->GetPosition(), pv = pole_->GetLinearVelocity();
-  return {.cart_x = cp.x, .cart_y = cp.y, .cart_angle = cart_->GetAngle(), .cart_vx = cv.x,
-          .cart_vy = cv.y, .cart_w = cart_->GetAngularVelocity(), .pole_x = pp.x, .pole_y = pp.y,
-          .pole_angle = pole_->GetAngle(), .pole_vx = pv.x, .pole_vy = pv.y,
+  return {.cart_x = cp.x,
+          .cart_y = cp.y,
+          .cart_angle = cart_->GetAngle(),
+          .cart_vx = cv.x,
+          .cart_vy = cv.y,
+          .cart_w = cart_->GetAngularVelocity(),
+          .pole_x = pp.x,
+          .pole_y = pp.y,
+          .pole_angle = pole_->GetAngle(),
+          .pole_vx = pv.x,
+          .pole_vy = pv.y,
           .pole_w = pole_->GetAngularVelocity()};
 }
 

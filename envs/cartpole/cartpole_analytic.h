@@ -43,8 +43,9 @@ class AnalyticCartpole {
     const double cos_t = std::cos(theta);
     const double sin_t = std::sin(theta);
     const double temp = (force + kPoleMassLength * (theta_dot * theta_dot) * sin_t) / kTotalMass;
-    const double theta_acc = (kGravity * sin_t - cos_t * temp) /
-                             (kPoleHalfLength * (4.0 / 3.0 - kPoleMass * (cos_t * cos_t) / kTotalMass));
+    const double theta_acc =
+        (kGravity * sin_t - cos_t * temp) /
+        (kPoleHalfLength * (4.0 / 3.0 - kPoleMass * (cos_t * cos_t) / kTotalMass));
     const double x_acc = temp - kPoleMassLength * theta_acc * cos_t / kTotalMass;
     if (integrator_ == CartpoleIntegrator::kExplicitEuler) {
       x += kTau * x_dot;

@@ -1,14 +1,14 @@
 // `cartpole_analytic`'s two integrators: each is Gymnasium CartPole-v1's step, bit for bit, and
 // the two give objectives that differ by what envs/cartpole/CARTPOLE_NOTES.md says.
+#include <gtest/gtest.h>
+
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
 #include <memory>
-#include <vector>
-
-#include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
+#include <vector>
 
 #include "envs/cartpole/cartpole_analytic.h"
 #include "model/env_model.h"
@@ -55,8 +55,9 @@ bool SameBits(double a, double b) { return std::memcmp(&a, &b, sizeof a) == 0; }
 
 TEST(CartpoleIntegrator, EachIsGymnasiumsStepBitForBit) {
   for (const bool euler : {true, false}) {
-    CartpoleAnalytic env({.max_steps = 500, .integrator = euler ? CartpoleIntegrator::kExplicitEuler
-                                                                : CartpoleIntegrator::kSemiImplicitEuler});
+    CartpoleAnalytic env({.max_steps = 500,
+                          .integrator = euler ? CartpoleIntegrator::kExplicitEuler
+                                              : CartpoleIntegrator::kSemiImplicitEuler});
     const CartpoleObs start = {0.031, -0.042, 0.017, 0.044};
     env.SetState(start);
     GymnasiumState g{start[0], start[1], start[2], start[3]};
@@ -72,7 +73,8 @@ TEST(CartpoleIntegrator, EachIsGymnasiumsStepBitForBit) {
       g = GymnasiumStep(g, a, euler);
       ASSERT_TRUE(SameBits(s[0], g.x) && SameBits(s[1], g.x_dot) && SameBits(s[2], g.theta) &&
                   SameBits(s[3], g.theta_dot))
-          << (euler ? "euler" : "semi_implicit_euler") << " step " << t << ": " << s[0] << " " << g.x;
+          << (euler ? "euler" : "semi_implicit_euler") << " step " << t << ": " << s[0] << " "
+          << g.x;
     }
   }
 }
@@ -81,7 +83,8 @@ std::unique_ptr<EnvModel> AnalyticAt(const char* integrator) {
   // A policy that balances for a while (E[T] of ~150 of the 500 steps): right pushes when the
   // pole leans and falls right. The explicit integrator adds energy to the swing, so episodes
   // end sooner.
-  nlohmann::json j = {{"name", "cartpole_analytic"}, {"max_steps", 500},
+  nlohmann::json j = {{"name", "cartpole_analytic"},
+                      {"max_steps", 500},
                       {"weights", {{0, 0, 0, 0, 0}, {0.5, 1, 10, 2, 0}}}};
   if (integrator) j["integrator"] = integrator;
   return MakeEnv(j, "envs[0]");
@@ -99,8 +102,8 @@ Paired PairedDifference(const std::vector<double>& a, const std::vector<double>&
   return {m, std::sqrt(ss / (n - 1) / n)};
 }
 
-// The figures of envs/cartpole/CARTPOLE_NOTES.md ("Gymnasium's integrator"), measured there with seed 1;
-// this test measures them again on other streams (seed 2) and asks for agreement within 4
+// The figures of envs/cartpole/CARTPOLE_NOTES.md ("Gymnasium's integrator"), measured there with
+// seed 1; this test measures them again on other streams (seed 2) and asks for agreement within 4
 // combined standard errors, and for a difference beyond 4 of its own.
 constexpr double kNotesObjectiveDifference = -44.40;  // J_euler - J_semi_implicit
 constexpr double kNotesObjectiveDifferenceSe = 1.30;
@@ -113,7 +116,8 @@ TEST(CartpoleIntegrator, ObjectivesAndGradientsDifferAsTheNotesSay) {
   EXPECT_EQ(euler->Params()["integrator"], "euler");
   EXPECT_EQ(semi->Params()["integrator"], "semi_implicit_euler");
   const int64_t episodes = 20000;
-  const uint64_t seed = std::getenv("PGVAR_NOTES_SEED") ? std::atoi(std::getenv("PGVAR_NOTES_SEED")) : 2;
+  const uint64_t seed =
+      std::getenv("PGVAR_NOTES_SEED") ? std::atoi(std::getenv("PGVAR_NOTES_SEED")) : 2;
   const StreamKey key{seed, 77};
   // J: the same streams for both (common random numbers), paired episode by episode.
   const Eigen::VectorXd theta = semi->PolicyParams();
@@ -129,20 +133,25 @@ TEST(CartpoleIntegrator, ObjectivesAndGradientsDifferAsTheNotesSay) {
     Eigen::VectorXd up = theta, down = theta;
     up[k] += eps;
     down[k] -= eps;
-    const std::vector<double> ru = env.ReturnsAt(up, key, episodes, 2), rd = env.ReturnsAt(down, key, episodes, 2);
+    const std::vector<double> ru = env.ReturnsAt(up, key, episodes, 2),
+                              rd = env.ReturnsAt(down, key, episodes, 2);
     std::vector<double> g(ru.size());
     for (size_t i = 0; i < g.size(); ++i) g[i] = (ru[i] - rd[i]) / (2 * eps);
     return g;
   };
   const std::vector<double> ge = derivative(*euler), gs = derivative(*semi);
   const Paired dg = PairedDifference(ge, gs);
-  std::printf("seed %llu: J euler %.3f, semi-implicit %.3f, difference %.4f +- %.4f; "
-              "dJ/d(right.theta_dot) difference %.4f +- %.4f\n",
-              static_cast<unsigned long long>(seed), mean_e, mean_s, dj.mean, dj.stderr, dg.mean, dg.stderr);
+  std::printf(
+      "seed %llu: J euler %.3f, semi-implicit %.3f, difference %.4f +- %.4f; "
+      "dJ/d(right.theta_dot) difference %.4f +- %.4f\n",
+      static_cast<unsigned long long>(seed), mean_e, mean_s, dj.mean, dj.stderr, dg.mean,
+      dg.stderr);
   EXPECT_GT(std::abs(dj.mean), 4 * dj.stderr) << "the integrators should give different objectives";
   EXPECT_GT(std::abs(dg.mean), 4 * dg.stderr) << "and different gradients";
-  EXPECT_LT(std::abs(dj.mean - kNotesObjectiveDifference), 4 * std::hypot(dj.stderr, kNotesObjectiveDifferenceSe));
-  EXPECT_LT(std::abs(dg.mean - kNotesGradientDifference), 4 * std::hypot(dg.stderr, kNotesGradientDifferenceSe));
+  EXPECT_LT(std::abs(dj.mean - kNotesObjectiveDifference),
+            4 * std::hypot(dj.stderr, kNotesObjectiveDifferenceSe));
+  EXPECT_LT(std::abs(dg.mean - kNotesGradientDifference),
+            4 * std::hypot(dg.stderr, kNotesGradientDifferenceSe));
 }
 
 }  // namespace

@@ -2,25 +2,25 @@
 // `cartpole_analytic` (the classic equations, cartpole_analytic.h), each with a linear softmax
 // or Gaussian policy (linear_policy.h). There is no closed-form truth: TruthAt is a reference
 // estimate (src/model/reference.h), computed once per model and cached on disk.
+#include <fmt/format.h>
+#include <omp.h>
+
 #include <cmath>
 #include <cstring>
 #include <mutex>
 
-#include <fmt/format.h>
-#include <omp.h>
-
+#include "cli/quiet.h"
+#include "config/json_check.h"
+#include "core/episode.h"
+#include "core/replicates.h"
 #include "envs/cartpole/cartpole.h"
 #include "envs/cartpole/cartpole_analytic.h"
 #include "envs/cartpole/cartpole_groups.h"
-#include "model/env_model.h"
-#include "core/episode.h"
-#include "config/json_check.h"
 #include "envs/cartpole/linear_policy.h"
-#include "stats/nested_mc.h"
-#include "cli/quiet.h"
+#include "model/env_model.h"
 #include "model/reference.h"
-#include "core/replicates.h"
 #include "model/stream_key.h"
+#include "stats/nested_mc.h"
 
 namespace pgvar {
 namespace {
@@ -30,7 +30,8 @@ enum class PolicyKind { kSoftmax, kGaussian };
 // The entropy of a normal distribution with this log standard deviation.
 double GaussianEntropy(double log_std) { return 0.5 * std::log(2 * M_PI * M_E) + log_std; }
 
-constexpr const char* kFeatureNames[kCartpoleFeatures] = {"x", "x_dot", "theta", "theta_dot", "bias"};
+constexpr const char* kFeatureNames[kCartpoleFeatures] = {"x", "x_dot", "theta", "theta_dot",
+                                                          "bias"};
 
 struct CartpoleSpec {
   PolicyKind policy = PolicyKind::kSoftmax;
@@ -38,7 +39,8 @@ struct CartpoleSpec {
   int max_steps = cartpole::kDefaultMaxSteps;
   int velocity_iterations = CartpoleDef{}.velocity_iterations;  // Box2D only
   int position_iterations = CartpoleDef{}.position_iterations;
-  CartpoleIntegrator integrator = CartpoleIntegrator::kSemiImplicitEuler;  // the classic equations only
+  CartpoleIntegrator integrator =
+      CartpoleIntegrator::kSemiImplicitEuler;  // the classic equations only
 };
 
 // The config's names of the integrators: Gymnasium's values of CartPoleEnv.kinematics_integrator.
@@ -53,7 +55,8 @@ struct PhysicsTraits<Box2DCartpole> {
   static constexpr const char* kName = "cartpole";
   static constexpr bool kIterations = true;
   static CartpoleDef Def(const CartpoleSpec& s) {
-    return {.max_steps = s.max_steps, .velocity_iterations = s.velocity_iterations,
+    return {.max_steps = s.max_steps,
+            .velocity_iterations = s.velocity_iterations,
             .position_iterations = s.position_iterations};
   }
 };
@@ -79,8 +82,9 @@ class CartpoleModel final : public EnvModel {
     const Eigen::VectorXd& p = spec_.params;
     if (spec_.policy == PolicyKind::kSoftmax) {
       j["policy"] = "softmax";
-      j["weights"] = {std::vector<double>(p.data(), p.data() + kCartpoleFeatures),
-                      std::vector<double>(p.data() + kCartpoleFeatures, p.data() + 2 * kCartpoleFeatures)};
+      j["weights"] = {
+          std::vector<double>(p.data(), p.data() + kCartpoleFeatures),
+          std::vector<double>(p.data() + kCartpoleFeatures, p.data() + 2 * kCartpoleFeatures)};
     } else {
       j["policy"] = "gaussian";
       j["weights"] = std::vector<double>(p.data(), p.data() + kCartpoleFeatures);
@@ -110,8 +114,10 @@ class CartpoleModel final : public EnvModel {
   Truth TruthAt(double offset) const override {
     const ReferenceEstimate& r = Reference();
     const double k = 1.0 + offset;
-    return {.source = "reference", .objective = k * r.objective,
-            .objective_stderr = std::abs(k) * r.objective_stderr, .gradient = k * r.gradient,
+    return {.source = "reference",
+            .objective = k * r.objective,
+            .objective_stderr = std::abs(k) * r.objective_stderr,
+            .gradient = k * r.gradient,
             .gradient_stderr = Eigen::VectorXd(std::abs(k) * r.gradient_stderr),
             .gradient_covariance = Eigen::MatrixXd(k * k * r.gradient_covariance)};
   }
@@ -127,9 +133,10 @@ class CartpoleModel final : public EnvModel {
   std::vector<VarianceDecomposition> NestedDecomposition(const std::vector<NestedVariant>& variants,
                                                          const DecomposeSpec& spec, StreamKey key,
                                                          int threads) const override {
-    std::vector<VarianceDecomposition> ds = WithPolicy(spec_.params, [&](const auto& policy, const auto& make_env) {
-      return NestedDecompose(policy, make_env, variants, nullptr, spec, key, threads);
-    });
+    std::vector<VarianceDecomposition> ds =
+        WithPolicy(spec_.params, [&](const auto& policy, const auto& make_env) {
+          return NestedDecompose(policy, make_env, variants, nullptr, spec, key, threads);
+        });
     for (VarianceDecomposition& d : ds) d.conditioning = Conditioning::kState;
     return ds;
   }
@@ -176,20 +183,24 @@ class CartpoleModel final : public EnvModel {
       EnvPool<E> envs(threads, make_env);
       EvaluationEpisodes out{std::vector<double>(episodes), std::vector<double>(episodes)};
       const std::optional<double> constant_entropy = PolicyEntropy();
-      ForEachOnPool(envs, episodes, 16, [] { return 0; }, [&](E& env, int&, int64_t i) {
-        Stream rng(key, Purpose::kEvaluation, 0, static_cast<uint64_t>(i));
-        double entropy_sum = 0;
-        const EpisodeEnd end = RunEpisode(
-            env, policy, rng, env.MaxSteps(), [&](int, const auto& obs, const auto&, double, double) {
-              if constexpr (requires { policy.ProbRight(obs); }) {
-                // The binary entropy -p log p - (1 - p) log(1 - p), from the stable log-probs.
-                const double p = policy.ProbRight(obs);
-                entropy_sum -= p * policy.LogProb(obs, 1) + (1 - p) * policy.LogProb(obs, 0);
-              }
-            });
-        out.returns[i] = end.r;
-        out.entropies[i] = constant_entropy ? *constant_entropy : entropy_sum / std::max(1, end.steps);
-      });
+      ForEachOnPool(
+          envs, episodes, 16, [] { return 0; },
+          [&](E& env, int&, int64_t i) {
+            Stream rng(key, Purpose::kEvaluation, 0, static_cast<uint64_t>(i));
+            double entropy_sum = 0;
+            const EpisodeEnd end = RunEpisode(
+                env, policy, rng, env.MaxSteps(),
+                [&](int, const auto& obs, const auto&, double, double) {
+                  if constexpr (requires { policy.ProbRight(obs); }) {
+                    // The binary entropy -p log p - (1 - p) log(1 - p), from the stable log-probs.
+                    const double p = policy.ProbRight(obs);
+                    entropy_sum -= p * policy.LogProb(obs, 1) + (1 - p) * policy.LogProb(obs, 0);
+                  }
+                });
+            out.returns[i] = end.r;
+            out.entropies[i] =
+                constant_entropy ? *constant_entropy : entropy_sum / std::max(1, end.steps);
+          });
       return out;
     });
   }
@@ -218,13 +229,15 @@ class CartpoleModel final : public EnvModel {
     const nlohmann::json params = Params();
     // The key also holds a fingerprint of the code the episodes run on (random streams, physics,
     // policy sampling), so that a cache written by another build of any of them is not reused.
-    const nlohmann::json cache_key = {{"env", Name()}, {"params", params}, {"reference", settings.ToJson()},
+    const nlohmann::json cache_key = {{"env", Name()},
+                                      {"params", params},
+                                      {"reference", settings.ToJson()},
                                       {"fingerprint", Fingerprint(settings.seed)}};
     if (std::optional<ReferenceEstimate> cached = LoadReference(cache_key)) {
       reference_ = std::move(cached);
       if (!Quiet())
-        fmt::print(stderr, "pgvar: reference gradient of {} \"{}\" read from the cache, {}\n", Name(), Label(),
-                   ReferenceCachePath(cache_key));
+        fmt::print(stderr, "pgvar: reference gradient of {} \"{}\" read from the cache, {}\n",
+                   Name(), Label(), ReferenceCachePath(cache_key));
       return *reference_;
     }
     const StreamKey key{settings.seed, EnvStreamHash("reference", Name(), params)};
@@ -233,11 +246,14 @@ class CartpoleModel final : public EnvModel {
     });
     const std::string path = StoreReference(cache_key, *reference_);
     if (!Quiet())
-      fmt::print(stderr, "pgvar: reference gradient of {} \"{}\": {} episodes, |stderr|/|grad| = {:.2f}%, "
-               "{:.1f} s{}\n", Name(), Label(), reference_->episodes, 100 * reference_->RelativeStderr(),
-               reference_->seconds, path.empty() ? "" : ", cached in " + path);
+      fmt::print(stderr,
+                 "pgvar: reference gradient of {} \"{}\": {} episodes, |stderr|/|grad| = {:.2f}%, "
+                 "{:.1f} s{}\n",
+                 Name(), Label(), reference_->episodes, 100 * reference_->RelativeStderr(),
+                 reference_->seconds, path.empty() ? "" : ", cached in " + path);
     if (!reference_->converged)
-      fmt::print(stderr, "pgvar: warning: the reference of \"{}\" stopped at {} episodes above its target "
+      fmt::print(stderr,
+                 "pgvar: warning: the reference of \"{}\" stopped at {} episodes above its target "
                  "(|stderr|/|grad| <= {}%): its stderr is reported and enters every max_z\n",
                  Label(), reference_->episodes, 100 * settings.target_relative_stderr);
     return *reference_;
@@ -289,22 +305,28 @@ std::unique_ptr<EnvModel> ParseCartpoleWith(const nlohmann::json& j, const std::
   if constexpr (!Traits::kIterations)
     for (const char* key : {"velocity_iterations", "position_iterations"})
       if (j.contains(key))
-        throw ConfigError(Join(path, key), std::string("only the Box2D \"cartpole\" has solver iterations (") +
-                                               Traits::kName + " integrates the classic equations)");
+        throw ConfigError(Join(path, key),
+                          std::string("only the Box2D \"cartpole\" has solver iterations (") +
+                              Traits::kName + " integrates the classic equations)");
   if constexpr (Traits::kIterations)
     if (j.contains("integrator"))
-      throw ConfigError(Join(path, "integrator"), "only \"cartpole_analytic\" has an integrator (the Box2D "
-                                                  "\"cartpole\" steps with Box2D's own semi-implicit Euler)");
+      throw ConfigError(Join(path, "integrator"),
+                        "only \"cartpole_analytic\" has an integrator (the Box2D "
+                        "\"cartpole\" steps with Box2D's own semi-implicit Euler)");
   std::vector<std::string> known = {"name", "label", "policy", "weights", "log_std", "max_steps"};
-  if constexpr (Traits::kIterations) known.insert(known.end(), {"velocity_iterations", "position_iterations"});
-  else known.push_back("integrator");
+  if constexpr (Traits::kIterations)
+    known.insert(known.end(), {"velocity_iterations", "position_iterations"});
+  else
+    known.push_back("integrator");
   CheckObject(j, path, known);
   CartpoleSpec s;
   if (j.contains("policy")) {
     const std::string p = String(j["policy"], Join(path, "policy"));
-    if (p == "gaussian") s.policy = PolicyKind::kGaussian;
+    if (p == "gaussian")
+      s.policy = PolicyKind::kGaussian;
     else if (p != "softmax")
-      throw ConfigError(Join(path, "policy"), "unknown policy \"" + p + "\" (known: softmax, gaussian)");
+      throw ConfigError(Join(path, "policy"),
+                        "unknown policy \"" + p + "\" (known: softmax, gaussian)");
   }
   const std::string wpath = Join(path, "weights");
   if (s.policy == PolicyKind::kSoftmax) {
@@ -314,10 +336,13 @@ std::unique_ptr<EnvModel> ParseCartpoleWith(const nlohmann::json& j, const std::
     if (j.contains("weights")) {
       const auto& w = j["weights"];
       if (!w.is_array() || w.empty() || !w[0].is_array())
-        throw ConfigError(wpath, "expected a 2x5 nested array (one row of weights for [x, x_dot, theta, "
-                                 "theta_dot, 1] per action: left, right), got " + Shape(w));
+        throw ConfigError(wpath,
+                          "expected a 2x5 nested array (one row of weights for [x, x_dot, theta, "
+                          "theta_dot, 1] per action: left, right), got " +
+                              Shape(w));
       if (w.size() != 2)
-        throw ConfigError(wpath, fmt::format("expected 2 rows (one per action: left, right), got {}", w.size()));
+        throw ConfigError(
+            wpath, fmt::format("expected 2 rows (one per action: left, right), got {}", w.size()));
       for (size_t a = 0; a < 2; ++a) {
         const std::vector<double> row = NumberArray(w[a], Index(wpath, a), kCartpoleFeatures);
         for (int f = 0; f < kCartpoleFeatures; ++f) s.params[a * kCartpoleFeatures + f] = row[f];
@@ -328,15 +353,19 @@ std::unique_ptr<EnvModel> ParseCartpoleWith(const nlohmann::json& j, const std::
     if (j.contains("weights")) {
       const auto& w = j["weights"];
       if (w.is_array() && !w.empty() && w[0].is_array())
-        throw ConfigError(wpath, "the gaussian policy takes 5 weights for [x, x_dot, theta, theta_dot, 1] "
-                                 "(a flat array), got " + Shape(w));
+        throw ConfigError(wpath,
+                          "the gaussian policy takes 5 weights for [x, x_dot, theta, theta_dot, 1] "
+                          "(a flat array), got " +
+                              Shape(w));
       const std::vector<double> row = NumberArray(w, wpath, kCartpoleFeatures);
       for (int f = 0; f < kCartpoleFeatures; ++f) s.params[f] = row[f];
     }
     if (j.contains("log_std")) {
       const double ls = Number(j["log_std"], Join(path, "log_std"));
       if (std::abs(ls) > 20)
-        throw ConfigError(Join(path, "log_std"), fmt::format("expected a log standard deviation in [-20, 20], got {}", ls));
+        throw ConfigError(
+            Join(path, "log_std"),
+            fmt::format("expected a log standard deviation in [-20, 20], got {}", ls));
       s.params[kCartpoleFeatures] = ls;
     }
   }
@@ -345,17 +374,19 @@ std::unique_ptr<EnvModel> ParseCartpoleWith(const nlohmann::json& j, const std::
   if (j.contains("integrator")) {
     const std::string at = Join(path, "integrator");
     const std::string name = String(j["integrator"], at);
-    if (name == IntegratorName(CartpoleIntegrator::kExplicitEuler)) s.integrator = CartpoleIntegrator::kExplicitEuler;
+    if (name == IntegratorName(CartpoleIntegrator::kExplicitEuler))
+      s.integrator = CartpoleIntegrator::kExplicitEuler;
     else if (name != IntegratorName(CartpoleIntegrator::kSemiImplicitEuler))
-      throw ConfigError(at, "unknown integrator \"" + name + "\" (known: euler, Gymnasium's default; "
-                            "semi_implicit_euler, pgvar's default, which Box2D also does)");
+      throw ConfigError(at, "unknown integrator \"" + name +
+                                "\" (known: euler, Gymnasium's default; "
+                                "semi_implicit_euler, pgvar's default, which Box2D also does)");
   }
   if (j.contains("velocity_iterations"))
-    s.velocity_iterations =
-        static_cast<int>(Integer(j["velocity_iterations"], Join(path, "velocity_iterations"), 1, 1000));
+    s.velocity_iterations = static_cast<int>(
+        Integer(j["velocity_iterations"], Join(path, "velocity_iterations"), 1, 1000));
   if (j.contains("position_iterations"))
-    s.position_iterations =
-        static_cast<int>(Integer(j["position_iterations"], Join(path, "position_iterations"), 0, 1000));
+    s.position_iterations = static_cast<int>(
+        Integer(j["position_iterations"], Join(path, "position_iterations"), 0, 1000));
   return std::make_unique<CartpoleModel<Physics>>(std::move(s));
 }
 

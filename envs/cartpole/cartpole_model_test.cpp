@@ -3,6 +3,11 @@
 // Fixed seeds; every statistical tolerance is 4 standard errors measured in the same run.
 // References are cached in a temporary directory of this process (PGVAR_REFERENCE_DIR), never
 // in the repository.
+#include <fmt/format.h>
+#include <gtest/gtest.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
 #include <atomic>
 #include <cmath>
 #include <cstdio>
@@ -11,27 +16,22 @@
 #include <fstream>
 #include <iostream>
 #include <new>
+#include <nlohmann/json.hpp>
 #include <sstream>
 
-#include <fmt/format.h>
-#include <gtest/gtest.h>
-#include <nlohmann/json.hpp>
-#include <sys/wait.h>
-#include <unistd.h>
-
+#include "cli/fdcheck.h"
+#include "config/config.h"
+#include "config/json_check.h"
+#include "core/group.h"
+#include "core/rollout.h"
+#include "envs/cartpole/cartpole.h"
+#include "envs/cartpole/linear_policy.h"
+#include "model/env_model.h"
+#include "model/reference.h"
+#include "model/stream_key.h"
+#include "sweep/sweep.h"
 #include "testing/allocation_counter.h"
 #include "testing/binary_test_fixture.h"
-#include "envs/cartpole/cartpole.h"
-#include "config/config.h"
-#include "model/env_model.h"
-#include "cli/fdcheck.h"
-#include "core/group.h"
-#include "config/json_check.h"
-#include "envs/cartpole/linear_policy.h"
-#include "model/reference.h"
-#include "core/rollout.h"
-#include "sweep/sweep.h"
-#include "model/stream_key.h"
 
 // ---- Allocation counter for the hot-loop test ----
 namespace {
@@ -57,7 +57,8 @@ class ReferenceDirEnvironment : public ::testing::Environment {
  private:
   fs::path dir_;
 };
-[[maybe_unused]] const auto* const kRefDir = ::testing::AddGlobalTestEnvironment(new ReferenceDirEnvironment);
+[[maybe_unused]] const auto* const kRefDir =
+    ::testing::AddGlobalTestEnvironment(new ReferenceDirEnvironment);
 
 // Sets PGVAR_REFERENCE_DIR for one scope.
 class ScopedReferenceDir {
@@ -76,8 +77,8 @@ std::unique_ptr<EnvModel> Env(const nlohmann::json& spec) { return MakeEnv(spec,
 const nlohmann::json kSoftmax = {{"name", "cartpole"}, {"policy", "softmax"}};
 // A Gaussian policy that balances a little (J ~ 43) and whose reference is affordable in a test
 // (~1.3e5 episodes; the zero-weight one needs ~2e6, most of it for the log_std component).
-const nlohmann::json kGaussian = {{"name", "cartpole"}, {"policy", "gaussian"},
-                                  {"weights", {0, 0, 10, 2, 0}}, {"log_std", 2}};
+const nlohmann::json kGaussian = {
+    {"name", "cartpole"}, {"policy", "gaussian"}, {"weights", {0, 0, 10, 2, 0}}, {"log_std", 2}};
 
 std::string Message(const nlohmann::json& spec) {
   try {
@@ -103,11 +104,15 @@ TEST(CartpoleModelConfig, ParamsHaveEveryDefaultFilledIn) {
   EXPECT_EQ(Env({{"name", "cartpole"}})->Params(),
             nlohmann::json::parse(R"({"policy": "softmax", "weights": [[0,0,0,0,0],[0,0,0,0,0]],
               "max_steps": 200, "velocity_iterations": 8, "position_iterations": 3})"));
-  EXPECT_EQ(Env({{"name", "cartpole_analytic"}, {"policy", "gaussian"}, {"log_std", -0.5}})->Params(),
-            nlohmann::json::parse(R"({"policy": "gaussian", "integrator": "semi_implicit_euler",
+  EXPECT_EQ(
+      Env({{"name", "cartpole_analytic"}, {"policy", "gaussian"}, {"log_std", -0.5}})->Params(),
+      nlohmann::json::parse(R"({"policy": "gaussian", "integrator": "semi_implicit_euler",
               "weights": [0,0,0,0,0], "log_std": -0.5, "max_steps": 200})"));
-  const auto e = Env({{"name", "cartpole"}, {"weights", {{1, 2, 3, 4, 5}, {6, 7, 8, 9, 10}}}, {"max_steps", 50},
-                      {"velocity_iterations", 6}, {"label", "cp"}});
+  const auto e = Env({{"name", "cartpole"},
+                      {"weights", {{1, 2, 3, 4, 5}, {6, 7, 8, 9, 10}}},
+                      {"max_steps", 50},
+                      {"velocity_iterations", 6},
+                      {"label", "cp"}});
   EXPECT_EQ(e->Label(), "cp");
   EXPECT_EQ(e->NumParams(), 10);
   EXPECT_EQ(e->Horizon(), 50);
@@ -138,29 +143,36 @@ TEST(CartpoleModelConfig, ErrorsNameThePath) {
       {{{"name", "cartpole"}, {"policy", "gaussian"}, {"weights", {{0, 0, 0, 0, 0}}}},
        "envs[0].weights: the gaussian policy takes 5 weights for [x, x_dot, theta, theta_dot, 1] "
        "(a flat array), got a nested array of 1 rows"},
-      {{{"name", "cartpole"}, {"log_std", 0}}, "envs[0].log_std: only the gaussian policy has a log_std"},
+      {{{"name", "cartpole"}, {"log_std", 0}},
+       "envs[0].log_std: only the gaussian policy has a log_std"},
       {{{"name", "cartpole"}, {"policy", "gaussian"}, {"log_std", 99}},
        "envs[0].log_std: expected a log standard deviation in [-20, 20], got 99"},
       {{{"name", "cartpole"}, {"policy", "greedy"}},
        "envs[0].policy: unknown policy \"greedy\" (known: softmax, gaussian)"},
-      {{{"name", "cartpole"}, {"max_steps", 0}}, "envs[0].max_steps: expected an integer in [1, 100000], got 0"},
+      {{{"name", "cartpole"}, {"max_steps", 0}},
+       "envs[0].max_steps: expected an integer in [1, 100000], got 0"},
       {{{"name", "cartpole"}, {"velocity_iterations", 2.5}},
        "envs[0].velocity_iterations: expected an integer, got 2.5"},
-      {{{"name", "cartpole"}, {"horizon", 10}}, "envs[0].horizon: unknown key (known keys: name, label, "
-                                                "policy, weights, log_std, max_steps, velocity_iterations, "
-                                                "position_iterations)"},
+      {{{"name", "cartpole"}, {"horizon", 10}},
+       "envs[0].horizon: unknown key (known keys: name, label, "
+       "policy, weights, log_std, max_steps, velocity_iterations, "
+       "position_iterations)"},
       {{{"name", "cartpole_analytic"}, {"position_iterations", 3}},
-       "envs[0].position_iterations: only the Box2D \"cartpole\" has solver iterations (cartpole_analytic "
+       "envs[0].position_iterations: only the Box2D \"cartpole\" has solver iterations "
+       "(cartpole_analytic "
        "integrates the classic equations)"},
       {{{"name", "cartpole_analytic"}, {"integrator", "rk4"}},
        "envs[0].integrator: unknown integrator \"rk4\" (known: euler, Gymnasium's default; "
        "semi_implicit_euler, pgvar's default, which Box2D also does)"},
-      {{{"name", "cartpole_analytic"}, {"integrator", 1}}, "envs[0].integrator: expected a string, got a number"},
+      {{{"name", "cartpole_analytic"}, {"integrator", 1}},
+       "envs[0].integrator: expected a string, got a number"},
       {{{"name", "cartpole"}, {"integrator", "euler"}},
-       "envs[0].integrator: only \"cartpole_analytic\" has an integrator (the Box2D \"cartpole\" steps "
+       "envs[0].integrator: only \"cartpole_analytic\" has an integrator (the Box2D \"cartpole\" "
+       "steps "
        "with Box2D's own semi-implicit Euler)"},
-      {{{"name", "cartpole_analytic"}, {"horizon", 10}}, "envs[0].horizon: unknown key (known keys: name, "
-                                                         "label, policy, weights, log_std, max_steps, integrator)"},
+      {{{"name", "cartpole_analytic"}, {"horizon", 10}},
+       "envs[0].horizon: unknown key (known keys: name, "
+       "label, policy, weights, log_std, max_steps, integrator)"},
   };
   for (const auto& [spec, message] : cases) EXPECT_EQ(Message(spec), message) << spec.dump();
 }
@@ -168,10 +180,13 @@ TEST(CartpoleModelConfig, ErrorsNameThePath) {
 TEST(CartpoleModelConfig, OracleBaselinesAreAClearConfigError) {
   nlohmann::json config = {{"baselines", {"none", "optimal"}}, {"envs", {kSoftmax}}};
   EXPECT_EQ(ConfigMessage(config),
-            "baselines[1]: \"optimal\" needs an exact oracle, which env \"cartpole\" (envs[0]) does not have");
-  config = {{"envs", {{{"name", "cartpole_analytic"}, {"label", "an"}, {"baselines", {"loo", "value"}}}}}};
+            "baselines[1]: \"optimal\" needs an exact oracle, which env \"cartpole\" (envs[0]) "
+            "does not have");
+  config = {{"envs",
+             {{{"name", "cartpole_analytic"}, {"label", "an"}, {"baselines", {"loo", "value"}}}}}};
   EXPECT_EQ(ConfigMessage(config),
-            "envs[0].baselines[1]: \"value\" needs an exact oracle, which env \"an\" (envs[0]) does not have");
+            "envs[0].baselines[1]: \"value\" needs an exact oracle, which env \"an\" (envs[0]) "
+            "does not have");
   // The fitted baselines are fine: the cart-pole fits dense features.
   config = {{"baselines", {"fitted_value", "fitted_value_same_batch"}}, {"envs", {kSoftmax}}};
   EXPECT_EQ(ConfigMessage(config), "(accepted)");
@@ -182,8 +197,10 @@ TEST(CartpoleModelConfig, AnEnvMayOverrideReplicatesAndBaselines) {
   nlohmann::json cart = kSoftmax;
   cart["replicates"] = 40;
   cart["baselines"] = {"loo", "time"};
-  const nlohmann::json config = {{"replicates", 100}, {"batch_sizes", {1, 4}},
-                                 {"baselines", {"none", "optimal"}}, {"envs", {bandit, cart}}};
+  const nlohmann::json config = {{"replicates", 100},
+                                 {"batch_sizes", {1, 4}},
+                                 {"baselines", {"none", "optimal"}},
+                                 {"envs", {bandit, cart}}};
   const SweepConfig c = ParseConfig(config);
   EXPECT_EQ(c.ReplicatesOf(0), 100);
   EXPECT_EQ(c.ReplicatesOf(1), 40);
@@ -208,10 +225,13 @@ TEST(CartpoleModelConfig, AnEnvMayOverrideReplicatesAndBaselines) {
   EXPECT_EQ(report["skipped"].size(), 2u);
 
   cart["baselines"] = {"loo", "lo"};
-  EXPECT_EQ(ConfigMessage({{"envs", {cart}}}).find("envs[0].baselines[1]: unknown baseline \"lo\" (known: "), 0u);
+  EXPECT_EQ(ConfigMessage({{"envs", {cart}}})
+                .find("envs[0].baselines[1]: unknown baseline \"lo\" (known: "),
+            0u);
   cart["baselines"] = {"loo"};
   cart["replicates"] = 1;
-  EXPECT_EQ(ConfigMessage({{"envs", {cart}}}), "envs[0].replicates: expected an integer in [2, 1000000000], got 1");
+  EXPECT_EQ(ConfigMessage({{"envs", {cart}}}),
+            "envs[0].replicates: expected an integer in [2, 1000000000], got 1");
 }
 
 TEST(CartpoleModelConfig, DefaultSweepHasTheSoftmaxCartpole) {
@@ -243,7 +263,8 @@ TEST(CartpoleReference, StderrBelowTwoPercentAndTheOffsetScalesItExactly) {
   for (double x : lengths) m += x / lengths.size();
   for (double x : lengths) ss += (x - m) * (x - m);
   const double se = std::sqrt(ss / (lengths.size() - 1) / lengths.size());
-  EXPECT_LT(std::abs(t.objective - m), kZ * std::hypot(se, *t.objective_stderr)) << m << " +- " << se;
+  EXPECT_LT(std::abs(t.objective - m), kZ * std::hypot(se, *t.objective_stderr))
+      << m << " +- " << se;
   // J_c = (1 + c) E[T], grad J_c = (1 + c) grad E[T], standard errors with them.
   const Truth t10 = env->TruthAt(10.0);
   EXPECT_EQ(t10.objective, 11.0 * t.objective);
@@ -257,7 +278,8 @@ TEST(CartpoleReference, StderrBelowTwoPercentAndTheOffsetScalesItExactly) {
 }
 
 TEST(CartpoleReference, CachedUnderItsKeyAndReloadedBitIdentical) {
-  const fs::path dir = fs::temp_directory_path() / ("pgvar_cache_test_" + std::to_string(::getpid()));
+  const fs::path dir =
+      fs::temp_directory_path() / ("pgvar_cache_test_" + std::to_string(::getpid()));
   fs::remove_all(dir);
   ScopedReferenceDir scoped(dir.string());
   auto files = [&] {
@@ -276,7 +298,8 @@ TEST(CartpoleReference, CachedUnderItsKeyAndReloadedBitIdentical) {
   EXPECT_EQ(j["key"]["env"], "cartpole_analytic");
   EXPECT_EQ(j["key"]["params"]["max_steps"], 100);
   EXPECT_EQ(j["key"]["reference"]["target_relative_stderr"], 0.02);
-  EXPECT_EQ(file.filename().string(), fmt::format("{:016x}.json", Hash64(CanonicalEncoding(j["key"]))));
+  EXPECT_EQ(file.filename().string(),
+            fmt::format("{:016x}.json", Hash64(CanonicalEncoding(j["key"]))));
 
   // A new model with the same spec reads the file: the very same numbers. Poisoning the file's
   // numbers shows that they come from it.
@@ -315,22 +338,24 @@ TEST(CartpoleReference, CachedUnderItsKeyAndReloadedBitIdentical) {
 // ---- Every applicable baseline against the reference ----
 
 std::string Name(const CellMeasurement& m) {
-  return fmt::format("N={} c={} {}{}", m.batch_size, m.variant.offset, BaselineLabel(m.variant.baseline),
-                     m.variant.reward_to_go ? "+rtg" : "");
+  return fmt::format("N={} c={} {}{}", m.batch_size, m.variant.offset,
+                     BaselineLabel(m.variant.baseline), m.variant.reward_to_go ? "+rtg" : "");
 }
 
 TEST(CartpoleSweep, EveryApplicableBaselineRunsAndTheUnbiasedOnesAgreeWithTheReference) {
   const auto env = Env(kSoftmax);
   std::vector<Variant> variants;
-  for (BaselineKind k : {BaselineKind::kNone, BaselineKind::kBatchMean, BaselineKind::kLoo, BaselineKind::kTime,
-                         BaselineKind::kFittedValue, BaselineKind::kFittedValueSameBatch})
+  for (BaselineKind k :
+       {BaselineKind::kNone, BaselineKind::kBatchMean, BaselineKind::kLoo, BaselineKind::kTime,
+        BaselineKind::kFittedValue, BaselineKind::kFittedValueSameBatch})
     for (bool rtg : {false, true}) variants.push_back({{k}, rtg, 0.0});
   variants.push_back({{BaselineKind::kLoo}, true, 10.0});
   for (int n : {2, 16}) {
     const auto cells = MeasureGroup(*env, n, 2000, 13, 2, variants);
     for (const CellMeasurement& m : cells) {
       const BaselineKind k = m.variant.baseline.kind;
-      std::cout << Name(m) << ": max_z " << m.MaxZ().value() << ", tr Cov " << m.stats.TotalVariance() << "\n";
+      std::cout << Name(m) << ": max_z " << m.MaxZ().value() << ", tr Cov "
+                << m.stats.TotalVariance() << "\n";
       RecordProperty(Name(m), std::to_string(m.MaxZ().value()));
       ASSERT_TRUE(std::isfinite(m.stats.TotalVariance())) << Name(m);
       if (k == BaselineKind::kNone || k == BaselineKind::kLoo || k == BaselineKind::kTime ||
@@ -349,16 +374,19 @@ TEST(CartpoleSweep, EveryApplicableBaselineRunsAndTheUnbiasedOnesAgreeWithTheRef
     const CellMeasurement& loo10 = cells.back();
     ASSERT_EQ(loo0.variant.baseline.kind, BaselineKind::kLoo);
     ASSERT_TRUE(loo0.variant.reward_to_go);
-    EXPECT_LT((loo10.stats.Mean() - 11.0 * loo0.stats.Mean()).norm(), 1e-9 * loo10.stats.Mean().norm());
+    EXPECT_LT((loo10.stats.Mean() - 11.0 * loo0.stats.Mean()).norm(),
+              1e-9 * loo10.stats.Mean().norm());
     EXPECT_NEAR(loo10.MaxZ().value(), loo0.MaxZ().value(), 1e-9);
   }
 }
 
 TEST(CartpoleSweep, GaussianPolicyAndTheAnalyticEnvAgreeWithTheirReferences) {
   std::vector<Variant> variants;
-  for (BaselineKind k : {BaselineKind::kNone, BaselineKind::kLoo, BaselineKind::kTime, BaselineKind::kFittedValue})
+  for (BaselineKind k :
+       {BaselineKind::kNone, BaselineKind::kLoo, BaselineKind::kTime, BaselineKind::kFittedValue})
     for (bool rtg : {false, true}) variants.push_back({{k}, rtg, 0.0});
-  const nlohmann::json analytic = {{"name", "cartpole_analytic"}, {"policy", "softmax"},
+  const nlohmann::json analytic = {{"name", "cartpole_analytic"},
+                                   {"policy", "softmax"},
                                    {"weights", {{0, 0, 0, 0, 0}, {0.1, 0.5, 3, 1, 0}}}};
   for (const nlohmann::json& spec : {kGaussian, analytic}) {
     const auto env = Env(spec);
@@ -367,7 +395,8 @@ TEST(CartpoleSweep, GaussianPolicyAndTheAnalyticEnvAgreeWithTheirReferences) {
                 t.gradient_stderr->norm() / t.gradient.norm());
     EXPECT_LT(t.gradient_stderr->norm(), 0.02 * t.gradient.norm());
     for (const CellMeasurement& m : MeasureGroup(*env, 8, 1500, 17, 2, variants)) {
-      std::cout << spec["name"] << " " << spec["policy"] << " " << Name(m) << ": max_z " << m.MaxZ().value() << "\n";
+      std::cout << spec["name"] << " " << spec["policy"] << " " << Name(m) << ": max_z "
+                << m.MaxZ().value() << "\n";
       EXPECT_LT(m.MaxZ().value(), kZ) << spec.dump() << " " << Name(m);
     }
   }
@@ -375,8 +404,9 @@ TEST(CartpoleSweep, GaussianPolicyAndTheAnalyticEnvAgreeWithTheirReferences) {
 
 TEST(CartpoleSweep, BitIdenticalForOneAndTwoThreads) {
   std::vector<Variant> variants;
-  for (BaselineKind k : {BaselineKind::kNone, BaselineKind::kLoo, BaselineKind::kOptimalBatch, BaselineKind::kTime,
-                         BaselineKind::kFittedValue, BaselineKind::kFittedValueSameBatch})
+  for (BaselineKind k :
+       {BaselineKind::kNone, BaselineKind::kLoo, BaselineKind::kOptimalBatch, BaselineKind::kTime,
+        BaselineKind::kFittedValue, BaselineKind::kFittedValueSameBatch})
     variants.push_back({{k}, true, 1.0});
   // The group alone (MeasureGroup would also compute the references, which have their own test).
   auto run = [&](const EnvModel& env, int threads) {
@@ -434,7 +464,8 @@ TEST(DenseValueFit, SolvesTheDocumentedRidgeSystemAndBothWaysOfAddingAgree) {
     by_episode.BeginEpisode();
     for (int t = 0; t < len; ++t) {
       Features::Vector phi;
-      Features::Compute({0.1 * rng.Normal(), rng.Normal(), 0.05 * rng.Normal(), rng.Normal()}, t, 1.0 / 40, phi);
+      Features::Compute({0.1 * rng.Normal(), rng.Normal(), 0.05 * rng.Normal(), rng.Normal()}, t,
+                        1.0 / 40, phi);
       by_episode.AddStep(phi, rb, db);
       phis.push_back(phi);
       rbs.push_back(rb);
@@ -481,7 +512,8 @@ TEST(DenseValueFit, FitsATargetInTheFreeFeaturesExactly) {
 }
 
 TEST(DenseValueFit, TheRolloutAllocatesNothingOnceWarm) {
-  if (!pgvar_test::kCountsAllocations) GTEST_SKIP() << "no allocation counter under ThreadSanitizer";
+  if (!pgvar_test::kCountsAllocations)
+    GTEST_SKIP() << "no allocation counter under ThreadSanitizer";
   const LinearSoftmaxPolicy policy;
   Cartpole env;
   BatchNeeds needs;
@@ -490,7 +522,8 @@ TEST(DenseValueFit, TheRolloutAllocatesNothingOnceWarm) {
   RolloutScratch<CartpoleObs, int> scratch;
   BatchSums sums;
   const StreamKey key{5, 5};
-  for (uint64_t r = 0; r < 20; ++r) rollout.Run(env, key, r, 16, scratch, sums);  // grow the buffers
+  for (uint64_t r = 0; r < 20; ++r)
+    rollout.Run(env, key, r, 16, scratch, sums);  // grow the buffers
   const long before = g_news.load();
   for (uint64_t r = 0; r < 20; ++r) rollout.Run(env, key, r, 16, scratch, sums);  // same lengths
   EXPECT_EQ(g_news.load() - before, 0);
@@ -532,7 +565,8 @@ void ExpectAgreement(const FdCheckEnv& r) {
     se2 += c.fd_stderr * c.fd_stderr + c.score_stderr * c.score_stderr;
     g2 += c.score * c.score;
   }
-  std::printf("max |z| %.2f, |combined stderr| / |grad| = %.3f\n", r.max_abs_z, std::sqrt(se2 / g2));
+  std::printf("max |z| %.2f, |combined stderr| / |grad| = %.3f\n", r.max_abs_z,
+              std::sqrt(se2 / g2));
   EXPECT_LT(std::sqrt(se2 / g2), 0.10);
 }
 
@@ -576,23 +610,28 @@ class FdCheckCli : public BinaryTest {
 
 TEST_F(FdCheckCli, BadInputIsExitStatus2WithAPathNamedMessage) {
   const std::string good = Write("good.json", R"({"envs": [{"name": "cartpole_analytic"}]})");
-  ExpectRejected(Write("bandit.json", R"({"envs": [{"name": "bandit", "means": [0, 1]}]})"),
-                 "pgvar: error: envs[0]: env \"bandit\" (bandit) cannot rerun its episodes at perturbed "
-                 "parameters, so fdcheck does not support it (supported: " +
-                     pgvar::EnvNamesWhere([](const pgvar::EnvModel& e) { return e.SupportsFiniteDiff(); }) + ")");
-  ExpectRejected(Write("bad.json", R"({"envs": [{"name": "cartpole", "weights": [[0,0,0,0,0],[0,0,0,0]]}]})"),
-                 "pgvar: error: envs[0].weights[1]: expected 5 numbers, got 4");
+  ExpectRejected(
+      Write("bandit.json", R"({"envs": [{"name": "bandit", "means": [0, 1]}]})"),
+      "pgvar: error: envs[0]: env \"bandit\" (bandit) cannot rerun its episodes at perturbed "
+      "parameters, so fdcheck does not support it (supported: " +
+          pgvar::EnvNamesWhere([](const pgvar::EnvModel& e) { return e.SupportsFiniteDiff(); }) +
+          ")");
+  ExpectRejected(
+      Write("bad.json", R"({"envs": [{"name": "cartpole", "weights": [[0,0,0,0,0],[0,0,0,0]]}]})"),
+      "pgvar: error: envs[0].weights[1]: expected 5 numbers, got 4");
   ExpectRejected(good + " --eps -1", "--eps");
   ExpectRejected(good + " --eps 0", "--eps");
   ExpectRejected(good + " --episodes 1", "--episodes");
   ExpectRejected((dir_ / "missing.json").string(), "missing.json");
-  ExpectRejected(good + " --out " + (dir_ / "no" / "such" / "dir.json").string(), "cannot write here");
+  ExpectRejected(good + " --out " + (dir_ / "no" / "such" / "dir.json").string(),
+                 "cannot write here");
   const Outcome o = Run("");
   EXPECT_EQ(o.status, 2);
 }
 
 TEST_F(FdCheckCli, PrintsATableAndWritesAReport) {
-  const std::string config = Write("c.json", R"({"seed": 4, "envs": [{"name": "cartpole_analytic", "label": "an"}]})");
+  const std::string config =
+      Write("c.json", R"({"seed": 4, "envs": [{"name": "cartpole_analytic", "label": "an"}]})");
   const std::string report = (dir_ / "fd.json").string();
   const Outcome o = Run(config + " --episodes 400 --eps 0.2 --threads 2 --out " + report);
   EXPECT_EQ(o.status, 0) << o.out << o.err;

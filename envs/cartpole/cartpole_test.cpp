@@ -1,5 +1,8 @@
 #include "envs/cartpole/cartpole.h"
 
+#include <box2d/box2d.h>
+#include <gtest/gtest.h>
+
 #include <algorithm>
 #include <atomic>
 #include <cmath>
@@ -12,13 +15,10 @@
 #include <thread>
 #include <vector>
 
-#include <box2d/box2d.h>
-#include <gtest/gtest.h>
-
-#include "testing/allocation_counter.h"
 #include "envs/cartpole/cartpole_analytic.h"
 #include "envs/cartpole/linear_policy.h"
 #include "model/reference.h"
+#include "testing/allocation_counter.h"
 
 // ---- Allocation counters for the no-allocation test ----
 // Every C++ allocation of this test binary, and every Box2D allocation (libbox2d calls
@@ -150,7 +150,8 @@ TEST(Cartpole, BodiesHaveTheClassicMassesAndInertia) {
 }
 
 TEST(Cartpole, BodiesAndJointsAreNotRecreatedAndNothingIsAllocatedPerEpisode) {
-  if (!pgvar_test::kCountsAllocations) GTEST_SKIP() << "no allocation counter under ThreadSanitizer";
+  if (!pgvar_test::kCountsAllocations)
+    GTEST_SKIP() << "no allocation counter under ThreadSanitizer";
   Cartpole env;
   const Box2DCartpole& p = env.physics();
   EXPECT_EQ(p.BodiesCreated(), 3);
@@ -298,8 +299,9 @@ TEST(CartpolePhysics, TracksAnalyticUnderABalancingForceSequence) {
       s = ra.obs;
     }
   }
-  std::printf("balancing force, 200 starts x 100 steps: max |dtheta| = %.3g rad, max |dx| = %.3g m\n",
-              max_dtheta, max_dx);
+  std::printf(
+      "balancing force, 200 starts x 100 steps: max |dtheta| = %.3g rad, max |dx| = %.3g m\n",
+      max_dtheta, max_dx);
   RecordProperty("max_dtheta", std::to_string(max_dtheta));
   RecordProperty("max_dx", std::to_string(max_dx));
   EXPECT_LT(max_dtheta, 1e-3);
@@ -321,8 +323,10 @@ TEST(CartpolePhysics, OneStepAgreesWithAnalytic) {
     const CartpoleObs oa = analytic.Step(a, rng).obs;
     for (int i = 0; i < 4; ++i) worst[i] = std::max(worst[i], std::abs(ob[i] - oa[i]));
   }
-  std::printf("one step from |theta| <= 0.2, |theta_dot| <= 2: max |d| = x %.2g, x_dot %.2g, "
-              "theta %.2g, theta_dot %.2g\n", worst[0], worst[1], worst[2], worst[3]);
+  std::printf(
+      "one step from |theta| <= 0.2, |theta_dot| <= 2: max |d| = x %.2g, x_dot %.2g, "
+      "theta %.2g, theta_dot %.2g\n",
+      worst[0], worst[1], worst[2], worst[3]);
   // The velocity change in one step is ~0.2 (x_dot) and ~0.3 (theta_dot).
   EXPECT_LT(worst[1], 2e-3);
   EXPECT_LT(worst[3], 5e-3);
@@ -353,7 +357,8 @@ TEST(CartpolePhysics, TerminatesWithinOneStepOfAnalyticUnderRandomActions) {
       const int a = actions.Uniform() > 0.5 ? 1 : 0;
       if (tb == 0 && box2d.Step(a, rb).terminal) tb = t;
       if (ta == 0 && analytic.Step(a, ra).terminal) ta = t;
-      if (tb == 0 && ta == 0) dtheta = std::max(dtheta, std::abs(box2d.State()[2] - analytic.State()[2]));
+      if (tb == 0 && ta == 0)
+        dtheta = std::max(dtheta, std::abs(box2d.State()[2] - analytic.State()[2]));
     }
     ASSERT_TRUE(ta > 0 && tb > 0);
     same += tb == ta;
@@ -364,9 +369,11 @@ TEST(CartpolePhysics, TerminatesWithinOneStepOfAnalyticUnderRandomActions) {
   }
   std::sort(dthetas.begin(), dthetas.end());
   const double median = dthetas[n / 2];
-  std::printf("random actions, %d episodes: same termination step in %d, max |dT| = %d; "
-              "|dtheta| before termination: median %.3g, max %.3g in episodes <= 30 steps, "
-              "max %.3g overall\n", n, same, max_diff, median, max_dtheta_short, max_dtheta);
+  std::printf(
+      "random actions, %d episodes: same termination step in %d, max |dT| = %d; "
+      "|dtheta| before termination: median %.3g, max %.3g in episodes <= 30 steps, "
+      "max %.3g overall\n",
+      n, same, max_diff, median, max_dtheta_short, max_dtheta);
   RecordProperty("same_termination_step", same);
   RecordProperty("median_dtheta_random", std::to_string(median));
   RecordProperty("max_dtheta_random_short", std::to_string(max_dtheta_short));
@@ -381,14 +388,16 @@ TEST(CartpolePhysics, MeanEpisodeLengthUnderTheRandomPolicyMatchesAnalytic) {
   const int n = 20000;
   Cartpole box2d;
   CartpoleAnalytic analytic;
-  CartpoleAnalytic explicit_euler(CartpoleAnalyticDef{.integrator = CartpoleIntegrator::kExplicitEuler});
+  CartpoleAnalytic explicit_euler(
+      CartpoleAnalyticDef{.integrator = CartpoleIntegrator::kExplicitEuler});
   // Independent episodes for the two (replicates 3 and 4), so the standard errors are honest.
   const EpisodeStats b = Stats(RandomPolicyLengths(box2d, n, 3));
   const EpisodeStats a = Stats(RandomPolicyLengths(analytic, n, 4));
   const EpisodeStats e = Stats(RandomPolicyLengths(explicit_euler, n, 5));
-  std::printf("random policy mean episode length (%d episodes each): Box2D %.3f +- %.3f, "
-              "analytic semi-implicit Euler %.3f +- %.3f, explicit Euler (Gymnasium) %.3f +- %.3f\n",
-              n, b.mean, b.se, a.mean, a.se, e.mean, e.se);
+  std::printf(
+      "random policy mean episode length (%d episodes each): Box2D %.3f +- %.3f, "
+      "analytic semi-implicit Euler %.3f +- %.3f, explicit Euler (Gymnasium) %.3f +- %.3f\n",
+      n, b.mean, b.se, a.mean, a.se, e.mean, e.se);
   RecordProperty("mean_length_box2d", std::to_string(b.mean));
   RecordProperty("mean_length_analytic", std::to_string(a.mean));
   RecordProperty("mean_length_explicit_euler", std::to_string(e.mean));

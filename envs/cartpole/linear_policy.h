@@ -2,17 +2,16 @@
 // theta_dot, 1]. Both model pgvar::Policy; no call allocates (fixed-size Eigen types only).
 #pragma once
 
+#include <Eigen/Core>
 #include <algorithm>
 #include <cassert>
 #include <cmath>
 #include <numbers>
 #include <stdexcept>
 
-#include <Eigen/Core>
-
-#include "envs/cartpole/cartpole_task.h"
 #include "core/concepts.h"
 #include "core/rng.h"
+#include "envs/cartpole/cartpole_task.h"
 
 namespace pgvar {
 
@@ -43,14 +42,18 @@ class LinearSoftmaxPolicy {
 
   int NumParams() const { return kNumParams; }
   const Weights& W() const { return w_; }
-  Eigen::VectorXd Params() const { return Eigen::Map<const Eigen::VectorXd>(w_.data(), kNumParams); }
+  Eigen::VectorXd Params() const {
+    return Eigen::Map<const Eigen::VectorXd>(w_.data(), kNumParams);
+  }
   void SetParams(const Eigen::VectorXd& params) {
     if (params.size() != kNumParams) throw std::invalid_argument("LinearSoftmaxPolicy: 10 params");
     w_ = Eigen::Map<const Weights>(params.data());
   }
 
   // z_1 - z_0.
-  double LogitGap(const Observation& o) const { return (w_.row(1) - w_.row(0)).dot(Features(o).transpose()); }
+  double LogitGap(const Observation& o) const {
+    return (w_.row(1) - w_.row(0)).dot(Features(o).transpose());
+  }
 
   // pi(1 | o), accurate in both tails.
   double ProbRight(const Observation& o) const { return Sigmoid(LogitGap(o)); }

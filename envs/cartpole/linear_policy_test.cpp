@@ -1,8 +1,8 @@
 #include "envs/cartpole/linear_policy.h"
 
-#include <cmath>
-
 #include <gtest/gtest.h>
+
+#include <cmath>
 
 namespace pgvar {
 namespace {
@@ -47,7 +47,8 @@ TEST(LinearSoftmaxPolicy, ScoreMatchesFiniteDifferences) {
       Eigen::VectorXd score = Eigen::VectorXd::Zero(10);
       pi.AddScore(o, a, 1.0, score);
       const Eigen::VectorXd fd = FiniteDiffScore<LinearSoftmaxPolicy>(params, o, a, 1e-5);
-      const double err = (score - fd).lpNorm<Eigen::Infinity>() / (1.0 + fd.lpNorm<Eigen::Infinity>());
+      const double err =
+          (score - fd).lpNorm<Eigen::Infinity>() / (1.0 + fd.lpNorm<Eigen::Infinity>());
       worst = std::max(worst, err);
       ASSERT_LT(err, 1e-7) << "trial " << trial << " action " << a;
     }
@@ -119,7 +120,8 @@ TEST(GaussianLinearPolicy, ScoreMatchesFiniteDifferences) {
     Eigen::VectorXd score = Eigen::VectorXd::Zero(6);
     pi.AddScore(o, a, 1.0, score);
     const Eigen::VectorXd fd = FiniteDiffScore<GaussianLinearPolicy>(params, o, a, 1e-5);
-    const double err = (score - fd).lpNorm<Eigen::Infinity>() / (1.0 + fd.lpNorm<Eigen::Infinity>());
+    const double err =
+        (score - fd).lpNorm<Eigen::Infinity>() / (1.0 + fd.lpNorm<Eigen::Infinity>());
     worst = std::max(worst, err);
     ASSERT_LT(err, 1e-7) << "trial " << trial;
   }

@@ -12,13 +12,12 @@
 // (not time-dependent); its parameter vector is the n x 2 logits table flattened row by row.
 #pragma once
 
+#include <Eigen/Core>
 #include <bit>
 #include <cmath>
 #include <cstdint>
 #include <stdexcept>
 #include <string>
-
-#include <Eigen/Core>
 
 #include "core/concepts.h"
 #include "core/rng.h"
@@ -31,20 +30,21 @@ inline constexpr int kChainActions = 2;
 
 struct ChainDef {
   int states = 5;
-  double slip = 0.2;          // probability that the chosen action is flipped
-  double step_reward = 0.0;   // forward from s < n-1
-  double large = 10.0;        // forward from n-1
-  double small = 2.0;         // back
+  double slip = 0.2;         // probability that the chosen action is flipped
+  double step_reward = 0.0;  // forward from s < n-1
+  double large = 10.0;       // forward from n-1
+  double small = 2.0;        // back
   int horizon = 20;
   double discount = 1.0;
-  Eigen::MatrixXd logits{};   // states x 2; empty means all zero
+  Eigen::MatrixXd logits{};  // states x 2; empty means all zero
 };
 
 // Throws std::invalid_argument naming the first bad field of `def`.
 inline void ValidateChainDef(const ChainDef& def) {
   auto bad = [](const std::string& what) { throw std::invalid_argument("chain: " + what); };
   if (def.states < 2) bad("states must be >= 2, got " + std::to_string(def.states));
-  if (!(def.slip >= 0.0 && def.slip <= 1.0)) bad("slip must be in [0, 1], got " + std::to_string(def.slip));
+  if (!(def.slip >= 0.0 && def.slip <= 1.0))
+    bad("slip must be in [0, 1], got " + std::to_string(def.slip));
   if (!std::isfinite(def.step_reward)) bad("step_reward must be finite");
   if (!std::isfinite(def.large)) bad("large must be finite");
   if (!std::isfinite(def.small)) bad("small must be finite");

@@ -31,8 +31,8 @@ std::optional<VarianceDecomposition> ChainOracle::Decomposition(const EpisodeEst
   const int A = kChainActions;
 
   // Backward: the variance of the return from (t, x, a) on, undiscounted from t (offset-free),
-  //   VarQ_t(x, a) = sum_applied p (r + gamma V_{t+1}(next) - Q_t(x, a))^2 + gamma^2 VarV_{t+1}(next),
-  //   VarV_t(x)    = sum_a pi_a (VarQ_t(x, a) + (Q_t(x, a) - V_t(x))^2).
+  //   VarQ_t(x, a) = sum_applied p (r + gamma V_{t+1}(next) - Q_t(x, a))^2 + gamma^2
+  //   VarV_{t+1}(next), VarV_t(x)    = sum_a pi_a (VarQ_t(x, a) + (Q_t(x, a) - V_t(x))^2).
   Eigen::MatrixXd var_q = Eigen::MatrixXd::Zero(horizon_, n_ * A);
   Eigen::MatrixXd var_v = Eigen::MatrixXd::Zero(horizon_ + 1, n_);
   for (int t = horizon_ - 1; t >= 0; --t)
@@ -87,8 +87,10 @@ std::optional<VarianceDecomposition> ChainOracle::Decomposition(const EpisodeEst
       d.action += p * (second - m.squaredNorm());
       d.trajectory += p * future_var;
       const double moved = p * f * past_var * norm;  // the past's noise
-      if (conditioning == Conditioning::kState) d.trajectory += moved;
-      else d.action += moved;
+      if (conditioning == Conditioning::kState)
+        d.trajectory += moved;
+      else
+        d.action += moved;
     }
     d.state -= mean_sq;
     // Propagate the past return to t + 1.

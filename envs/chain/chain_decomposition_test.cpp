@@ -2,20 +2,19 @@
 // small chain (state and history conditioning, every baseline with a closed form, both
 // weightings, an offset, discount < 1), and against the nested Monte Carlo (src/stats/nested_mc.h)
 // within 4 of its standard errors.
+#include <gtest/gtest.h>
+
+#include <Eigen/Core>
 #include <cmath>
 #include <functional>
 #include <map>
 #include <vector>
 
-#include <gtest/gtest.h>
-
-#include <Eigen/Core>
-
+#include "core/softmax.h"
 #include "envs/chain/chain.h"
 #include "envs/chain/chain_oracle.h"
 #include "model/env_model.h"
 #include "stats/nested_mc.h"
-#include "core/softmax.h"
 
 namespace pgvar {
 namespace {
@@ -39,10 +38,12 @@ struct Terms {
 };
 
 // The four terms from their definitions, by enumerating all 4^H (action, applied action) paths.
-Terms BruteForce(const ChainDef& def, const ChainOracle& oracle, const EpisodeEstimator& e, Conditioning cond) {
+Terms BruteForce(const ChainDef& def, const ChainOracle& oracle, const EpisodeEstimator& e,
+                 Conditioning cond) {
   const TabularSoftmax pol(ChainLogits(def));
   const int H = def.horizon, P = 2 * def.states;
-  const double bstar = e.baseline == ExactBaseline::kOptimal ? oracle.OptimalBaseline(e.reward_to_go, e.offset) : 0;
+  const double bstar =
+      e.baseline == ExactBaseline::kOptimal ? oracle.OptimalBaseline(e.reward_to_go, e.offset) : 0;
   struct Path {
     double p;
     std::vector<int> x, a;
@@ -64,12 +65,14 @@ Terms BruteForce(const ChainDef& def, const ChainOracle& oracle, const EpisodeEs
       x = mv.next;
     }
     std::vector<double> w(H + 1, 0.0);
-    for (int k = H - 1; k >= 0; --k) w[k] = w[k + 1] + std::pow(def.discount, k) * (r[k] + e.offset);
+    for (int k = H - 1; k >= 0; --k)
+      w[k] = w[k + 1] + std::pow(def.discount, k) * (r[k] + e.offset);
     for (int t = 0; t < H; ++t) {
       double b = 0;
       if (e.baseline == ExactBaseline::kConstant) b = e.constant;
       if (e.baseline == ExactBaseline::kOptimal) b = bstar;
-      if (e.baseline == ExactBaseline::kValue) b = std::pow(def.discount, t) * oracle.StateValue(t, path.x[t], e.offset);
+      if (e.baseline == ExactBaseline::kValue)
+        b = std::pow(def.discount, t) * oracle.StateValue(t, path.x[t], e.offset);
       Eigen::VectorXd g = Eigen::VectorXd::Zero(P);
       pol.AddScore(path.x[t], path.a[t], (e.reward_to_go ? w[t] : w[0]) - b, g);
       path.g.push_back(g);
@@ -90,7 +93,8 @@ Terms BruteForce(const ChainDef& def, const ChainOracle& oracle, const EpisodeEs
   for (int t = 0; t < H; ++t) {
     // The conditioning key of (path, t): s_t alone, or the whole prefix of choices up to s_t.
     auto key = [&](int code, bool with_action) {
-      const long prefix = cond == Conditioning::kState ? paths[code].x[t] : (code & ((1 << (2 * t)) - 1));
+      const long prefix =
+          cond == Conditioning::kState ? paths[code].x[t] : (code & ((1 << (2 * t)) - 1));
       return std::pair<long, int>(prefix, with_action ? paths[code].a[t] : -1);
     };
     std::map<std::pair<long, int>, std::pair<double, Eigen::VectorXd>> by_s, by_sa;
@@ -126,18 +130,19 @@ TEST(ChainDecomposition, MatchesBruteForceEnumeration) {
   const ChainOracle oracle(def);
   for (const Conditioning cond : {Conditioning::kState, Conditioning::kHistory})
     for (const bool rtg : {false, true})
-      for (const ExactBaseline b : {ExactBaseline::kNone, ExactBaseline::kConstant, ExactBaseline::kValue,
-                                    ExactBaseline::kOptimal})
+      for (const ExactBaseline b : {ExactBaseline::kNone, ExactBaseline::kConstant,
+                                    ExactBaseline::kValue, ExactBaseline::kOptimal})
         for (const double c : {0.0, 7.0}) {
-          const EpisodeEstimator e{.reward_to_go = rtg, .baseline = b, .constant = 2.5, .offset = c};
+          const EpisodeEstimator e{
+              .reward_to_go = rtg, .baseline = b, .constant = 2.5, .offset = c};
           const Terms want = BruteForce(def, oracle, e, cond);
           const auto got = oracle.Decomposition(e, cond, nullptr);
           ASSERT_TRUE(got.has_value());
-          const double scale = std::abs(want.state) + std::abs(want.action) + std::abs(want.trajectory) +
-                               std::abs(want.cross_time);
+          const double scale = std::abs(want.state) + std::abs(want.action) +
+                               std::abs(want.trajectory) + std::abs(want.cross_time);
           const double tol = 1e-10 * scale;
-          SCOPED_TRACE(testing::Message() << "cond " << static_cast<int>(cond) << " rtg " << rtg << " b "
-                                          << static_cast<int>(b) << " c " << c);
+          SCOPED_TRACE(testing::Message() << "cond " << static_cast<int>(cond) << " rtg " << rtg
+                                          << " b " << static_cast<int>(b) << " c " << c);
           EXPECT_NEAR(got->state, want.state, tol);
           EXPECT_NEAR(got->action, want.action, tol);
           EXPECT_NEAR(got->trajectory, want.trajectory, tol);
@@ -165,7 +170,8 @@ TEST(ChainDecomposition, ExactAgreesWithNestedMonteCarloWithin4StandardErrors) {
     for (const ExactBaseline b : {ExactBaseline::kNone, ExactBaseline::kValue})
       for (const double c : {0.0, 10.0}) {
         es.push_back({.reward_to_go = rtg, .baseline = b, .constant = 0, .offset = c});
-        vs.push_back({.reward_to_go = rtg, .offset = c, .constant = 0, .value = b == ExactBaseline::kValue});
+        vs.push_back(
+            {.reward_to_go = rtg, .offset = c, .constant = 0, .value = b == ExactBaseline::kValue});
       }
   // The value table as the sweep builds it (env_model.h): gamma^t V_t(s) and its offset part.
   ValueTable table;
@@ -176,17 +182,21 @@ TEST(ChainDecomposition, ExactAgreesWithNestedMonteCarloWithin4StandardErrors) {
       table.v0.push_back(disc * oracle.StateValue(t, s, 0));
       table.v1.push_back(disc * (oracle.StateValue(t, s, 1) - oracle.StateValue(t, s, 0)));
     }
-  const DecomposeSpec spec{.on = true, .force_nested = true, .outer = 3000, .actions = 3, .continuations = 3};
-  const auto nested = NestedDecompose<ChainEnv>(policy, std::function<ChainEnv()>([&] { return ChainEnv(def); }),
-                                                vs, &table, spec, {11, 22}, 2);
+  const DecomposeSpec spec{
+      .on = true, .force_nested = true, .outer = 3000, .actions = 3, .continuations = 3};
+  const auto nested =
+      NestedDecompose<ChainEnv>(policy, std::function<ChainEnv()>([&] { return ChainEnv(def); }),
+                                vs, &table, spec, {11, 22}, 2);
   for (size_t k = 0; k < es.size(); ++k) {
     const auto& n = nested[k];
     const auto exact = oracle.Decomposition(es[k], n.conditioning, nullptr);
     ASSERT_TRUE(exact.has_value());
     SCOPED_TRACE(testing::Message() << "variant " << k);
     EXPECT_EQ(n.conditioning, es[k].reward_to_go ? Conditioning::kState : Conditioning::kHistory);
-    EXPECT_LE(std::abs(n.state - exact->state), 4 * n.state_se) << n.state << " vs " << exact->state;
-    EXPECT_LE(std::abs(n.action - exact->action), 4 * n.action_se) << n.action << " vs " << exact->action;
+    EXPECT_LE(std::abs(n.state - exact->state), 4 * n.state_se)
+        << n.state << " vs " << exact->state;
+    EXPECT_LE(std::abs(n.action - exact->action), 4 * n.action_se)
+        << n.action << " vs " << exact->action;
     EXPECT_LE(std::abs(n.trajectory - exact->trajectory), 4 * n.trajectory_se);
     EXPECT_LE(std::abs(n.cross_time - exact->cross_time), 4 * n.cross_time_se);
     EXPECT_LE(std::abs(n.outer_total - exact->Sum()), 4 * n.outer_total_se);

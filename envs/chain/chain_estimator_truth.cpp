@@ -40,7 +40,8 @@ Eigen::MatrixXd QTable(const ChainDef& def, const Eigen::MatrixXd& pi, double ga
 }
 
 // sum_a grad pi(a|s) x(a) for a tabular softmax, added to rows 2s, 2s + 1 of g with weight w.
-void AddPolicyGradient(const Eigen::MatrixXd& pi, int s, const double* x, double w, Eigen::VectorXd& g) {
+void AddPolicyGradient(const Eigen::MatrixXd& pi, int s, const double* x, double w,
+                       Eigen::VectorXd& g) {
   double mean = 0.0;
   for (int a = 0; a < kChainActions; ++a) mean += pi(s, a) * x[a];
   for (int b = 0; b < kChainActions; ++b) g[s * kChainActions + b] += w * pi(s, b) * (x[b] - mean);
@@ -57,7 +58,8 @@ Eigen::MatrixXd ChainStateDistribution(const ChainDef& def) {
     for (int s = 0; s < def.states; ++s)
       for (int a = 0; a < kChainActions; ++a)
         for (int applied = 0; applied < kChainActions; ++applied)
-          d(t + 1, ChainApply(def, s, applied).next) += d(t, s) * pi(s, a) * ApplyProb(def.slip, a, applied);
+          d(t + 1, ChainApply(def, s, applied).next) +=
+              d(t, s) * pi(s, a) * ApplyProb(def.slip, a, applied);
   return d;
 }
 
@@ -142,11 +144,14 @@ std::optional<Eigen::VectorXd> ChainVariantMean(const ChainDef& def, const Varia
                 " is built from the scored batch itself, the episode's own return included: its "
                 "mean has no recursion over one episode");
   if (v.normalize_advantages)
-    return none("normalize_advantages divides every weight by the batch's own spread: its mean "
-                "has no recursion over one episode");
-  ChainEstimatorSpec spec{.offset = v.offset, .gamma = v.estimator_discount.value_or(def.discount),
+    return none(
+        "normalize_advantages divides every weight by the batch's own spread: its mean "
+        "has no recursion over one episode");
+  ChainEstimatorSpec spec{.offset = v.offset,
+                          .gamma = v.estimator_discount.value_or(def.discount),
                           .textbook = v.discount_weighting == DiscountWeighting::kTextbook,
-                          .lambda = v.gae_lambda.value_or(1.0), .baseline = {}};
+                          .lambda = v.gae_lambda.value_or(1.0),
+                          .baseline = {}};
   // Without GAE a baseline of the state and time, or one independent of the episode, adds
   // nothing to E[g] (lambda = 1 telescopes the table away); the full return's E[g] is the
   // textbook reward-to-go's: E[s_t r_k] = 0 for k < t.

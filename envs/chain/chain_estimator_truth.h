@@ -8,8 +8,8 @@
 // kappa = gamma' lambda (lambda = 1 without GAE, when A_t telescopes to G_t - b_t), b a
 // deterministic (t, s) table (b = 0 past the horizon). Then
 //   E[g] = sum_t f_t sum_s d_t(s) sum_a grad pi(a|s) Adv_t(s, a),
-//   Adv_t(s, a) = sum_applied p(applied | a) [r + c + gamma' b_{t+1}(s') - b_t(s) + kappa U_{t+1}(s')],
-//   U_t(s) = sum_a pi(a|s) Adv_t(s, a),
+//   Adv_t(s, a) = sum_applied p(applied | a) [r + c + gamma' b_{t+1}(s') - b_t(s) + kappa
+//   U_{t+1}(s')], U_t(s) = sum_a pi(a|s) Adv_t(s, a),
 // O(H n) work. A baseline that is random but independent of the scored episode (time, the
 // independent fitted_value) enters through its expectation, by linearity: for the time baseline
 // E b_t = sum_s d_t(s) V'_t(s) (V' the gamma'-value), for the one-hot fit on N independent
@@ -17,10 +17,9 @@
 // episodes that visit it, each visit at most once per episode, and 0 if none does).
 #pragma once
 
+#include <Eigen/Core>
 #include <optional>
 #include <string>
-
-#include <Eigen/Core>
 
 #include "core/baseline.h"
 #include "core/batch_sums.h"
@@ -29,10 +28,10 @@
 namespace pgvar {
 
 struct ChainEstimatorSpec {
-  double offset = 0;     // c
-  double gamma = 1;      // gamma', the estimator's discount
-  bool textbook = true;  // f_t = gamma'^t; false: f_t = 1
-  double lambda = 1;     // GAE's lambda (1: reward-to-go minus the baseline)
+  double offset = 0;         // c
+  double gamma = 1;          // gamma', the estimator's discount
+  bool textbook = true;      // f_t = gamma'^t; false: f_t = 1
+  double lambda = 1;         // GAE's lambda (1: reward-to-go minus the baseline)
   Eigen::MatrixXd baseline;  // horizon x states, b_t(s) in from-t units; empty: 0
 };
 

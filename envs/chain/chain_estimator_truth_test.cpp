@@ -4,14 +4,14 @@
 // moment recursion of chain_oracle.cpp (grad J, V_t).
 #include "envs/chain/chain_estimator_truth.h"
 
+#include <gtest/gtest.h>
+
 #include <cmath>
 #include <functional>
 #include <vector>
 
-#include <gtest/gtest.h>
-
-#include "envs/chain/chain_oracle.h"
 #include "core/softmax.h"
+#include "envs/chain/chain_oracle.h"
 
 namespace pgvar {
 namespace {
@@ -92,8 +92,8 @@ TEST(ChainEstimatorTruth, DynamicProgramMatchesEnumeration) {
     const ChainOracle oracle(def);
     const std::vector<Path> paths = AllPaths(def);
     ASSERT_EQ(paths.size(), 256u);  // 4 branches a step, 4 steps
-    const Eigen::MatrixXd noise = (Eigen::MatrixXd(4, 3) << 1.5, -2, 0.7, 3, 0.2, -1, 4, 2.5, 0.1,
-                                   -0.3, 1.1, 2).finished();
+    const Eigen::MatrixXd noise =
+        (Eigen::MatrixXd(4, 3) << 1.5, -2, 0.7, 3, 0.2, -1, 4, 2.5, 0.1, -0.3, 1.1, 2).finished();
     for (double c : {0.0, 2.5})
       for (int table = 0; table < 3; ++table)
         for (double gp : {discount, 0.8})
@@ -103,17 +103,23 @@ TEST(ChainEstimatorTruth, DynamicProgramMatchesEnumeration) {
               Eigen::MatrixXd tab = Eigen::MatrixXd::Zero(def.horizon, def.states);
               for (int t = 0; t < def.horizon; ++t)
                 for (int s = 0; s < def.states; ++s)
-                  tab(t, s) = table == 1 ? oracle.StateValue(t, s, c) : table == 2 ? noise(t, s) : 0.0;
+                  tab(t, s) = table == 1   ? oracle.StateValue(t, s, c)
+                              : table == 2 ? noise(t, s)
+                                           : 0.0;
               Eigen::VectorXd enumerated = Eigen::VectorXd::Zero(2 * def.states);
               for (const Path& p : paths)
                 enumerated += p.p * OnPath(def, p, c, gp, textbook, lambda,
                                            [&](int t, int s) { return tab(t, s); });
-              const Eigen::VectorXd dp = ChainEstimatorMean(
-                  def, {.offset = c, .gamma = gp, .textbook = textbook, .lambda = lambda, .baseline = tab});
+              const Eigen::VectorXd dp = ChainEstimatorMean(def, {.offset = c,
+                                                                  .gamma = gp,
+                                                                  .textbook = textbook,
+                                                                  .lambda = lambda,
+                                                                  .baseline = tab});
               EXPECT_LT((dp - enumerated).norm(), 1e-12 * (1 + enumerated.norm()))
                   << "gamma " << discount << " c " << c << " table " << table << " gamma' " << gp
                   << " textbook " << textbook << " lambda " << lambda;
-              // GAE with the exact V and the env's own discount, textbook: unbiased at every lambda.
+              // GAE with the exact V and the env's own discount, textbook: unbiased at every
+              // lambda.
               if (table == 1 && gp == discount && textbook) {
                 EXPECT_LT((dp - oracle.Gradient(c)).norm(), 1e-12 * (1 + dp.norm())) << lambda;
               }
@@ -138,7 +144,8 @@ TEST(ChainEstimatorTruth, AllActionAndValuesMatchTheOracle) {
     EXPECT_LT((ChainAllActionMean(def) - oracle.Gradient(0)).norm(), 1e-12);
     const Eigen::MatrixXd v = ChainValueTable(def, discount, 3.0);
     for (int t = 0; t <= def.horizon; ++t)
-      for (int s = 0; s < def.states; ++s) EXPECT_NEAR(v(t, s), oracle.StateValue(t, s, 3.0), 1e-12);
+      for (int s = 0; s < def.states; ++s)
+        EXPECT_NEAR(v(t, s), oracle.StateValue(t, s, 3.0), 1e-12);
   }
 }
 
@@ -161,15 +168,20 @@ TEST(ChainEstimatorTruth, IndependentRandomBaselinesEnterThroughTheirMean) {
           for (int k = def.horizon - 1; k >= t; --k) g = other.steps[k].r + c + discount * g;
           return g;
         };
-        const Table fit = [&](int t, int s) { return other.steps[t].s == s ? rtg(t, def.discount) : 0.0; };
+        const Table fit = [&](int t, int s) {
+          return other.steps[t].s == s ? rtg(t, def.discount) : 0.0;
+        };
         const Table others = [&](int t, int) { return rtg(t, gp); };
         for (const Path& p : paths) {
           fitted += other.p * p.p * OnPath(def, p, c, gp, true, lambda, fit);
           time += other.p * p.p * OnPath(def, p, c, gp, true, lambda, others);
         }
       }
-      Variant v{.baseline = {BaselineKind::kFittedValue}, .reward_to_go = true, .offset = c,
-                .gae_lambda = lambda, .estimator_discount = gp};
+      Variant v{.baseline = {BaselineKind::kFittedValue},
+                .reward_to_go = true,
+                .offset = c,
+                .gae_lambda = lambda,
+                .estimator_discount = gp};
       std::string why;
       const auto f = ChainVariantMean(def, v, 1, &why);
       ASSERT_TRUE(f) << why;
@@ -183,7 +195,9 @@ TEST(ChainEstimatorTruth, IndependentRandomBaselinesEnterThroughTheirMean) {
 
 TEST(ChainEstimatorTruth, SaysWhyItHasNoMean) {
   std::string why;
-  Variant v{.baseline = {BaselineKind::kValue}, .reward_to_go = true, .offset = 0,
+  Variant v{.baseline = {BaselineKind::kValue},
+            .reward_to_go = true,
+            .offset = 0,
             .normalize_advantages = true};
   EXPECT_FALSE(ChainVariantMean(Tiny(1.0), v, 4, &why));
   EXPECT_NE(why.find("normalize_advantages"), std::string::npos);

@@ -1,15 +1,15 @@
 // The chain through the sweep machinery: Monte Carlo estimates of every baseline against the
 // exact oracle. Fixed seeds; every tolerance is 4 standard errors measured in the same run.
-#include <cmath>
-#include <iostream>
-
 #include <fmt/format.h>
 #include <gtest/gtest.h>
+
+#include <cmath>
+#include <iostream>
 #include <nlohmann/json.hpp>
 
+#include "config/json_check.h"
 #include "envs/chain/chain_oracle.h"
 #include "model/env_model.h"
-#include "config/json_check.h"
 #include "sweep/sweep.h"
 
 namespace pgvar {
@@ -20,9 +20,11 @@ constexpr double kZ = 4.0;
 std::unique_ptr<EnvModel> DefaultChain() { return MakeEnv({{"name", "chain"}}, "env"); }
 
 TEST(ChainSweep, MonteCarloMatchesTheOracle) {
-  const auto env = MakeEnv({{"name", "chain"}, {"horizon", 10},
-                            {"logits", {{0.3, -0.2}, {0, 0.5}, {-0.4, 0.1}, {0.2, 0.2}, {0, -0.6}}}},
-                           "env");
+  const auto env =
+      MakeEnv({{"name", "chain"},
+               {"horizon", 10},
+               {"logits", {{0.3, -0.2}, {0, 0.5}, {-0.4, 0.1}, {0.2, 0.2}, {0, -0.6}}}},
+              "env");
   std::vector<Variant> variants;
   for (double c : {0.0, 10.0})
     for (BaselineKind k : {BaselineKind::kNone, BaselineKind::kValue, BaselineKind::kOptimal})
@@ -43,8 +45,9 @@ TEST(ChainSweep, MonteCarloMatchesTheOracle) {
 TEST(ChainSweep, RewardToGoHasLowerVarianceAtEveryBatchSize) {
   const auto env = DefaultChain();
   for (int n : {1, 2, 4, 8, 16, 32, 64}) {
-    const auto cells = MeasureGroup(*env, n, 4000, 5, 2,
-                                    {{{BaselineKind::kNone}, false, 0.0}, {{BaselineKind::kNone}, true, 0.0}});
+    const auto cells =
+        MeasureGroup(*env, n, 4000, 5, 2,
+                     {{{BaselineKind::kNone}, false, 0.0}, {{BaselineKind::kNone}, true, 0.0}});
     const double full = cells[0].stats.TotalVariance(), rtg = cells[1].stats.TotalVariance();
     std::cout << "N=" << n << " rtg/full total variance " << rtg / full << " (exact "
               << *cells[1].exact_total / *cells[0].exact_total << ")\n";
@@ -106,7 +109,8 @@ TEST(ChainSweep, TablesPastTheLimitAreRejectedBeforeAllocating) {
     MakeEnv({{"name", "chain"}, {"states", 1000}, {"horizon", 100000}}, "envs[0]");
     FAIL() << "accepted a chain whose oracle needs 3.2 GB";
   } catch (const ConfigError& e) {
-    EXPECT_EQ(std::string(e.what()).rfind("envs[0].horizon: states * horizon = 1000 * 100000", 0), 0u)
+    EXPECT_EQ(std::string(e.what()).rfind("envs[0].horizon: states * horizon = 1000 * 100000", 0),
+              0u)
         << e.what();
   }
   EXPECT_THROW(MakeEnv({{"name", "chain"}, {"states", 1000}, {"horizon", 1001}}, "envs[0]"),

@@ -46,8 +46,9 @@ ChainOracle::ChainOracle(const ChainDef& def)
   ValidateChainDef(def_);
   if (static_cast<double>(n_) * horizon_ > kMaxTableCells) {
     char text[160];
-    std::snprintf(text, sizeof text, "ChainOracle: states * horizon = %d * %d is past kMaxTableCells = %g",
-                  n_, horizon_, kMaxTableCells);
+    std::snprintf(text, sizeof text,
+                  "ChainOracle: states * horizon = %d * %d is past kMaxTableCells = %g", n_,
+                  horizon_, kMaxTableCells);
     throw std::length_error(text);
   }
   const TabularSoftmax policy(ChainLogits(def_));
@@ -90,9 +91,7 @@ ChainOracle::ChainOracle(const ChainDef& def)
               d_(t, s) * pi_(s, a) * ApplyProb(def_.slip, a, applied);
 }
 
-double ChainOracle::Objective(double offset) const {
-  return v0_(0, 0) + offset * Tail(horizon_);
-}
+double ChainOracle::Objective(double offset) const { return v0_(0, 0) + offset * Tail(horizon_); }
 
 Eigen::VectorXd ChainOracle::Gradient(double offset) const {
   // grad[s, b] = sum_t gamma^t d_t(s) pi(b | s) (Q_t(s, b) - V_t(s)), both at offset c.

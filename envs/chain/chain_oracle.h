@@ -7,10 +7,9 @@
 // Everything is exact up to floating-point rounding; cost O(H * n * P^2) with P = 2n.
 #pragma once
 
+#include <Eigen/Core>
 #include <optional>
 #include <string>
-
-#include <Eigen/Core>
 
 #include "envs/chain/chain.h"
 #include "model/oracle.h"
@@ -41,14 +40,16 @@ class ChainOracle : public ExactOracle {
   // Exact E[g] from the same dynamic program as the covariance (equals Gradient() for every
   // baseline here, all being unbiased); nullopt with `why` as for EpisodeCovariance.
   std::optional<Eigen::VectorXd> EpisodeMean(const EpisodeEstimator& e, std::string* why) const;
-  // The exact variance decomposition (envs/chain/chain_decomposition.cpp), conditioning on the state.
+  // The exact variance decomposition (envs/chain/chain_decomposition.cpp), conditioning on the
+  // state.
   std::optional<VarianceDecomposition> EpisodeDecomposition(const EpisodeEstimator& e,
                                                             std::string* why) const override {
     return Decomposition(e, Conditioning::kState, why);
   }
   // The same conditioning on the state or on the whole history up to s_t (decomposition.h);
   // nullopt with `why` past the work limit, as EpisodeCovariance.
-  std::optional<VarianceDecomposition> Decomposition(const EpisodeEstimator& e, Conditioning conditioning,
+  std::optional<VarianceDecomposition> Decomposition(const EpisodeEstimator& e,
+                                                     Conditioning conditioning,
                                                      std::string* why) const;
   // d_t(s) = P(s_t = s) for 0 <= t <= horizon; throws std::out_of_range.
   double StateProb(int t, int state) const;
@@ -69,10 +70,10 @@ class ChainOracle : public ExactOracle {
 
  private:
   struct Moments {
-    Eigen::VectorXd mean;  // E[g]
+    Eigen::VectorXd mean;    // E[g]
     Eigen::MatrixXd second;  // E[g g^T]
-    double s_dot_g;  // E[S . g]
-    double s_norm2;  // E[|S|^2]
+    double s_dot_g;          // E[S . g]
+    double s_norm2;          // E[|S|^2]
   };
   // The forward moment program for g = sum_t s_t (u_t - beta(t, s_t)) with beta given as an
   // (horizon x n) table; nullopt past the work limit.
@@ -89,10 +90,10 @@ class ChainOracle : public ExactOracle {
   int n_;
   int horizon_;
   double gamma_;
-  Eigen::MatrixXd pi_;  // n x 2, pi(a | s)
-  Eigen::MatrixXd d_;   // (horizon + 1) x n, d_t(s)
-  Eigen::MatrixXd v0_;  // (horizon + 1) x n, V_t(s) at offset 0
-  Eigen::MatrixXd q0_;  // horizon x 2n, Q_t(s, a) at offset 0, column s * 2 + a
+  Eigen::MatrixXd pi_;    // n x 2, pi(a | s)
+  Eigen::MatrixXd d_;     // (horizon + 1) x n, d_t(s)
+  Eigen::MatrixXd v0_;    // (horizon + 1) x n, V_t(s) at offset 0
+  Eigen::MatrixXd q0_;    // horizon x 2n, Q_t(s, a) at offset 0, column s * 2 + a
   Eigen::VectorXd tail_;  // horizon + 1
 };
 

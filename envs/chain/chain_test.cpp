@@ -6,6 +6,11 @@
 // Monte Carlo tolerances come from standard errors only: a family of m comparisons passes when
 // every |z| <= max(4, z_m), z_m the two-sided Bonferroni quantile for a family-wise false-alarm
 // rate of 1e-3 (about 4.9 for the ~900 covariance entries of one horizon).
+#include "envs/chain/chain.h"
+
+#include <gtest/gtest.h>
+
+#include <Eigen/Core>
 #include <chrono>
 #include <cmath>
 #include <cstdint>
@@ -14,16 +19,11 @@
 #include <string>
 #include <vector>
 
-#include <gtest/gtest.h>
-
-#include <Eigen/Core>
-
-#include "envs/chain/chain.h"
-#include "envs/chain/chain_oracle.h"
 #include "core/concepts.h"
-#include "model/oracle.h"
 #include "core/rng.h"
 #include "core/softmax.h"
+#include "envs/chain/chain_oracle.h"
+#include "model/oracle.h"
 
 namespace pgvar {
 namespace {
@@ -45,8 +45,7 @@ struct Traj {
 // The single-episode estimator g = sum_t s_t (u_t - b_t), written from the definition in
 // oracle.h. `value` is V_t(s) at the estimator's offset, `bstar` the optimal constant.
 Eigen::VectorXd EpisodeG(const Traj& tr, const TabularSoftmax& pol, const EpisodeEstimator& e,
-                         double gamma, const std::function<double(int, int)>& value,
-                         double bstar) {
+                         double gamma, const std::function<double(int, int)>& value, double bstar) {
   const int T = static_cast<int>(tr.r.size());
   std::vector<double> w(T + 1, 0.0), disc(T);
   double gk = 1.0;
@@ -57,10 +56,18 @@ Eigen::VectorXd EpisodeG(const Traj& tr, const TabularSoftmax& pol, const Episod
     const double u = e.reward_to_go ? w[t] : w[0];
     double b = 0.0;
     switch (e.baseline) {
-      case ExactBaseline::kNone: b = 0.0; break;
-      case ExactBaseline::kConstant: b = e.constant; break;
-      case ExactBaseline::kOptimal: b = bstar; break;
-      case ExactBaseline::kValue: b = disc[t] * value(t, tr.x[t]); break;
+      case ExactBaseline::kNone:
+        b = 0.0;
+        break;
+      case ExactBaseline::kConstant:
+        b = e.constant;
+        break;
+      case ExactBaseline::kOptimal:
+        b = bstar;
+        break;
+      case ExactBaseline::kValue:
+        b = disc[t] * value(t, tr.x[t]);
+        break;
     }
     pol.AddScore(tr.x[t], tr.a[t], u - b, g);
   }
@@ -69,10 +76,14 @@ Eigen::VectorXd EpisodeG(const Traj& tr, const TabularSoftmax& pol, const Episod
 
 const char* Name(ExactBaseline b) {
   switch (b) {
-    case ExactBaseline::kNone: return "none";
-    case ExactBaseline::kConstant: return "constant";
-    case ExactBaseline::kValue: return "value";
-    case ExactBaseline::kOptimal: return "optimal";
+    case ExactBaseline::kNone:
+      return "none";
+    case ExactBaseline::kConstant:
+      return "constant";
+    case ExactBaseline::kValue:
+      return "value";
+    case ExactBaseline::kOptimal:
+      return "optimal";
   }
   return "?";
 }
@@ -119,13 +130,14 @@ Eigen::MatrixXd Cov(const ChainOracle& o, const EpisodeEstimator& e) {
 TEST(ChainEnv, ModelsEnvironment) { static_assert(Environment<ChainEnv>); }
 
 TEST(ChainEnv, DeterministicDynamicsWithoutSlip) {
-  ChainEnv env({.states = 3, .slip = 0.0, .step_reward = 0.5, .large = 10, .small = 2, .horizon = 7});
+  ChainEnv env(
+      {.states = 3, .slip = 0.0, .step_reward = 0.5, .large = 10, .small = 2, .horizon = 7});
   EXPECT_EQ(env.MaxSteps(), 7);
   EXPECT_EQ(env.Discount(), 1.0);
   Stream rng(StreamKey{1, 2}, Purpose::kTest, 0, 0);
   EXPECT_EQ(env.Reset(rng), 0);
-  const int acts[] = {kChainForward, kChainForward, kChainForward, kChainForward, kChainBack,
-                      kChainBack, kChainForward};
+  const int acts[] = {kChainForward, kChainForward, kChainForward, kChainForward,
+                      kChainBack,    kChainBack,    kChainForward};
   const int want_x[] = {1, 2, 2, 2, 0, 0, 1};
   const double want_r[] = {0.5, 0.5, 10, 10, 2, 2, 0.5};
   for (int t = 0; t < 7; ++t) {
@@ -206,7 +218,10 @@ TEST(ChainDef, ValidationNamesTheField) {
 TEST(ChainOracle, GradientMatchesFiniteDifferences) {
   for (double gamma : {1.0, 0.9}) {
     for (int horizon : {8, 20}) {
-      const ChainDef def{.slip = 0.2, .step_reward = 0.3, .horizon = horizon, .discount = gamma,
+      const ChainDef def{.slip = 0.2,
+                         .step_reward = 0.3,
+                         .horizon = horizon,
+                         .discount = gamma,
                          .logits = SomeLogits(5)};
       const ChainOracle o(def);
       for (double c : {0.0, 10.0}) {
@@ -240,9 +255,12 @@ void Enumerate(const ChainDef& def, const TabularSoftmax& pol,
         const int applied = flip ? 1 - a : a;
         int nx;
         double r;
-        if (applied == 0) nx = 0, r = def.small;
-        else if (x < n - 1) nx = x + 1, r = def.step_reward;
-        else nx = x, r = def.large;
+        if (applied == 0)
+          nx = 0, r = def.small;
+        else if (x < n - 1)
+          nx = x + 1, r = def.step_reward;
+        else
+          nx = x, r = def.large;
         tr.x.push_back(x), tr.a.push_back(a), tr.r.push_back(r);
         rec(t + 1, nx, p * q);
         tr.x.pop_back(), tr.a.pop_back(), tr.r.pop_back();
@@ -252,8 +270,14 @@ void Enumerate(const ChainDef& def, const TabularSoftmax& pol,
 }
 
 TEST(ChainOracle, MatchesEnumeration) {
-  const ChainDef def{.states = 3, .slip = 0.3, .step_reward = 0.7, .large = 5, .small = 1.5,
-                     .horizon = 6, .discount = 0.85, .logits = SomeLogits(3)};
+  const ChainDef def{.states = 3,
+                     .slip = 0.3,
+                     .step_reward = 0.7,
+                     .large = 5,
+                     .small = 1.5,
+                     .horizon = 6,
+                     .discount = 0.85,
+                     .logits = SomeLogits(3)};
   const ChainOracle o(def);
   const TabularSoftmax pol(ChainLogits(def));
   const int P = pol.NumParams(), T = def.horizon, n = def.states;
@@ -343,15 +367,17 @@ TEST(ChainOracle, OptimalBaselineMinimisesTrace) {
   for (double c : {0.0, 10.0})
     for (bool rtg : {false, true}) {
       auto tr = [&](double b) {
-        return Trace(Cov(o, {.reward_to_go = rtg, .baseline = ExactBaseline::kConstant,
-                             .constant = b, .offset = c}));
+        return Trace(Cov(o, {.reward_to_go = rtg,
+                             .baseline = ExactBaseline::kConstant,
+                             .constant = b,
+                             .offset = c}));
       };
       const double f0 = tr(0), f1 = tr(1), fm = tr(-1);
       const double bmin = (fm - f1) / (2 * (f1 + fm - 2 * f0));
       const double bstar = o.OptimalBaseline(rtg, c);
       EXPECT_NEAR(bstar, bmin, 1e-8 * (1 + std::abs(bmin)));
-      const double topt = Trace(Cov(o, {.reward_to_go = rtg, .baseline = ExactBaseline::kOptimal,
-                                        .offset = c}));
+      const double topt =
+          Trace(Cov(o, {.reward_to_go = rtg, .baseline = ExactBaseline::kOptimal, .offset = c}));
       EXPECT_NEAR(topt, tr(bstar), 1e-9 * topt);
       for (double db : {-1.0, -0.1, 0.1, 1.0}) EXPECT_LT(topt, tr(bstar + db));
     }
@@ -437,8 +463,8 @@ TEST_P(ChainMonteCarlo, MeanAndCovarianceMatchExact) {
         EXPECT_NEAR(mean[j], grad[j], 1e-12) << what;
       }
       worst_mean = std::max(worst_mean, std::abs(z));
-      EXPECT_LE(std::abs(z), z_mean) << what << " mean[" << j << "] mc " << mean[j] << " exact "
-                                     << grad[j];
+      EXPECT_LE(std::abs(z), z_mean)
+          << what << " mean[" << j << "] mc " << mean[j] << " exact " << grad[j];
     }
     // Covariance entries.
     for (int j = 0; j < P; ++j)
@@ -450,8 +476,8 @@ TEST_P(ChainMonteCarlo, MeanAndCovarianceMatchExact) {
         }
         const double z = (mc(j, k) - exact(j, k)) / se;
         worst_cov = std::max(worst_cov, std::abs(z));
-        EXPECT_LE(std::abs(z), z_cov) << what << " cov(" << j << "," << k << ") mc " << mc(j, k)
-                                      << " exact " << exact(j, k);
+        EXPECT_LE(std::abs(z), z_cov)
+            << what << " cov(" << j << "," << k << ") mc " << mc(j, k) << " exact " << exact(j, k);
       }
     // Total variance: SE from the per-episode |g - mean|^2.
     const Eigen::ArrayXd sq = D.colwise().squaredNorm().transpose().array();
@@ -471,9 +497,10 @@ TEST_P(ChainMonteCarlo, MeanAndCovarianceMatchExact) {
 
 INSTANTIATE_TEST_SUITE_P(
     Chain, ChainMonteCarlo,
-    ::testing::Values(McCase{"h8_logits_gamma09", {.step_reward = 0.5, .horizon = 8,
-                                                   .discount = 0.9, .logits = SomeLogits(5)}},
-                      McCase{"h20_default", {}}),
+    ::testing::Values(
+        McCase{"h8_logits_gamma09",
+               {.step_reward = 0.5, .horizon = 8, .discount = 0.9, .logits = SomeLogits(5)}},
+        McCase{"h20_default", {}}),
     [](const ::testing::TestParamInfo<McCase>& info) { return std::string(info.param.name); });
 
 // ---------------------------------------------------------------------------------------------
@@ -485,7 +512,8 @@ TEST(ChainOracle, ValueBaselineAndRewardToGoReduceVarianceOnDefaultChain) {
     auto tr = [&](bool rtg, ExactBaseline b) {
       return Trace(Cov(o, {.reward_to_go = rtg, .baseline = b, .offset = c}));
     };
-    const double full_none = tr(false, ExactBaseline::kNone), rtg_none = tr(true, ExactBaseline::kNone);
+    const double full_none = tr(false, ExactBaseline::kNone),
+                 rtg_none = tr(true, ExactBaseline::kNone);
     const double full_value = tr(false, ExactBaseline::kValue),
                  rtg_value = tr(true, ExactBaseline::kValue);
     const double full_opt = tr(false, ExactBaseline::kOptimal),

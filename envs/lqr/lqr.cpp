@@ -1,9 +1,8 @@
 #include "envs/lqr/lqr.h"
 
+#include <Eigen/Eigenvalues>
 #include <cmath>
 #include <stdexcept>
-
-#include <Eigen/Eigenvalues>
 
 namespace pgvar {
 namespace {
@@ -28,12 +27,13 @@ void CheckSymmetric(const Eigen::MatrixXd& m, const char* name, bool definite) {
   if ((m - m.transpose()).cwiseAbs().maxCoeff() > 1e-12 * scale)
     Bad(std::string(name) + " must be symmetric");
   if (m.size() == 0) return;
-  const Eigen::VectorXd eig = Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd>(
-                                  m, Eigen::EigenvaluesOnly).eigenvalues();
+  const Eigen::VectorXd eig =
+      Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd>(m, Eigen::EigenvaluesOnly).eigenvalues();
   const double tol = 1e-12 * std::max(scale, 1e-300);
   if (definite ? !(eig.minCoeff() > tol) : eig.minCoeff() < -tol)
-    Bad(std::string(name) + (definite ? " must be symmetric positive definite"
-                                      : " must be symmetric positive semi-definite") +
+    Bad(std::string(name) +
+        (definite ? " must be symmetric positive definite"
+                  : " must be symmetric positive semi-definite") +
         " (smallest eigenvalue " + std::to_string(eig.minCoeff()) + ")");
 }
 
@@ -52,7 +52,8 @@ void ValidateLqrDef(const LqrDef& def) {
   CheckShape(def.x0_cov, n, n, "x0_cov");
   CheckShape(def.K, m, n, "K");
   if (def.x0_mean.size() != n)
-    Bad("x0_mean must have " + std::to_string(n) + " entries, got " + std::to_string(def.x0_mean.size()));
+    Bad("x0_mean must have " + std::to_string(n) + " entries, got " +
+        std::to_string(def.x0_mean.size()));
   if (!def.x0_mean.allFinite()) Bad("x0_mean must be finite");
   CheckSymmetric(def.Q, "Q", false);
   CheckSymmetric(def.R, "R", true);

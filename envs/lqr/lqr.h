@@ -11,9 +11,8 @@
 // Reward offsets are not applied here (the estimator layer adds c to every reward).
 #pragma once
 
-#include <string>
-
 #include <Eigen/Core>
+#include <string>
 
 namespace pgvar {
 
@@ -28,7 +27,7 @@ struct LqrDef {
   Eigen::MatrixXd x0_cov;   // n x n, symmetric PSD; empty means zero
   int horizon = 20;
   double discount = 1.0;
-  Eigen::MatrixXd K;        // m x n; empty means zero
+  Eigen::MatrixXd K;  // m x n; empty means zero
   double log_std = 0.0;
 
   int StateDim() const { return static_cast<int>(A.rows()); }

@@ -15,18 +15,17 @@
 // otherwise nothing reads it, and the observation returned is x_{H-1}.
 #pragma once
 
+#include <Eigen/Core>
+#include <Eigen/Eigenvalues>
 #include <algorithm>
 #include <cassert>
 #include <cmath>
 #include <stdexcept>
 #include <string>
 
-#include <Eigen/Core>
-#include <Eigen/Eigenvalues>
-
 #include "core/concepts.h"
-#include "envs/lqr/lqr.h"
 #include "core/rng.h"
+#include "envs/lqr/lqr.h"
 
 namespace pgvar {
 
@@ -34,10 +33,10 @@ namespace pgvar {
 inline constexpr int kLqrMaxDim = 16;
 
 template <int Rows, int Cols>
-using LqrMatrix = Eigen::Matrix<double, Rows, Cols,
-                                (Rows == 1 && Cols != 1) ? Eigen::RowMajor : Eigen::ColMajor,
-                                Rows == Eigen::Dynamic ? kLqrMaxDim : Rows,
-                                Cols == Eigen::Dynamic ? kLqrMaxDim : Cols>;
+using LqrMatrix =
+    Eigen::Matrix<double, Rows, Cols, (Rows == 1 && Cols != 1) ? Eigen::RowMajor : Eigen::ColMajor,
+                  Rows == Eigen::Dynamic ? kLqrMaxDim : Rows,
+                  Cols == Eigen::Dynamic ? kLqrMaxDim : Cols>;
 template <int Rows>
 using LqrVector = LqrMatrix<Rows, 1>;
 
@@ -140,8 +139,8 @@ class LqrEnv {
 
   explicit LqrEnv(const LqrDef& def)
       : n_(def.StateDim()), m_(def.ActionDim()), horizon_(def.horizon), discount_(def.discount) {
-    if (n_ < 1 || m_ < 1 || n_ > kLqrMaxDim || m_ > kLqrMaxDim || (N != Eigen::Dynamic && n_ != N) ||
-        (M != Eigen::Dynamic && m_ != M))
+    if (n_ < 1 || m_ < 1 || n_ > kLqrMaxDim || m_ > kLqrMaxDim ||
+        (N != Eigen::Dynamic && n_ != N) || (M != Eigen::Dynamic && m_ != M))
       throw std::invalid_argument("LqrEnv: dimensions do not fit this instantiation");
     a_ = def.A;
     b_ = def.B;

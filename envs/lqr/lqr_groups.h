@@ -10,8 +10,8 @@
 #include <functional>
 
 #include "core/group.h"
-#include "envs/lqr/lqr_env.h"
 #include "core/rollout.h"
+#include "envs/lqr/lqr_env.h"
 
 namespace pgvar {
 
@@ -24,10 +24,9 @@ static_assert(Environment<Lqr21Env> && Environment<LqrAnyEnv>);
 static_assert(Policy<Lqr21Policy, Lqr21Env::Observation, Lqr21Env::Action>);
 static_assert(Policy<LqrAnyPolicy, LqrAnyEnv::Observation, LqrAnyEnv::Action>);
 
-#define PGVAR_LQR_GROUPS(PREFIX, E, P)                                                           \
-  PREFIX template void BatchRollout<E, P>::Run(E&, StreamKey, uint64_t, int,                    \
-                                               RolloutScratch<E::Observation, E::Action>&,      \
-                                               BatchSums&) const;                               \
+#define PGVAR_LQR_GROUPS(PREFIX, E, P)                                                             \
+  PREFIX template void BatchRollout<E, P>::Run(                                                    \
+      E&, StreamKey, uint64_t, int, RolloutScratch<E::Observation, E::Action>&, BatchSums&) const; \
   PREFIX template GroupResult RunGroup<E, P>(const GroupPlan&, const P&, const std::function<E()>&);
 
 PGVAR_LQR_GROUPS(extern, Lqr21Env, Lqr21Policy)

@@ -1,23 +1,23 @@
 // The lqr env as the sweep sees it: config parsing (every error with its JSON path) and the
 // EnvModel, whose truth, optimal baseline, value baseline and exact covariances come from the
 // exact oracle (lqr_oracle.h). Config and conventions: envs/lqr/LQR_NOTES.md.
-#include <cmath>
-#include <optional>
-#include <tuple>
-#include <stdexcept>
-
-#include <Eigen/Cholesky>
 #include <fmt/format.h>
 
-#include "model/env_model.h"
-#include "core/episode.h"
+#include <Eigen/Cholesky>
+#include <cmath>
+#include <optional>
+#include <stdexcept>
+#include <tuple>
+
 #include "config/json_check.h"
+#include "core/episode.h"
+#include "core/replicates.h"
 #include "envs/lqr/lqr.h"
 #include "envs/lqr/lqr_env.h"
 #include "envs/lqr/lqr_groups.h"
 #include "envs/lqr/lqr_oracle.h"
+#include "model/env_model.h"
 #include "stats/nested_mc.h"
-#include "core/replicates.h"
 
 namespace pgvar {
 namespace {
@@ -45,8 +45,7 @@ Eigen::VectorXd ThetaOf(const LqrDef& d) {
 class LqrModel final : public EnvModel {
  public:
   // REQUIRES: ValidateLqrDef(def) passes (ParseLqr checks it first).
-  explicit LqrModel(LqrDef def)
-      : def_(std::move(def)), oracle_(def_), theta_(ThetaOf(def_)) {}
+  explicit LqrModel(LqrDef def) : def_(std::move(def)), oracle_(def_), theta_(ThetaOf(def_)) {}
 
  private:
   // Calls f(policy, make_env) with the policy at `params` and the env factory of the shape's
@@ -72,7 +71,8 @@ class LqrModel final : public EnvModel {
             {"R", Rows(def_.R)},
             {"Q_final", Rows(def_.Q_final)},
             {"W", Rows(def_.W)},
-            {"x0_mean", std::vector<double>(def_.x0_mean.data(), def_.x0_mean.data() + def_.x0_mean.size())},
+            {"x0_mean",
+             std::vector<double>(def_.x0_mean.data(), def_.x0_mean.data() + def_.x0_mean.size())},
             {"x0_cov", Rows(def_.x0_cov)},
             {"horizon", def_.horizon},
             {"discount", def_.discount},
@@ -118,7 +118,8 @@ class LqrModel final : public EnvModel {
   std::vector<VarianceDecomposition> NestedDecomposition(const std::vector<NestedVariant>& variants,
                                                          const DecomposeSpec& spec, StreamKey key,
                                                          int threads) const override {
-    const bool value = std::any_of(variants.begin(), variants.end(), [](const auto& v) { return v.value; });
+    const bool value =
+        std::any_of(variants.begin(), variants.end(), [](const auto& v) { return v.value; });
     const ValueTable table = value ? ValueBaseline() : ValueTable{};
     return WithShape(theta_, [&](const auto& policy, const auto& make_env) {
       return NestedDecompose(policy, make_env, variants, &table, spec, key, threads);
@@ -136,9 +137,9 @@ class LqrModel final : public EnvModel {
     return out;
   }
   // J* of the best controller of any kind, the noise-free time-varying linear one of the Riccati
-  // recursion, with the terminal cost in the last reward (envs/lqr/LQR_NOTES.md): N_{H-1} = Q_final,
-  // N_t = gamma P_{t+1}, P_t = Q + A'N_t A - A'N_t B (R + B'N_t B)^-1 B'N_t A, and the noise W
-  // costs tr(N_t W) at each step. No stationary K reaches it exactly.
+  // recursion, with the terminal cost in the last reward (envs/lqr/LQR_NOTES.md): N_{H-1} =
+  // Q_final, N_t = gamma P_{t+1}, P_t = Q + A'N_t A - A'N_t B (R + B'N_t B)^-1 B'N_t A, and the
+  // noise W costs tr(N_t W) at each step. No stationary K reaches it exactly.
   std::optional<double> BestObjective(std::string*) const override {
     const LqrDef d = WithLqrDefaults(def_);
     const Eigen::MatrixXd &A = d.A, &B = d.B;
@@ -186,18 +187,20 @@ class LqrModel final : public EnvModel {
 // A rows x cols matrix given as an array of rows (rows, cols < 0: any, rectangular).
 Eigen::MatrixXd MatrixAt(const nlohmann::json& j, const std::string& path, int rows, int cols) {
   if (!j.is_array() || j.empty() || !j[0].is_array())
-    throw ConfigError(path, fmt::format("expected a matrix as an array of rows{}, got {}",
-                                        rows >= 0 && cols >= 0 ? fmt::format(" ({} x {})", rows, cols) : "",
-                                        j.is_array() ? (j.empty() ? "an empty array" : "a flat array")
-                                                     : Describe(j)));
+    throw ConfigError(
+        path,
+        fmt::format("expected a matrix as an array of rows{}, got {}",
+                    rows >= 0 && cols >= 0 ? fmt::format(" ({} x {})", rows, cols) : "",
+                    j.is_array() ? (j.empty() ? "an empty array" : "a flat array") : Describe(j)));
   return NumberMatrix(j, path, rows, cols);
 }
 
 }  // namespace
 
 std::unique_ptr<EnvModel> ParseLqr(const nlohmann::json& j, const std::string& path) {
-  CheckObject(j, path, {"name", "label", "A", "B", "Q", "R", "Q_final", "W", "x0_mean", "x0_cov",
-                        "horizon", "discount", "K", "log_std"});
+  CheckObject(j, path,
+              {"name", "label", "A", "B", "Q", "R", "Q_final", "W", "x0_mean", "x0_cov", "horizon",
+               "discount", "K", "log_std"});
   for (const char* key : {"A", "B", "Q", "R"})
     if (!j.contains(key))
       throw ConfigError(Join(path, key), "required (A, B, Q and R have no defaults)");
@@ -206,7 +209,8 @@ std::unique_ptr<EnvModel> ParseLqr(const nlohmann::json& j, const std::string& p
   def.A = MatrixAt(j["A"], a_path, -1, -1);
   const int n = static_cast<int>(def.A.rows());
   if (def.A.cols() != n)
-    throw ConfigError(a_path, fmt::format("expected a square matrix, got {} x {}", n, def.A.cols()));
+    throw ConfigError(a_path,
+                      fmt::format("expected a square matrix, got {} x {}", n, def.A.cols()));
   if (n > kLqrMaxDim)
     throw ConfigError(a_path, fmt::format("at most {} states, got {}", kLqrMaxDim, n));
   const std::string b_path = Join(path, "B");
@@ -222,7 +226,8 @@ std::unique_ptr<EnvModel> ParseLqr(const nlohmann::json& j, const std::string& p
   if (j.contains("x0_cov")) def.x0_cov = MatrixAt(j["x0_cov"], Join(path, "x0_cov"), n, n);
   if (j.contains("K")) def.K = MatrixAt(j["K"], Join(path, "K"), m, n);
   if (j.contains("x0_mean")) {
-    const std::vector<double> mean = NumberArray(j["x0_mean"], Join(path, "x0_mean"), n, "one per state");
+    const std::vector<double> mean =
+        NumberArray(j["x0_mean"], Join(path, "x0_mean"), n, "one per state");
     def.x0_mean = Eigen::Map<const Eigen::VectorXd>(mean.data(), n);
   }
   if (j.contains("horizon"))
@@ -230,13 +235,15 @@ std::unique_ptr<EnvModel> ParseLqr(const nlohmann::json& j, const std::string& p
   if (j.contains("discount")) {
     def.discount = Number(j["discount"], Join(path, "discount"));
     if (!(def.discount > 0 && def.discount <= 1))
-      throw ConfigError(Join(path, "discount"), fmt::format("expected a number in (0, 1], got {}", def.discount));
+      throw ConfigError(Join(path, "discount"),
+                        fmt::format("expected a number in (0, 1], got {}", def.discount));
   }
   if (j.contains("log_std")) {
     def.log_std = Number(j["log_std"], Join(path, "log_std"));
     if (std::abs(def.log_std) > 20)
-      throw ConfigError(Join(path, "log_std"),
-                        fmt::format("expected a log standard deviation in [-20, 20], got {}", def.log_std));
+      throw ConfigError(
+          Join(path, "log_std"),
+          fmt::format("expected a log standard deviation in [-20, 20], got {}", def.log_std));
   }
   def = WithLqrDefaults(std::move(def));
   // ValidateLqrDef names the first bad field ("lqr: R must be symmetric positive definite"):
@@ -256,16 +263,19 @@ std::unique_ptr<EnvModel> ParseLqr(const nlohmann::json& j, const std::string& p
   // value baseline a copy: checked before anything is allocated.
   const double tables = 4.0 * (def.horizon + 1) * n * n;
   if (tables > LqrOracle::kMaxMemory)
-    throw ConfigError(Join(path, "horizon"),
-                      fmt::format("horizon {} with {} states needs {:.3g} doubles of per-step tables, "
-                                  "past the limit of {:.3g}", def.horizon, n, tables, LqrOracle::kMaxMemory));
+    throw ConfigError(
+        Join(path, "horizon"),
+        fmt::format("horizon {} with {} states needs {:.3g} doubles of per-step tables, "
+                    "past the limit of {:.3g}",
+                    def.horizon, n, tables, LqrOracle::kMaxMemory));
   auto model = std::make_unique<LqrModel>(Symmetrized(std::move(def)));
   // A closed loop A - B K that grows over the horizon overflows J: a config error, not a report
   // of nulls.
   const Truth truth = model->TruthAt(0.0);
   if (!std::isfinite(truth.objective) || !truth.gradient.allFinite())
     throw ConfigError(path, fmt::format("J or its gradient is not finite (J = {}): the closed loop "
-                                        "A - B K diverges over the horizon", truth.objective));
+                                        "A - B K diverges over the horizon",
+                                        truth.objective));
   return model;
 }
 

@@ -2,20 +2,20 @@
 // through MeasureGroup (the sweep's own path) against the exact oracle, bit-identity for any
 // thread count through the binary, and fdcheck. Fixed seeds; every tolerance is 4 standard
 // errors measured in the same run.
+#include <fmt/format.h>
+#include <gtest/gtest.h>
+
 #include <cmath>
 #include <cstdio>
 #include <iostream>
-
-#include <fmt/format.h>
-#include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
-#include "testing/binary_test_fixture.h"
-#include "config/config.h"
-#include "model/env_model.h"
 #include "cli/fdcheck.h"
+#include "config/config.h"
 #include "config/json_check.h"
+#include "model/env_model.h"
 #include "sweep/sweep.h"
+#include "testing/binary_test_fixture.h"
 
 namespace pgvar {
 namespace {
@@ -52,8 +52,11 @@ std::string Name(const CellMeasurement& m) {
 
 // The message for `spec` as the fourth env of a config (path envs[3]).
 std::string ErrorOf(const nlohmann::json& spec) {
-  nlohmann::json config = {{"envs", {{{"name", "chain"}}, {{"name", "chain"}, {"label", "b"}},
-                                     {{"name", "chain"}, {"label", "c"}}, spec}}};
+  nlohmann::json config = {{"envs",
+                            {{{"name", "chain"}},
+                             {{"name", "chain"}, {"label", "b"}},
+                             {{"name", "chain"}, {"label", "c"}},
+                             spec}}};
   try {
     ParseConfig(config);
   } catch (const ConfigError& e) {
@@ -79,30 +82,40 @@ void ExpectError(const nlohmann::json& spec, const std::string& prefix) {
 }
 
 TEST(LqrConfig, EveryErrorNamesItsJsonPath) {
-  for (const char* key : {"A", "B", "Q", "R"}) ExpectError(Without(key), fmt::format("envs[3].{}: required", key));
+  for (const char* key : {"A", "B", "Q", "R"})
+    ExpectError(Without(key), fmt::format("envs[3].{}: required", key));
   ExpectError(With("R", {{-0.01}}), "envs[3].R: must be symmetric positive definite");
   ExpectError(With("R", {{0}}), "envs[3].R: must be symmetric positive definite");
   ExpectError(With("Q", {{1, 0.5}, {0, 0.1}}), "envs[3].Q: must be symmetric");
-  ExpectError(With("Q", {{1, 0}, {0, -0.1}}), "envs[3].Q: must be symmetric positive semi-definite");
-  ExpectError(With("W", {{1e-3, 0}, {0, -1e-3}}), "envs[3].W: must be symmetric positive semi-definite");
-  ExpectError(With("x0_cov", {{0.1, 0.2}, {0.2, 0.1}}), "envs[3].x0_cov: must be symmetric positive semi-definite");
+  ExpectError(With("Q", {{1, 0}, {0, -0.1}}),
+              "envs[3].Q: must be symmetric positive semi-definite");
+  ExpectError(With("W", {{1e-3, 0}, {0, -1e-3}}),
+              "envs[3].W: must be symmetric positive semi-definite");
+  ExpectError(With("x0_cov", {{0.1, 0.2}, {0.2, 0.1}}),
+              "envs[3].x0_cov: must be symmetric positive semi-definite");
   ExpectError(With("Q_final", {{0, 1}, {0, 0}}), "envs[3].Q_final: must be symmetric");
-  ExpectError(With("A", {{1, 0.1}, {0, 1}, {1, 1}}), "envs[3].A: expected a square matrix, got 3 x 2");
-  ExpectError(With("A", {1, 0}), "envs[3].A: expected a matrix as an array of rows, got a flat array");
+  ExpectError(With("A", {{1, 0.1}, {0, 1}, {1, 1}}),
+              "envs[3].A: expected a square matrix, got 3 x 2");
+  ExpectError(With("A", {1, 0}),
+              "envs[3].A: expected a matrix as an array of rows, got a flat array");
   ExpectError(With("A", {{1, 0.1}, {0}}), "envs[3].A[1]: expected 2 numbers, got 1");
   ExpectError(With("B", {{0}}), "envs[3].B: expected 2 rows, got 1");
-  ExpectError(With("B", nlohmann::json::parse("[[], []]")), "envs[3].B: expected at least one column");
-  ExpectError(With("R", 0.01), "envs[3].R: expected a matrix as an array of rows (1 x 1), got a number");
+  ExpectError(With("B", nlohmann::json::parse("[[], []]")),
+              "envs[3].B: expected at least one column");
+  ExpectError(With("R", 0.01),
+              "envs[3].R: expected a matrix as an array of rows (1 x 1), got a number");
   ExpectError(With("R", {{0.01, 0}}), "envs[3].R[0]: expected 1 numbers, got 2");
   ExpectError(With("K", {{0.8}}), "envs[3].K[0]: expected 2 numbers, got 1");
   ExpectError(With("K", {{0.8, 1.2}, {0, 0}}), "envs[3].K: expected 1 rows, got 2");
   ExpectError(With("Q", {{1, "a"}, {0, 0.1}}), "envs[3].Q[0][1]: expected a number, got a string");
-  ExpectError(With("x0_mean", {1, 0, 0}), "envs[3].x0_mean: expected 2 numbers (one per state), got 3");
+  ExpectError(With("x0_mean", {1, 0, 0}),
+              "envs[3].x0_mean: expected 2 numbers (one per state), got 3");
   ExpectError(With("horizon", 0), "envs[3].horizon: expected an integer in [1, 100000], got 0");
   ExpectError(With("horizon", 2.5), "envs[3].horizon: expected an integer");
   ExpectError(With("discount", 1.5), "envs[3].discount: expected a number in (0, 1], got 1.5");
   ExpectError(With("discount", 0), "envs[3].discount: expected a number in (0, 1], got 0");
-  ExpectError(With("log_std", 30), "envs[3].log_std: expected a log standard deviation in [-20, 20]");
+  ExpectError(With("log_std", 30),
+              "envs[3].log_std: expected a log standard deviation in [-20, 20]");
   ExpectError(With("log_std", "x"), "envs[3].log_std: expected a number, got a string");
   ExpectError(With("sigma", 1), "envs[3].sigma: unknown key");
   EXPECT_EQ(ErrorOf(kDi), "(accepted)");
@@ -112,8 +125,8 @@ TEST(LqrConfig, EveryErrorNamesItsJsonPath) {
 // Found by review: an unstable closed loop overflowed J into a report of nulls, and a long
 // horizon with many states allocated gigabytes of per-step tables before any limit was checked.
 TEST(LqrConfig, ADivergingLoopAndOversizedTablesAreConfigErrors) {
-  nlohmann::json unstable = {{"name", "lqr"}, {"A", {{2.0}}}, {"B", {{1.0}}}, {"Q", {{1.0}}},
-                             {"R", {{1.0}}}, {"horizon", 2000}};
+  nlohmann::json unstable = {{"name", "lqr"}, {"A", {{2.0}}}, {"B", {{1.0}}},
+                             {"Q", {{1.0}}},  {"R", {{1.0}}}, {"horizon", 2000}};
   ExpectError(unstable, "envs[3]: J or its gradient is not finite");
   unstable["horizon"] = 20;  // 2^20: large, but finite
   EXPECT_EQ(ErrorOf(unstable), "(accepted)");
@@ -131,7 +144,8 @@ TEST(LqrConfig, ADivergingLoopAndOversizedTablesAreConfigErrors) {
 }
 
 TEST(LqrConfig, DefaultsAreFilledInAndWrittenToTheReport) {
-  const auto env = MakeEnv({{"name", "lqr"}, {"A", {{1}}}, {"B", {{1}}}, {"Q", {{1}}}, {"R", {{1}}}}, "env");
+  const auto env =
+      MakeEnv({{"name", "lqr"}, {"A", {{1}}}, {"B", {{1}}}, {"Q", {{1}}}, {"R", {{1}}}}, "env");
   const nlohmann::json p = env->Params();
   EXPECT_EQ(p["Q_final"], nlohmann::json({{0.0}}));
   EXPECT_EQ(p["W"], nlohmann::json({{0.0}}));
@@ -160,13 +174,15 @@ TEST(LqrConfig, FittedBaselinesOnARunTimeSizeShapeAreAConfigError) {
     ParseConfig({{"envs", {spec}}});
     FAIL() << "accepted";
   } catch (const ConfigError& e) {
-    EXPECT_EQ(std::string(e.what()).rfind("envs[0].baselines[1]: \"fitted_value\" needs", 0), 0u) << e.what();
+    EXPECT_EQ(std::string(e.what()).rfind("envs[0].baselines[1]: \"fitted_value\" needs", 0), 0u)
+        << e.what();
   }
 }
 
 // ---- Monte Carlo through the sweep path against the exact oracle ----
 
-void ExpectMonteCarloMatchesTheOracle(const nlohmann::json& spec, int64_t replicates, uint64_t seed) {
+void ExpectMonteCarloMatchesTheOracle(const nlohmann::json& spec, int64_t replicates,
+                                      uint64_t seed) {
   const auto env = MakeEnv(spec, "env");
   std::vector<Variant> variants;
   for (double c : {0.0, 10.0})
@@ -182,8 +198,9 @@ void ExpectMonteCarloMatchesTheOracle(const nlohmann::json& spec, int64_t replic
       const double z_total = (m.stats.TotalVariance() - *m.exact_total) / m.ci95->se;
       worst_mean = std::max(worst_mean, z_mean);
       worst_total = std::max(worst_total, std::abs(z_total));
-      std::printf("%s %-26s max_z %.2f  total %.5g exact %.5g z %+.2f\n", spec["label"].get<std::string>().c_str(),
-                  Name(m).c_str(), z_mean, m.stats.TotalVariance(), *m.exact_total, z_total);
+      std::printf("%s %-26s max_z %.2f  total %.5g exact %.5g z %+.2f\n",
+                  spec["label"].get<std::string>().c_str(), Name(m).c_str(), z_mean,
+                  m.stats.TotalVariance(), *m.exact_total, z_total);
       EXPECT_LT(z_mean, kZ);
       EXPECT_LT(std::abs(z_total), kZ);
     }
@@ -192,9 +209,13 @@ void ExpectMonteCarloMatchesTheOracle(const nlohmann::json& spec, int64_t replic
   ::testing::Test::RecordProperty("worst_total_z", std::to_string(worst_total));
 }
 
-TEST(LqrSweep, DoubleIntegratorMonteCarloMatchesTheOracle) { ExpectMonteCarloMatchesTheOracle(kDi, 20000, 31); }
+TEST(LqrSweep, DoubleIntegratorMonteCarloMatchesTheOracle) {
+  ExpectMonteCarloMatchesTheOracle(kDi, 20000, 31);
+}
 
-TEST(LqrSweep, ThreeByTwoMonteCarloMatchesTheOracle) { ExpectMonteCarloMatchesTheOracle(kThreeByTwo, 20000, 32); }
+TEST(LqrSweep, ThreeByTwoMonteCarloMatchesTheOracle) {
+  ExpectMonteCarloMatchesTheOracle(kThreeByTwo, 20000, 32);
+}
 
 // The test has teeth: a gradient off by 5% is flagged at these replicate counts.
 TEST(LqrSweep, AWrongTruthWouldBeCaught) {
@@ -228,11 +249,17 @@ nlohmann::json WithoutTimings(nlohmann::json report) {
 
 TEST_F(LqrCli, EveryVariantIsBitIdenticalForOneAndTwoThreads) {
   nlohmann::json di = kDi, other = kThreeByTwo;
-  di["baselines"] = {"none", {{"name", "constant"}, {"value", -3}}, "batch_mean", "loo", "optimal",
-                     "optimal_batch", "time", "value", "fitted_value", "fitted_value_same_batch"};
+  di["baselines"] = {"none",         {{"name", "constant"}, {"value", -3}},
+                     "batch_mean",   "loo",
+                     "optimal",      "optimal_batch",
+                     "time",         "value",
+                     "fitted_value", "fitted_value_same_batch"};
   other["baselines"] = {"none", "loo", "optimal", "time", "value"};
-  const nlohmann::json config = {{"seed", 3}, {"replicates", 200}, {"batch_sizes", {1, 4}},
-                                 {"reward_offsets", {0, 10}}, {"reward_to_go", {false, true}},
+  const nlohmann::json config = {{"seed", 3},
+                                 {"replicates", 200},
+                                 {"batch_sizes", {1, 4}},
+                                 {"reward_offsets", {0, 10}},
+                                 {"reward_to_go", {false, true}},
                                  {"envs", {di, other}}};
   const std::string path = Write("lqr.json", config.dump());
   const std::string a = (dir_ / "a.json").string(), b = (dir_ / "b.json").string();
@@ -254,9 +281,12 @@ TEST_F(LqrCli, BadConfigIsExitStatus2AndWritesNothing) {
   const std::string out = (dir_ / "r.json").string();
   nlohmann::json bad = kDi;
   bad["R"] = {{-1}};
-  const Outcome o = Run("sweep " + Write("bad.json", nlohmann::json({{"envs", {bad}}}).dump()) + " --out " + out);
+  const Outcome o =
+      Run("sweep " + Write("bad.json", nlohmann::json({{"envs", {bad}}}).dump()) + " --out " + out);
   EXPECT_EQ(o.status, 2);
-  EXPECT_NE(o.err.find("pgvar: error: envs[0].R: must be symmetric positive definite"), std::string::npos) << o.err;
+  EXPECT_NE(o.err.find("pgvar: error: envs[0].R: must be symmetric positive definite"),
+            std::string::npos)
+      << o.err;
   EXPECT_FALSE(std::filesystem::exists(out));
 }
 

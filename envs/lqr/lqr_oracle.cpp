@@ -12,6 +12,7 @@
 //   dJ/dlog_std = -2 sigma^2 sum_t discount^t (tr R + tr(B'N_t B)).
 #include "envs/lqr/lqr_oracle.h"
 
+#include <Eigen/Eigenvalues>
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
@@ -22,8 +23,6 @@
 #include <string>
 #include <utility>
 #include <vector>
-
-#include <Eigen/Eigenvalues>
 
 namespace pgvar {
 namespace {
@@ -64,7 +63,8 @@ LqrOracle::LqrOracle(const LqrDef& def) : def_(WithLqrDefaults(def)) {
     N_[t] = last ? def_.Q_final : (gamma_ * P_[t + 1]).eval();
     const Eigen::MatrixXd p = stage + F_.transpose() * N_[t] * F_;
     P_[t] = 0.5 * (p + p.transpose());
-    v0_[t] = -sigma_ * sigma_ * R.trace() - (N_[t] * noise_).trace() + (last ? 0.0 : gamma_ * v0_[t + 1]);
+    v0_[t] = -sigma_ * sigma_ * R.trace() - (N_[t] * noise_).trace() +
+             (last ? 0.0 : gamma_ * v0_[t + 1]);
   }
 
   M_.assign(horizon_ + 1, Eigen::MatrixXd());
@@ -129,12 +129,13 @@ double LqrOracle::ValueConstant(int t, double offset) const {
 // products of joint cumulants, each from the cyclic-trace formula (for symmetric forms)
 //   kappa(A_1..A_r) = 2^{r-1} [ sum_{sigma in S_{r-1}} tr(A_1 J A_s2 J .. A_sr J)
 //                               + sum_{pi in S_r} mu' A_p1 J A_p2 J .. J A_pr mu ].
-// With X = alpha (a b' + b a') / 2 every trace and chain through an X breaks at its two vectors into
-// "segments" u' [J] Y [J Y'] [J] v between two end vectors, passing at most two dense forms; and
-// the traces without an X are tr(Y J) and tr(Y J Y' J). The expansion is done once, symbolically,
-// into a list of monomials in these segments (a Program); evaluating it for one pair of steps
-// (t, t') needs only small tables of segments between the end vectors of steps t and t', built
-// from G_t = Y_t V, V the matrix of every end vector (J applied): O(k^2 d) per pair, k = 2(m+n)+2.
+// With X = alpha (a b' + b a') / 2 every trace and chain through an X breaks at its two vectors
+// into "segments" u' [J] Y [J Y'] [J] v between two end vectors, passing at most two dense forms;
+// and the traces without an X are tr(Y J) and tr(Y J Y' J). The expansion is done once,
+// symbolically, into a list of monomials in these segments (a Program); evaluating it for one pair
+// of steps (t, t') needs only small tables of segments between the end vectors of steps t and t',
+// built from G_t = Y_t V, V the matrix of every end vector (J applied): O(k^2 d) per pair, k =
+// 2(m+n)+2.
 namespace {
 
 // Segment end codes: 2 s + o is vector a (o = 0) or b (o = 1) of the low-rank form in slot s;
@@ -195,7 +196,8 @@ class ProgramBuilder {
       p.coef.push_back(coef);
       p.begin.push_back(static_cast<int>(p.factors.size()));
       for (int k : key)
-        p.factors.push_back(Factor{static_cast<uint8_t>(k >> 16), static_cast<uint8_t>((k >> 8) & 255),
+        p.factors.push_back(Factor{static_cast<uint8_t>(k >> 16),
+                                   static_cast<uint8_t>((k >> 8) & 255),
                                    static_cast<uint8_t>(k & 255)});
     }
     p.begin.push_back(static_cast<int>(p.factors.size()));
@@ -263,7 +265,8 @@ class ProgramBuilder {
   Factor Segment(int u, const std::vector<int>& dense, int v) const {
     if (dense.empty()) return {kT0, static_cast<uint8_t>(u), static_cast<uint8_t>(v)};
     if (dense.size() == 1)
-      return {dense_id_[dense[0]] == 0 ? kT1a : kT1b, static_cast<uint8_t>(u), static_cast<uint8_t>(v)};
+      return {dense_id_[dense[0]] == 0 ? kT1a : kT1b, static_cast<uint8_t>(u),
+              static_cast<uint8_t>(v)};
     if (dense_id_[dense[0]] == 0) return {kT2ab, static_cast<uint8_t>(u), static_cast<uint8_t>(v)};
     return {kT2ab, static_cast<uint8_t>(v), static_cast<uint8_t>(u)};  // u' b J a v = v' a J b u
   }
@@ -275,27 +278,33 @@ class ProgramBuilder {
       auto low = std::find_if(seq.begin(), seq.end(), [&](int s) { return kinds_[s] == 'L'; });
       if (low == seq.end()) {  // only dense forms
         Factor f{};
-        if (seq.size() == 1) f.table = dense_id_[seq[0]] == 0 ? kC1a : kC1b;
-        else f.table = kC2;
+        if (seq.size() == 1)
+          f.table = dense_id_[seq[0]] == 0 ? kC1a : kC1b;
+        else
+          f.table = kC2;
         out.push_back(Monomial{coef, {f}});
         return;
       }
       std::rotate(seq.begin(), low, seq.end());
     }
     // Walk the slots; at each low-rank slot choose which vector meets the segment from the left.
-    struct State { int left; std::vector<int> dense; Monomial mono; };
+    struct State {
+      int left;
+      std::vector<int> dense;
+      Monomial mono;
+    };
     std::vector<State> states;
     size_t start = 0;
     if (cycle) {
       const int s = seq[0];
-      for (int o = 0; o < 2; ++o)
-        states.push_back({2 * s + 1 - o, {}, Monomial{coef * 0.5, {}}});
+      for (int o = 0; o < 2; ++o) states.push_back({2 * s + 1 - o, {}, Monomial{coef * 0.5, {}}});
       start = 1;
     } else {
       states.push_back({kMuCode, {}, Monomial{coef, {}}});
     }
     std::vector<int> first_in(states.size());
-    for (size_t i = 0; i < states.size(); ++i) first_in[i] = cycle ? 2 * seq[0] + static_cast<int>(i) : kMuCode;
+    for (size_t i = 0; i < states.size(); ++i)
+      first_in[i] = cycle ? 2 * seq[0] + static_cast<int>(i) : kMuCode;
     std::vector<int> origin(states.size());
     for (size_t i = 0; i < states.size(); ++i) origin[i] = static_cast<int>(i);
     for (size_t k = start; k < seq.size(); ++k) {
@@ -422,7 +431,8 @@ struct DenseForms {
 
 class SecondMoments {
  public:
-  SecondMoments(const LqrOracle& oracle) : def_(oracle.Def()), oracle_(oracle), g_(MakeSpace(def_)) {
+  SecondMoments(const LqrOracle& oracle)
+      : def_(oracle.Def()), oracle_(oracle), g_(MakeSpace(def_)) {
     sigma_ = std::exp(def_.log_std);
     const int N = g_.NumEnds(), d = g_.d;
     V_ = Eigen::MatrixXd::Zero(d, N);
@@ -470,9 +480,12 @@ class SecondMoments {
       bg.M.resize(0, g_.d);
       bg.S.resize(0, 0);
       switch (kind) {
-        case ExactBaseline::kNone: break;
+        case ExactBaseline::kNone:
+          break;
         case ExactBaseline::kConstant:
-        case ExactBaseline::kOptimal: bg.constant = -b; break;
+        case ExactBaseline::kOptimal:
+          bg.constant = -b;
+          break;
         case ExactBaseline::kValue:  // -gamma^t V_t(x_t) = gamma^t (x_t' P_t x_t - v_t(c))
           bg.M = g_.X[t];
           bg.S = gt * oracle_.ValueMatrix(t);
@@ -571,8 +584,10 @@ class SecondMoments {
   }
 
   // E[g] and E[g g'].
-  std::pair<Eigen::VectorXd, Eigen::MatrixXd> Moments(const EpisodeEstimator& e, bool second) const {
-    const double b_star = e.baseline == ExactBaseline::kOptimal ? OptimalBaseline(e.reward_to_go, e.offset) : 0.0;
+  std::pair<Eigen::VectorXd, Eigen::MatrixXd> Moments(const EpisodeEstimator& e,
+                                                      bool second) const {
+    const double b_star =
+        e.baseline == ExactBaseline::kOptimal ? OptimalBaseline(e.reward_to_go, e.offset) : 0.0;
     const double b = e.baseline == ExactBaseline::kConstant ? e.constant : b_star;
     const DenseForms f = Prepare(Forms(e.reward_to_go, e.offset, e.baseline, b));
     const int H = g_.horizon, P = def_.NumParams();
@@ -635,7 +650,10 @@ class SecondMoments {
   }
 
   // One score term: alpha (a'y)(b'y), a and b as indices into the pair's end list.
-  struct Term { double alpha; int a, b; };
+  struct Term {
+    double alpha;
+    int a, b;
+  };
 
   void ScoreTerms(int p, int base, int k, std::vector<Term>& out) const {
     out.clear();
@@ -650,12 +668,15 @@ class SecondMoments {
 
   // Sum over the score terms of parameter p (in slot s1, at the pair's first step, end block b1)
   // and parameter q (slot s2, end block b2; q < 0 for a single score) of alpha alpha' Program.
-  double PairSum(const Program& prog, const Tables& tab, int p, int s1, int b1, int q, int s2, int b2) const {
+  double PairSum(const Program& prog, const Tables& tab, int p, int s1, int b1, int q, int s2,
+                 int b2) const {
     const int block = g_.m + g_.n;
     std::vector<Term> tp, tq;
     ScoreTerms(p, b1 * block, tab.k, tp);
-    if (q >= 0) ScoreTerms(q, b2 * block, tab.k, tq);
-    else tq.push_back({1.0, 0, 0});
+    if (q >= 0)
+      ScoreTerms(q, b2 * block, tab.k, tq);
+    else
+      tq.push_back({1.0, 0, 0});
     int map[kMuCode + 1] = {0};
     map[kMuCode] = tab.k - 1;
     double sum = 0.0;
@@ -680,13 +701,27 @@ class SecondMoments {
       for (int f = prog.begin[i]; f < prog.begin[i + 1]; ++f) {
         const Factor& x = prog.factors[f];
         switch (x.table) {
-          case kT0: v *= tab.t0(map[x.u], map[x.v]); break;
-          case kT1a: v *= tab.t1a(map[x.u], map[x.v]); break;
-          case kT1b: v *= tab.t1b(map[x.u], map[x.v]); break;
-          case kT2ab: v *= tab.t2ab(map[x.u], map[x.v]); break;
-          case kC1a: v *= tab.c1a; break;
-          case kC1b: v *= tab.c1b; break;
-          case kC2: v *= tab.c2; break;
+          case kT0:
+            v *= tab.t0(map[x.u], map[x.v]);
+            break;
+          case kT1a:
+            v *= tab.t1a(map[x.u], map[x.v]);
+            break;
+          case kT1b:
+            v *= tab.t1b(map[x.u], map[x.v]);
+            break;
+          case kT2ab:
+            v *= tab.t2ab(map[x.u], map[x.v]);
+            break;
+          case kC1a:
+            v *= tab.c1a;
+            break;
+          case kC1b:
+            v *= tab.c1b;
+            break;
+          case kC2:
+            v *= tab.c2;
+            break;
         }
       }
       total += v;
@@ -698,9 +733,9 @@ class SecondMoments {
   const LqrOracle& oracle_;
   GaussianSpace g_;
   double sigma_ = 1.0;
-  Eigen::MatrixXd V_;          // d x NumEnds: every end vector with J applied (mu as is)
-  Eigen::VectorXd raw_last_;   // each end vector's last entry before J (its constant part)
-  Eigen::MatrixXd T0_;         // segments through no dense form, between any two end vectors
+  Eigen::MatrixXd V_;         // d x NumEnds: every end vector with J applied (mu as is)
+  Eigen::VectorXd raw_last_;  // each end vector's last entry before J (its constant part)
+  Eigen::MatrixXd T0_;        // segments through no dense form, between any two end vectors
 };
 
 }  // namespace
@@ -718,11 +753,13 @@ LqrOracle::Cost LqrOracle::SecondMomentCost() const {
   const double r0 = static_cast<double>(Factorize(def_.x0_cov).cols());
   const double rw = static_cast<double>(Factorize(def_.W).cols());
   const double d = r0 + H * (m + rw) + 1;  // as MakeSpace, without building it
-  const double N = H * (m + n) + 2, k = 2 * (m + n) + 2, T = m * n + m + 1, R = H * (2 * n + m) + 2 * n;
+  const double N = H * (m + n) + 2, k = 2 * (m + n) + 2, T = m * n + m + 1,
+               R = H * (2 * n + m) + 2 * n;
   const Program& prog = CovarianceProgram();
   const double size = static_cast<double>(prog.coef.size() + prog.factors.size());
-  return {.work = 0.5 * H * H * (T * T * size + 3 * k * k * d) + 4 * H * (n + m) * d * N + R * R * d,
-          .memory = H * d * N + 5 * R * R};
+  return {
+      .work = 0.5 * H * H * (T * T * size + 3 * k * k * d) + 4 * H * (n + m) * d * N + R * R * d,
+      .memory = H * d * N + 5 * R * R};
 }
 
 bool LqrOracle::WithinLimits(std::string* why) const {

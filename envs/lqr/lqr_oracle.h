@@ -9,11 +9,10 @@
 // b_t = discount^t V_t(x_t), the optimal constant b* = E[S.Q] / E[|S|^2]).
 #pragma once
 
+#include <Eigen/Core>
 #include <optional>
 #include <string>
 #include <vector>
-
-#include <Eigen/Core>
 
 #include "envs/lqr/lqr.h"
 #include "model/oracle.h"
@@ -68,8 +67,8 @@ class LqrOracle : public ExactOracle {
   LqrDef def_;
   int n_ = 0, m_ = 0, horizon_ = 0;
   double gamma_ = 1.0, sigma_ = 1.0;
-  Eigen::MatrixXd F_;      // A - B K
-  Eigen::MatrixXd noise_;  // sigma^2 B B' + W, the covariance of x_{t+1} given x_t
+  Eigen::MatrixXd F_;               // A - B K
+  Eigen::MatrixXd noise_;           // sigma^2 B B' + W, the covariance of x_{t+1} given x_t
   std::vector<Eigen::MatrixXd> P_;  // horizon + 1 value matrices
   std::vector<Eigen::MatrixXd> N_;  // horizon: weight of x_{t+1}'s cost seen from step t
   std::vector<double> v0_;          // horizon + 1 value constants at offset 0

@@ -3,15 +3,15 @@
 // scalar system. Fixed seeds; every Monte Carlo tolerance is 4 standard errors of the same run.
 #include "envs/lqr/lqr_oracle.h"
 
+#include <gtest/gtest.h>
+
+#include <Eigen/Eigenvalues>
 #include <array>
 #include <cmath>
 #include <iostream>
 #include <random>
 #include <string>
 #include <vector>
-
-#include <Eigen/Eigenvalues>
-#include <gtest/gtest.h>
 
 namespace pgvar {
 namespace {
@@ -85,8 +85,10 @@ double FiniteDifferenceError(const LqrDef& def, double offset) {
     up[p] += h;
     dn[p] -= h;
     const double fd = (LqrOracle(WithTheta(def, up)).Objective(offset) -
-                       LqrOracle(WithTheta(def, dn)).Objective(offset)) / (2 * h);
-    worst = std::max(worst, std::abs(fd - g[p]) / std::max(std::abs(g[p]), 1e-3 * g.lpNorm<Eigen::Infinity>()));
+                       LqrOracle(WithTheta(def, dn)).Objective(offset)) /
+                      (2 * h);
+    worst = std::max(
+        worst, std::abs(fd - g[p]) / std::max(std::abs(g[p]), 1e-3 * g.lpNorm<Eigen::Infinity>()));
   }
   return worst;
 }
@@ -206,7 +208,8 @@ TEST(LqrOracle, MatchesQuadratureOnAScalarSystem) {
       value[t] = BruteValue(s, t, c);
       for (double x : {-0.7, 0.3, 1.9}) {
         const double brute = value[t][0] + value[t][1] * x + value[t][2] * x * x;
-        EXPECT_NEAR(oracle.Value(t, Eigen::VectorXd::Constant(1, x), c), brute, 1e-11 * (1 + std::abs(brute)));
+        EXPECT_NEAR(oracle.Value(t, Eigen::VectorXd::Constant(1, x), c), brute,
+                    1e-11 * (1 + std::abs(brute)));
       }
     }
     // Moments of the stacked [S, Q_full, Q_rtg, G_value_full, G_value_rtg] and of the return.
@@ -222,7 +225,8 @@ TEST(LqrOracle, MatchesQuadratureOnAScalarSystem) {
       for (int t = 0; t < H; ++t) total += rho[t];
       double togo = total;
       for (int t = 0; t < H; ++t) {
-        const double base = std::pow(s.gamma, t) * (value[t][0] + value[t][1] * xs[t] + value[t][2] * xs[t] * xs[t]);
+        const double base = std::pow(s.gamma, t) *
+                            (value[t][0] + value[t][1] * xs[t] + value[t][2] * xs[t] * xs[t]);
         const double us[blocks] = {1.0, total, togo, total - base, togo - base};
         for (int bk = 0; bk < blocks; ++bk) {
           v[bk * P] += ks[t] * us[bk];
@@ -236,17 +240,21 @@ TEST(LqrOracle, MatchesQuadratureOnAScalarSystem) {
     });
     EXPECT_NEAR(oracle.Objective(c), ret, 1e-11 * std::abs(ret));
     auto block_cov = [&](int i, int j) {
-      return (m2.block(i * P, j * P, P, P) - m1.segment(i * P, P) * m1.segment(j * P, P).transpose()).eval();
+      return (m2.block(i * P, j * P, P, P) -
+              m1.segment(i * P, P) * m1.segment(j * P, P).transpose())
+          .eval();
     };
     for (bool rtg : {false, true}) {
       const int qb = rtg ? 2 : 1;
-      const double e_sq = m2.block(0, qb * P, P, P).trace();           // E[S . Q]
-      const double s_sq = m2.block(0, 0, P, P).trace();                // E[|S|^2]
+      const double e_sq = m2.block(0, qb * P, P, P).trace();  // E[S . Q]
+      const double s_sq = m2.block(0, 0, P, P).trace();       // E[|S|^2]
       const double b_star = e_sq / s_sq;
       EXPECT_NEAR(oracle.OptimalBaseline(rtg, c), b_star, 1e-10 * std::abs(b_star));
-      for (ExactBaseline kind : {ExactBaseline::kNone, ExactBaseline::kConstant, ExactBaseline::kValue,
-                                 ExactBaseline::kOptimal}) {
-        const double b = kind == ExactBaseline::kConstant ? -2.5 : kind == ExactBaseline::kOptimal ? b_star : 0.0;
+      for (ExactBaseline kind : {ExactBaseline::kNone, ExactBaseline::kConstant,
+                                 ExactBaseline::kValue, ExactBaseline::kOptimal}) {
+        const double b = kind == ExactBaseline::kConstant  ? -2.5
+                         : kind == ExactBaseline::kOptimal ? b_star
+                                                           : 0.0;
         Eigen::MatrixXd cov;
         Eigen::VectorXd mean;
         if (kind == ExactBaseline::kValue) {
@@ -254,10 +262,12 @@ TEST(LqrOracle, MatchesQuadratureOnAScalarSystem) {
           cov = block_cov(vb, vb);
           mean = m1.segment(vb * P, P);
         } else {  // g = Q - b S
-          cov = block_cov(qb, qb) - b * (block_cov(qb, 0) + block_cov(0, qb)) + b * b * block_cov(0, 0);
+          cov = block_cov(qb, qb) - b * (block_cov(qb, 0) + block_cov(0, qb)) +
+                b * b * block_cov(0, 0);
           mean = m1.segment(qb * P, P) - b * m1.segment(0, P);
         }
-        const EpisodeEstimator e{.reward_to_go = rtg, .baseline = kind, .constant = -2.5, .offset = c};
+        const EpisodeEstimator e{
+            .reward_to_go = rtg, .baseline = kind, .constant = -2.5, .offset = c};
         std::string why;
         const auto exact = oracle.EpisodeCovariance(e, &why);
         ASSERT_TRUE(exact) << why;
@@ -266,10 +276,12 @@ TEST(LqrOracle, MatchesQuadratureOnAScalarSystem) {
         const double err = (*exact - cov).cwiseAbs().maxCoeff() / scale;
         std::cout << "quadrature vs oracle, c = " << c << (rtg ? " rtg " : " full ") << int(kind)
                   << ": covariance max rel diff " << err << ", mean "
-                  << (*exact_mean - mean).cwiseAbs().maxCoeff() / mean.cwiseAbs().maxCoeff() << "\n";
+                  << (*exact_mean - mean).cwiseAbs().maxCoeff() / mean.cwiseAbs().maxCoeff()
+                  << "\n";
         EXPECT_LT(err, 1e-10);
         EXPECT_LT((*exact_mean - mean).cwiseAbs().maxCoeff(), 1e-10 * mean.cwiseAbs().maxCoeff());
-        EXPECT_LT((oracle.Gradient(c) - mean).cwiseAbs().maxCoeff(), 1e-10 * mean.cwiseAbs().maxCoeff());
+        EXPECT_LT((oracle.Gradient(c) - mean).cwiseAbs().maxCoeff(),
+                  1e-10 * mean.cwiseAbs().maxCoeff());
       }
     }
   }
@@ -296,8 +308,13 @@ struct Brute {
   Eigen::MatrixXd l0, lw;
   int n, m, H, P;
   explicit Brute(const LqrDef& def)
-      : d(WithLqrDefaults(def)), l0(NonzeroFactor(d.x0_cov)), lw(NonzeroFactor(d.W)),
-        n(d.StateDim()), m(d.ActionDim()), H(d.horizon), P(d.NumParams()) {}
+      : d(WithLqrDefaults(def)),
+        l0(NonzeroFactor(d.x0_cov)),
+        lw(NonzeroFactor(d.W)),
+        n(d.StateDim()),
+        m(d.ActionDim()),
+        H(d.horizon),
+        P(d.NumParams()) {}
   int StepDims() const { return m + static_cast<int>(lw.cols()); }
   // Steps from..H-1 from x with noise z (per step: eps (m), then W's factor coordinates).
   void Run(int from, Eigen::VectorXd x, const double* z, double c, std::vector<double>& rho,
@@ -371,7 +388,7 @@ LqrDef TwoByTwo() {
   def.Q = (Eigen::MatrixXd(2, 2) << 1.0, 0.2, 0.2, 0.5).finished();
   def.R = (Eigen::MatrixXd(2, 2) << 0.3, -0.1, -0.1, 0.2).finished();
   def.Q_final = (Eigen::MatrixXd(2, 2) << 0.6, 0.1, 0.1, 0.4).finished();
-  def.W = (Eigen::MatrixXd(2, 2) << 0.04, 0.02, 0.02, 0.01).finished();     // rank 1
+  def.W = (Eigen::MatrixXd(2, 2) << 0.04, 0.02, 0.02, 0.01).finished();  // rank 1
   def.x0_mean = (Eigen::VectorXd(2) << 0.5, -0.3).finished();
   def.x0_cov = (Eigen::MatrixXd(2, 2) << 0.09, -0.03, -0.03, 0.01).finished();  // rank 1
   def.K = (Eigen::MatrixXd(2, 2) << 0.4, -0.2, 0.1, 0.3).finished();
@@ -422,25 +439,32 @@ void CheckAgainstQuadrature(const LqrDef& def, const std::string& name) {
     });
     m2 = m2.selfadjointView<Eigen::Lower>();
     auto block_cov = [&](int i, int j) {
-      return (m2.block(i * P, j * P, P, P) - m1.segment(i * P, P) * m1.segment(j * P, P).transpose()).eval();
+      return (m2.block(i * P, j * P, P, P) -
+              m1.segment(i * P, P) * m1.segment(j * P, P).transpose())
+          .eval();
     };
     for (bool rtg : {false, true}) {
       const int qb = rtg ? 2 : 1;
       const double b_star = m2.block(0, qb * P, P, P).trace() / m2.block(0, 0, P, P).trace();
       EXPECT_NEAR(oracle.OptimalBaseline(rtg, c), b_star, 1e-10 * std::abs(b_star));
-      for (ExactBaseline kind : {ExactBaseline::kNone, ExactBaseline::kConstant, ExactBaseline::kValue,
-                                 ExactBaseline::kOptimal}) {
-        const double bb = kind == ExactBaseline::kConstant ? 1.5 : kind == ExactBaseline::kOptimal ? b_star : 0.0;
+      for (ExactBaseline kind : {ExactBaseline::kNone, ExactBaseline::kConstant,
+                                 ExactBaseline::kValue, ExactBaseline::kOptimal}) {
+        const double bb = kind == ExactBaseline::kConstant  ? 1.5
+                          : kind == ExactBaseline::kOptimal ? b_star
+                                                            : 0.0;
         Eigen::MatrixXd cov;
-        if (kind == ExactBaseline::kValue) cov = block_cov(rtg ? 4 : 3, rtg ? 4 : 3);
-        else cov = block_cov(qb, qb) - bb * (block_cov(qb, 0) + block_cov(0, qb)) + bb * bb * block_cov(0, 0);
+        if (kind == ExactBaseline::kValue)
+          cov = block_cov(rtg ? 4 : 3, rtg ? 4 : 3);
+        else
+          cov = block_cov(qb, qb) - bb * (block_cov(qb, 0) + block_cov(0, qb)) +
+                bb * bb * block_cov(0, 0);
         std::string why;
         const auto exact = oracle.EpisodeCovariance(
             {.reward_to_go = rtg, .baseline = kind, .constant = 1.5, .offset = c}, &why);
         ASSERT_TRUE(exact) << why;
         const double err = (*exact - cov).cwiseAbs().maxCoeff() / cov.cwiseAbs().maxCoeff();
-        std::cout << name << " quadrature vs oracle, c = " << c << (rtg ? " rtg " : " full ") << int(kind)
-                  << ": covariance max rel diff " << err << "\n";
+        std::cout << name << " quadrature vs oracle, c = " << c << (rtg ? " rtg " : " full ")
+                  << int(kind) << ": covariance max rel diff " << err << "\n";
         EXPECT_LT(err, 1e-10);
       }
       EXPECT_LT((oracle.Gradient(c) - m1.segment(qb * P, P)).cwiseAbs().maxCoeff(),
@@ -499,7 +523,8 @@ class Simulator {
   void Episode(double c) { Episode(0, d_.x0_mean + l0_ * Normal(d_.StateDim()), c); }
 
   // g = sum_t s_t (u_t - b_t) for the last episode.
-  Eigen::VectorXd Estimate(const EpisodeEstimator& e, const LqrOracle& oracle, double b_star) const {
+  Eigen::VectorXd Estimate(const EpisodeEstimator& e, const LqrOracle& oracle,
+                           double b_star) const {
     const int H = d_.horizon;
     double total = 0.0;
     for (double r : rho_) total += r;
@@ -555,8 +580,8 @@ TEST(LqrOracle, MonteCarloMeanAndTotalVariance) {
     for (double c : {0.0, 5.0}) {
       std::vector<EpisodeEstimator> es;
       for (bool rtg : {false, true})
-        for (ExactBaseline kind : {ExactBaseline::kNone, ExactBaseline::kConstant, ExactBaseline::kValue,
-                                   ExactBaseline::kOptimal})
+        for (ExactBaseline kind : {ExactBaseline::kNone, ExactBaseline::kConstant,
+                                   ExactBaseline::kValue, ExactBaseline::kOptimal})
           es.push_back({.reward_to_go = rtg, .baseline = kind, .constant = -3.0, .offset = c});
       std::vector<double> b_star;
       std::vector<Eigen::MatrixXd> cov;
@@ -587,7 +612,8 @@ TEST(LqrOracle, MonteCarloMeanAndTotalVariance) {
         const double zt = (st.total - exact_total) / st.total_se;
         std::cout << "N = " << batch << " c = " << c << (es[v].reward_to_go ? " rtg" : " full")
                   << " baseline " << int(es[v].baseline) << ": mean z " << z.transpose()
-                  << ", total variance " << st.total << " vs exact " << exact_total << " (z " << zt << ")\n";
+                  << ", total variance " << st.total << " vs exact " << exact_total << " (z " << zt
+                  << ")\n";
         worst = std::max({worst, z.cwiseAbs().maxCoeff(), std::abs(zt)});
         EXPECT_LT(z.cwiseAbs().maxCoeff(), kZ);
         EXPECT_LT(std::abs(zt), kZ);
@@ -612,8 +638,8 @@ TEST(LqrOracle, ValueMatchesMonteCarloFromAFixedState) {
       }
       const SampleStats st(ret);
       const double exact = oracle.Value(t, x, 2.0);
-      std::cout << "V_" << t << ": Monte Carlo " << st.mean[0] << " +- " << st.mean_se[0] << ", exact "
-                << exact << "\n";
+      std::cout << "V_" << t << ": Monte Carlo " << st.mean[0] << " +- " << st.mean_se[0]
+                << ", exact " << exact << "\n";
       EXPECT_LT(std::abs(st.mean[0] - exact), kZ * st.mean_se[0]);
     }
   }

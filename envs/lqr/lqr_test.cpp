@@ -1,11 +1,12 @@
 // The lqr env and policy (lqr_env.h) on their own: dynamics, rewards and scores against the
 // formulas of lqr.h replayed by hand, the random numbers drawn (and only those), the PSD
 // factor, and the fixed-size instantiation against the run-time-size one.
-#include <cmath>
+#include "envs/lqr/lqr.h"
 
 #include <gtest/gtest.h>
 
-#include "envs/lqr/lqr.h"
+#include <cmath>
+
 #include "envs/lqr/lqr_env.h"
 #include "envs/lqr/lqr_groups.h"
 
@@ -39,13 +40,17 @@ Eigen::VectorXd Theta(const LqrDef& d) {
   return theta;
 }
 
-Stream TestStream(uint64_t episode) { return Stream({11, Hash64("lqr_test")}, Purpose::kTest, 0, episode); }
+Stream TestStream(uint64_t episode) {
+  return Stream({11, Hash64("lqr_test")}, Purpose::kTest, 0, episode);
+}
 
 TEST(PsdFactor, ReproducesSingularCovariancesWithTheirRank) {
   const LqrDef d = ThreeByTwo();
-  for (const Eigen::MatrixXd& s : {d.W, d.x0_cov, Eigen::MatrixXd(d.Q), Eigen::MatrixXd(Eigen::MatrixXd::Zero(3, 3))}) {
+  for (const Eigen::MatrixXd& s :
+       {d.W, d.x0_cov, Eigen::MatrixXd(d.Q), Eigen::MatrixXd(Eigen::MatrixXd::Zero(3, 3))}) {
     const Eigen::MatrixXd l = PsdFactor(s);
-    EXPECT_LT((l * l.transpose() - s).cwiseAbs().maxCoeff(), 1e-14 * std::max(1.0, s.cwiseAbs().maxCoeff()));
+    EXPECT_LT((l * l.transpose() - s).cwiseAbs().maxCoeff(),
+              1e-14 * std::max(1.0, s.cwiseAbs().maxCoeff()));
     const Eigen::VectorXd eig = Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd>(s).eigenvalues();
     int rank = 0;
     for (double e : eig) rank += e > 1e-12 * std::max(1e-300, eig.cwiseAbs().maxCoeff());
@@ -177,7 +182,8 @@ TEST(LqrPolicy, ScoreIsTheGradientOfTheLogDensity) {
 TEST(LqrPolicy, RejectsParametersOfTheWrongShape) {
   EXPECT_THROW(Lqr21Policy(3, 1, Eigen::VectorXd::Zero(4)), std::invalid_argument);
   EXPECT_THROW(LqrAnyPolicy(2, 1, Eigen::VectorXd::Zero(4)), std::invalid_argument);
-  EXPECT_THROW(LqrAnyPolicy(kLqrMaxDim + 1, 1, Eigen::VectorXd::Zero(kLqrMaxDim + 2)), std::invalid_argument);
+  EXPECT_THROW(LqrAnyPolicy(kLqrMaxDim + 1, 1, Eigen::VectorXd::Zero(kLqrMaxDim + 2)),
+               std::invalid_argument);
 }
 
 }  // namespace

@@ -1,16 +1,16 @@
 // The command-line front end, through the real binary: bad input gets one clear message that
 // names the JSON path, exit status 2, and no report written or overwritten.
+#include <fmt/format.h>
+#include <gtest/gtest.h>
+
 #include <algorithm>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <nlohmann/json.hpp>
 #include <sstream>
 #include <string>
 #include <vector>
-
-#include <fmt/format.h>
-#include <gtest/gtest.h>
-#include <nlohmann/json.hpp>
 
 #include "testing/binary_test_fixture.h"
 
@@ -43,9 +43,12 @@ const char* kGood = R"({"seed": 3, "replicates": 64, "batch_sizes": [1, 4],
 TEST_F(Cli, MalformedJson) {
   ExpectRejected("{\"seed\": 3,\n \"envs\": [}", "malformed JSON: parse error at line 2");
 }
-TEST_F(Cli, UnknownTopLevelKey) { ExpectRejected(R"({"replicate": 5, "envs": []})", "replicate: unknown key"); }
+TEST_F(Cli, UnknownTopLevelKey) {
+  ExpectRejected(R"({"replicate": 5, "envs": []})", "replicate: unknown key");
+}
 TEST_F(Cli, UnknownEnvKey) {
-  ExpectRejected(R"({"envs": [{"name": "bandit", "means": [0, 1], "mean": 3}]})", "envs[0].mean: unknown key");
+  ExpectRejected(R"({"envs": [{"name": "bandit", "means": [0, 1], "mean": 3}]})",
+                 "envs[0].mean: unknown key");
 }
 TEST_F(Cli, UnknownEnvName) {
   ExpectRejected(R"({"envs": [{"name": "bandits"}]})", "envs[0].name: unknown env \"bandits\"");
@@ -55,8 +58,9 @@ TEST_F(Cli, UnknownBaseline) {
                  "baselines[1]: unknown baseline \"lo\"");
 }
 TEST_F(Cli, ConstantBaselineWithoutValue) {
-  ExpectRejected(R"({"baselines": [{"name": "constant"}], "envs": [{"name": "bandit", "means": [0, 1]}]})",
-                 "baselines[0]: the constant baseline needs a value");
+  ExpectRejected(
+      R"({"baselines": [{"name": "constant"}], "envs": [{"name": "bandit", "means": [0, 1]}]})",
+      "baselines[0]: the constant baseline needs a value");
 }
 TEST_F(Cli, NonPositiveBatchSize) {
   ExpectRejected(R"({"batch_sizes": [4, 0], "envs": [{"name": "bandit", "means": [0, 1]}]})",
@@ -85,7 +89,8 @@ TEST_F(Cli, WrongType) {
                  "envs[0].means: expected an array of numbers, got a string");
 }
 TEST_F(Cli, UnwritableOut) {
-  const Outcome o = Run("sweep " + Write("good.json", kGood) + " --out " + (dir_ / "no/such/dir/r.json").string());
+  const Outcome o = Run("sweep " + Write("good.json", kGood) + " --out " +
+                        (dir_ / "no/such/dir/r.json").string());
   EXPECT_EQ(o.status, 2);
   EXPECT_NE(o.err.find("cannot write here"), std::string::npos) << o.err;
 }
@@ -152,7 +157,7 @@ TEST_F(Cli, MetricsAreBitIdenticalForOneAndTwoThreads) {
   EXPECT_EQ(ra["meta"]["threads"], 1);
   EXPECT_EQ(rb["meta"]["threads"], 2);
   EXPECT_EQ(WithoutTimings(ra).dump(), WithoutTimings(rb).dump());
-  EXPECT_EQ(ra["cells"].size(), 28u);    // 2 N x 2 offsets x 4 baselines x 2, less loo at N = 1
+  EXPECT_EQ(ra["cells"].size(), 28u);   // 2 N x 2 offsets x 4 baselines x 2, less loo at N = 1
   EXPECT_EQ(ra["skipped"].size(), 4u);  // loo at N = 1: 2 offsets x 2 return weightings
 }
 
@@ -176,15 +181,37 @@ TEST_F(Cli, ReportHasTheSchemaAndTheTableReadsIt) {
                           "start_time", "seconds", "config", "bias_test"})
     EXPECT_TRUE(r["meta"].contains(key)) << key;
   const nlohmann::json& c = r["cells"][0];
-  for (const char* ptr : {"/env", "/label", "/env_params", "/batch_size", "/reward_offset",
-                          "/baseline", "/reward_to_go", "/replicates", "/truth/source",
-                          "/truth/objective", "/truth/gradient", "/mean_gradient", "/bias/vector",
-                          "/bias/norm", "/bias/max_z", "/bias/test/p_value", "/bias/test/method",
-                          "/bias/test/df", "/bias/significant", "/bias/detectable",
-                          "/variance/degenerate", "/variance/total", "/variance/ci95",
-                          "/variance/per_component", "/variance/exact_total", "/relative_variance",
-                          "/cosine/mean", "/cosine/wrong_direction_fraction", "/mse",
-                          "/throughput/seconds", "/throughput/episodes_per_second",
+  for (const char* ptr : {"/env",
+                          "/label",
+                          "/env_params",
+                          "/batch_size",
+                          "/reward_offset",
+                          "/baseline",
+                          "/reward_to_go",
+                          "/replicates",
+                          "/truth/source",
+                          "/truth/objective",
+                          "/truth/gradient",
+                          "/mean_gradient",
+                          "/bias/vector",
+                          "/bias/norm",
+                          "/bias/max_z",
+                          "/bias/test/p_value",
+                          "/bias/test/method",
+                          "/bias/test/df",
+                          "/bias/significant",
+                          "/bias/detectable",
+                          "/variance/degenerate",
+                          "/variance/total",
+                          "/variance/ci95",
+                          "/variance/per_component",
+                          "/variance/exact_total",
+                          "/relative_variance",
+                          "/cosine/mean",
+                          "/cosine/wrong_direction_fraction",
+                          "/mse",
+                          "/throughput/seconds",
+                          "/throughput/episodes_per_second",
                           "/throughput/steps_per_second"})
     EXPECT_TRUE(c.contains(nlohmann::json::json_pointer(ptr))) << ptr;
 
@@ -193,7 +220,8 @@ TEST_F(Cli, ReportHasTheSchemaAndTheTableReadsIt) {
     EXPECT_EQ(t.status, 0) << fmt << t.err;
     EXPECT_FALSE(t.out.empty());
   }
-  // The paired comparison with the no-baseline variant: its value and interval as the report has them.
+  // The paired comparison with the no-baseline variant: its value and interval as the report has
+  // them.
   const Outcome ratio = Run("table " + report + " --metric variance_ratio --format csv");
   EXPECT_EQ(ratio.status, 0) << ratio.err;
   EXPECT_NE(ratio.out.find("variance_ratio,ci95_lo,ci95_hi"), std::string::npos) << ratio.out;
@@ -205,16 +233,19 @@ TEST_F(Cli, ReportHasTheSchemaAndTheTableReadsIt) {
       EXPECT_LE(p["ratio_ci95"][0].get<double>(), p["ratio"].get<double>());
       EXPECT_GE(p["ratio_ci95"][1].get<double>(), p["ratio"].get<double>());
       EXPECT_NE(ratio.out.find(fmt::format("{:.17g},{:.17g},{:.17g}", p["ratio"].get<double>(),
-                                           p["ratio_ci95"][0].get<double>(), p["ratio_ci95"][1].get<double>())),
+                                           p["ratio_ci95"][0].get<double>(),
+                                           p["ratio_ci95"][1].get<double>())),
                 std::string::npos);
       found = true;
     }
   EXPECT_TRUE(found);
   const Outcome md = Run("table " + report + " --metric variance_ratio");
-  EXPECT_NE(md.out.find("variance_ratio: tr Cov of the cell over tr Cov of the same estimator"), std::string::npos);
+  EXPECT_NE(md.out.find("variance_ratio: tr Cov of the cell over tr Cov of the same estimator"),
+            std::string::npos);
   const Outcome against = Run("table " + report + " --metric variance_ratio --against loo");
   EXPECT_EQ(against.status, 2);
-  EXPECT_NE(against.err.find("--against: \"loo\": a report holds"), std::string::npos) << against.err;
+  EXPECT_NE(against.err.find("--against: \"loo\": a report holds"), std::string::npos)
+      << against.err;
   const Outcome bad = Run("table " + report + " --metric speed");
   EXPECT_EQ(bad.status, 2);
   EXPECT_NE(bad.err.find("--metric: unknown metric \"speed\""), std::string::npos) << bad.err;
@@ -222,11 +253,14 @@ TEST_F(Cli, ReportHasTheSchemaAndTheTableReadsIt) {
   EXPECT_EQ(notreport.status, 2);
   EXPECT_NE(notreport.err.find("not a pgvar report"), std::string::npos) << notreport.err;
   // A report from before the calibrated verdicts, and one from a newer pgvar.
-  const Outcome old = Run("table " + Write("old.json", R"({"schema": "pgvar-report/1", "cells": []})"));
+  const Outcome old =
+      Run("table " + Write("old.json", R"({"schema": "pgvar-report/1", "cells": []})"));
   EXPECT_EQ(old.status, 2);
-  EXPECT_NE(old.err.find("schema: pgvar-report/1 predates the calibrated bias verdicts"), std::string::npos)
+  EXPECT_NE(old.err.find("schema: pgvar-report/1 predates the calibrated bias verdicts"),
+            std::string::npos)
       << old.err;
-  const Outcome newer = Run("table " + Write("new.json", R"({"schema": "pgvar-report/3", "cells": []})"));
+  const Outcome newer =
+      Run("table " + Write("new.json", R"({"schema": "pgvar-report/3", "cells": []})"));
   EXPECT_EQ(newer.status, 2);
   EXPECT_NE(newer.err.find("a newer pgvar wrote it?"), std::string::npos) << newer.err;
 }
@@ -249,15 +283,23 @@ TEST_F(Cli, ReportsOutOfRangeOrOfTheWrongShapeAreRefused) {
   };
   const std::vector<Case> cases = {
       {"/cells/1/batch_size", -4, "cells[1].batch_size: expected a batch size >= 1, got -4"},
-      {"/cells/0/replicates", 1, "cells[0].replicates: expected a replicate count (a variance needs two) >= 2, got 1"},
-      {"/cells/2/mean_gradient", {0.1, 0.2},
+      {"/cells/0/replicates", 1,
+       "cells[0].replicates: expected a replicate count (a variance needs two) >= 2, got 1"},
+      {"/cells/2/mean_gradient",
+       {0.1, 0.2},
        "cells[2].mean_gradient: has 2 components, but the cell's truth.gradient has 3"},
-      {"/cells/0/variance/total", -1.0, "cells[0].variance.total: expected a total variance >= 0, got -1.0"},
-      {"/cells/0/variance/stderr", -0.5, "cells[0].variance.stderr: expected a standard error >= 0"},
-      {"/cells/0/variance/ci95", {2.0, 1.0}, "cells[0].variance.ci95: expected lo <= hi, got [2.0,1.0]"},
-      {"/cells/0/bias/test/p_value", 1.5, "cells[0].bias.test.p_value: expected a p-value in [0, 1], got 1.5"},
+      {"/cells/0/variance/total", -1.0,
+       "cells[0].variance.total: expected a total variance >= 0, got -1.0"},
+      {"/cells/0/variance/stderr", -0.5,
+       "cells[0].variance.stderr: expected a standard error >= 0"},
+      {"/cells/0/variance/ci95",
+       {2.0, 1.0},
+       "cells[0].variance.ci95: expected lo <= hi, got [2.0,1.0]"},
+      {"/cells/0/bias/test/p_value", 1.5,
+       "cells[0].bias.test.p_value: expected a p-value in [0, 1], got 1.5"},
       {"/cells/0/cosine/wrong_direction_fraction", -0.1, "expected a fraction in [0, 1], got -0.1"},
-      {"/cells/0/bias/stderr/1", -2.0, "cells[0].bias.stderr: expected every standard error >= 0, got -2.0 at [1]"},
+      {"/cells/0/bias/stderr/1", -2.0,
+       "cells[0].bias.stderr: expected every standard error >= 0, got -2.0 at [1]"},
       {"/skipped/0/reason", "", "skipped[0].reason: expected why the cell was skipped"},
       {"/skipped/0/batch_size", 0, "skipped[0].batch_size: expected a batch size >= 1, got 0"},
   };
@@ -266,7 +308,8 @@ TEST_F(Cli, ReportsOutOfRangeOrOfTheWrongShapeAreRefused) {
     nlohmann::json bad = good;
     bad[nlohmann::json::json_pointer(c.pointer)] = c.value;
     const std::string path = Write("bad.json", bad.dump());
-    for (const std::string& command : {"table " + path, "diff " + report + " " + path, "diff " + path + " " + report}) {
+    for (const std::string& command :
+         {"table " + path, "diff " + report + " " + path, "diff " + path + " " + report}) {
       const Outcome o = Run(command);
       EXPECT_EQ(o.status, 2) << command << ": " << c.pointer;
       EXPECT_NE(o.err.find(c.message), std::string::npos) << c.pointer << ": stderr was: " << o.err;
@@ -279,15 +322,23 @@ TEST_F(Cli, ReportsOutOfRangeOrOfTheWrongShapeAreRefused) {
   rounded["cells"][0]["cosine"]["mean"] = 1.0000000000000002;
   EXPECT_EQ(Run("table " + Write("rounded.json", rounded.dump())).status, 0);
   const std::string close = (dir_ / "close.json").string();
-  ASSERT_EQ(Run("sweep " + Write("close.cfg", R"({"replicates": 32, "batch_sizes": [2], "reward_offsets": [1000000, 1000001],
-    "envs": [{"name": "bandit", "means": [0, 1]}]})") + " --quiet --out " + close).status, 0);
+  ASSERT_EQ(
+      Run("sweep " +
+          Write("close.cfg",
+                R"({"replicates": 32, "batch_sizes": [2], "reward_offsets": [1000000, 1000001],
+    "envs": [{"name": "bandit", "means": [0, 1]}]})") +
+          " --quiet --out " + close)
+          .status,
+      0);
   EXPECT_EQ(Run("table " + close).status, 0);
   // The same cell twice.
   nlohmann::json twice = good;
   twice["cells"].push_back(good["cells"][0]);
   const Outcome o = Run("table " + Write("twice.json", twice.dump()));
   EXPECT_EQ(o.status, 2);
-  EXPECT_NE(o.err.find(fmt::format("cells[{}]: is the cell", good["cells"].size())), std::string::npos) << o.err;
+  EXPECT_NE(o.err.find(fmt::format("cells[{}]: is the cell", good["cells"].size())),
+            std::string::npos)
+      << o.err;
   EXPECT_NE(o.err.find("again (also cells[0])"), std::string::npos) << o.err;
 }
 
@@ -296,9 +347,13 @@ TEST_F(Cli, ReportsOutOfRangeOrOfTheWrongShapeAreRefused) {
 // the table marks them tied, in no bold, whichever rounds lower.
 TEST_F(Cli, TiesAreMarkedNotBolded) {
   const std::string report = (dir_ / "r.json").string();
-  ASSERT_EQ(Run("sweep " + Write("tie.json", R"({"seed": 5, "replicates": 400, "batch_sizes": [4, 16],
+  ASSERT_EQ(
+      Run("sweep " + Write("tie.json", R"({"seed": 5, "replicates": 400, "batch_sizes": [4, 16],
     "reward_offsets": [0, 50], "baselines": ["none", "optimal", "value"],
-    "envs": [{"name": "bandit", "label": "b", "means": [0, 0.5, 1, 1.5]}]})") + " --quiet --out " + report).status, 0);
+    "envs": [{"name": "bandit", "label": "b", "means": [0, 0.5, 1, 1.5]}]})") +
+          " --quiet --out " + report)
+          .status,
+      0);
   for (const char* offset : {"0", "50"}) {
     const Outcome t = Run(std::string("table ") + report + " --offset " + offset);
     ASSERT_EQ(t.status, 0) << t.err;
@@ -317,7 +372,8 @@ TEST_F(Cli, TiesAreMarkedNotBolded) {
 
 // A config may say why: // and /* */ comments are skipped.
 TEST_F(Cli, ConfigsMayHaveComments) {
-  const std::string config = Write("commented.json", R"({"seed": 3,  // the README's example has these
+  const std::string config =
+      Write("commented.json", R"({"seed": 3,  // the README's example has these
     /* a block
        comment */ "replicates": 32, "batch_sizes": [2],
     "envs": [{"name": "bandit", "means": [0, 1]}]})");
@@ -329,12 +385,14 @@ TEST_F(Cli, VersionIsOneLineWithTheBuildFacts) {
   const Outcome o = Run("--version");
   EXPECT_EQ(o.status, 0) << o.err;
   EXPECT_EQ(std::count(o.out.begin(), o.out.end(), '\n'), 1) << o.out;
-  for (const char* part : {"pgvar 0.", "commit ", "flags \"", "-ffp-contract=off", "streams philox4x32-10"})
+  for (const char* part :
+       {"pgvar 0.", "commit ", "flags \"", "-ffp-contract=off", "streams philox4x32-10"})
     EXPECT_NE(o.out.find(part), std::string::npos) << part << " in " << o.out;
 }
 
 TEST_F(Cli, DiffFlagsSignificantChangesOnly) {
-  const char* base = R"({"seed": 3, "replicates": 2000, "batch_sizes": [4, 16], "baselines": ["none", "loo"],
+  const char* base =
+      R"({"seed": 3, "replicates": 2000, "batch_sizes": [4, 16], "baselines": ["none", "loo"],
     "envs": [{"name": "bandit", "label": "b", "means": [0, 0.5, MEAN]}]})";
   auto config = [&](const std::string& mean, const std::string& name) {
     std::string text = base;
@@ -349,7 +407,8 @@ TEST_F(Cli, DiffFlagsSignificantChangesOnly) {
   // Same estimator, other random numbers: nothing significant.
   const Outcome same = Run("diff " + a + " " + b + " --fail-on-change");
   EXPECT_EQ(same.status, 0) << same.out;
-  EXPECT_NE(same.out.find("4 cells matched, 0 changed significantly"), std::string::npos) << same.out;
+  EXPECT_NE(same.out.find("4 cells matched, 0 changed significantly"), std::string::npos)
+      << same.out;
   // A different bandit: the no-baseline variance changes by far more than the noise.
   const Outcome changed = Run("diff " + a + " " + c + " --fail-on-change");
   EXPECT_EQ(changed.status, 1) << changed.out;
@@ -358,13 +417,18 @@ TEST_F(Cli, DiffFlagsSignificantChangesOnly) {
   EXPECT_EQ(Run("diff " + a + " " + Write("x.json", "{}")).status, 2);
   // The cells of one report only are named, and the columns explained.
   const std::string d = (dir_ / "d.json").string();
-  ASSERT_EQ(Run("sweep " + Write("d.cfg", R"({"seed": 3, "replicates": 2000, "batch_sizes": [4, 16, 32],
+  ASSERT_EQ(
+      Run("sweep " + Write("d.cfg", R"({"seed": 3, "replicates": 2000, "batch_sizes": [4, 16, 32],
     "baselines": ["none", "loo"], "envs": [{"name": "bandit", "label": "b", "means": [0, 0.5, 1]}]})") +
-                " --quiet --out " + d).status, 0);
+          " --quiet --out " + d)
+          .status,
+      0);
   const Outcome extra = Run("diff " + a + " " + d);
   EXPECT_EQ(extra.status, 0) << extra.err;
   EXPECT_NE(extra.out.find("0 only in A, 2 only in B."), std::string::npos) << extra.out;
-  EXPECT_NE(extra.out.find("Only in B: b N=32 offset=0 loo; b N=32 offset=0 none."), std::string::npos) << extra.out;
+  EXPECT_NE(extra.out.find("Only in B: b N=32 offset=0 loo; b N=32 offset=0 none."),
+            std::string::npos)
+      << extra.out;
   EXPECT_NE(extra.out.find("Columns: variance A and B"), std::string::npos);
 }
 
@@ -381,19 +445,27 @@ TEST_F(Cli, FlagsThatDoNotApplyOrMatchAreErrors) {
   EXPECT_NE(loud.err.find("wrote "), std::string::npos);
   const Outcome none = Run("table " + report + " --env bandit10");
   EXPECT_EQ(none.status, 2);
-  EXPECT_NE(none.err.find("--env: no cells match --env bandit10 (the report has labels bandit; offsets 0, 10)"),
-            std::string::npos) << none.err;
+  EXPECT_NE(
+      none.err.find(
+          "--env: no cells match --env bandit10 (the report has labels bandit; offsets 0, 10)"),
+      std::string::npos)
+      << none.err;
   const Outcome offset = Run("table " + report + " --offset 5");
-  EXPECT_NE(offset.err.find("--offset: no cells match --offset 5 (the report has labels bandit; offsets 0, 10)"),
-            std::string::npos) << offset.err;
+  EXPECT_NE(
+      offset.err.find(
+          "--offset: no cells match --offset 5 (the report has labels bandit; offsets 0, 10)"),
+      std::string::npos)
+      << offset.err;
   const std::string train = Write("train.json", R"({"schema": "pgvar-train/1", "runs": []})");
   const Outcome metric = Run("table " + train + " --metric mse");
   EXPECT_EQ(metric.status, 2);
-  EXPECT_NE(metric.err.find("--metric: " + train + " is a train report"), std::string::npos) << metric.err;
+  EXPECT_NE(metric.err.find("--metric: " + train + " is a train report"), std::string::npos)
+      << metric.err;
   const Outcome diff = Run("diff " + train + " " + report);
   EXPECT_EQ(diff.status, 2);
   EXPECT_NE(diff.err.find("is a train report (pgvar-train/1): pgvar diff compares sweep reports"),
-            std::string::npos) << diff.err;
+            std::string::npos)
+      << diff.err;
 }
 
 }  // namespace

@@ -1,9 +1,9 @@
 #include "cli/exit_status.h"
 
+#include <fmt/format.h>
+
 #include <cstdio>
 #include <exception>
-
-#include <fmt/format.h>
 
 #include "config/json_check.h"
 

@@ -1,10 +1,10 @@
 // Exit status 2 is for bad input only; everything else that goes wrong is an internal error.
 #include "cli/exit_status.h"
 
+#include <gtest/gtest.h>
+
 #include <stdexcept>
 #include <string>
-
-#include <gtest/gtest.h>
 
 #include "config/json_check.h"
 

@@ -1,15 +1,15 @@
 #include "cli/fdcheck.h"
 
+#include <fmt/format.h>
+
 #include <chrono>
 #include <cmath>
 #include <limits>
 
-#include <fmt/format.h>
-
-#include "core/group.h"
 #include "config/json_check.h"
-#include "report/json_num.h"
+#include "core/group.h"
 #include "model/stream_key.h"
+#include "report/json_num.h"
 
 namespace pgvar {
 namespace {
@@ -45,7 +45,8 @@ FdCheckEnv CheckOne(const EnvModel& env, uint64_t seed, const FdCheckOptions& o)
   // The score-function gradient: the sweep's estimator, reward-to-go with the time baseline.
   GroupPlan plan;
   plan.key = {seed, EnvStreamHash("fdcheck|score", env.Name(), out.params)};
-  plan.batch_size = static_cast<int>(std::clamp<int64_t>(o.score_batch, 2, std::max<int64_t>(2, o.episodes)));
+  plan.batch_size =
+      static_cast<int>(std::clamp<int64_t>(o.score_batch, 2, std::max<int64_t>(2, o.episodes)));
   plan.replicates = std::max<int64_t>(2, (o.episodes + plan.batch_size - 1) / plan.batch_size);
   plan.threads = o.threads;
   plan.variants = {Variant{.baseline = {BaselineKind::kTime}, .reward_to_go = true, .offset = 0.0}};
@@ -95,15 +96,19 @@ FdCheckEnv CheckOne(const EnvModel& env, uint64_t seed, const FdCheckOptions& o)
 }  // namespace
 
 std::vector<FdCheckEnv> RunFdCheck(const SweepConfig& config, const FdCheckOptions& o) {
-  if (!(o.eps > 0) || !std::isfinite(o.eps)) throw ConfigError("--eps", fmt::format("expected a positive step, got {}", o.eps));
-  if (o.episodes < 2) throw ConfigError("--episodes", fmt::format("expected at least 2 episodes, got {}", o.episodes));
+  if (!(o.eps > 0) || !std::isfinite(o.eps))
+    throw ConfigError("--eps", fmt::format("expected a positive step, got {}", o.eps));
+  if (o.episodes < 2)
+    throw ConfigError("--episodes",
+                      fmt::format("expected at least 2 episodes, got {}", o.episodes));
   for (size_t e = 0; e < config.envs.size(); ++e)
     if (!config.envs[e]->SupportsFiniteDiff())
-      throw ConfigError(Index("envs", e),
-                        fmt::format("env \"{}\" ({}) cannot rerun its episodes at perturbed parameters, "
-                                    "so fdcheck does not support it (supported: {})",
-                                    config.envs[e]->Label(), config.envs[e]->Name(),
-                                    EnvNamesWhere([](const EnvModel& env) { return env.SupportsFiniteDiff(); })));
+      throw ConfigError(
+          Index("envs", e),
+          fmt::format("env \"{}\" ({}) cannot rerun its episodes at perturbed parameters, "
+                      "so fdcheck does not support it (supported: {})",
+                      config.envs[e]->Label(), config.envs[e]->Name(),
+                      EnvNamesWhere([](const EnvModel& env) { return env.SupportsFiniteDiff(); })));
   std::vector<FdCheckEnv> out;
   for (const auto& env : config.envs) out.push_back(CheckOne(*env, config.seed, o));
   return out;
@@ -113,22 +118,33 @@ nlohmann::json FdCheckJson(const std::vector<FdCheckEnv>& envs, const FdCheckOpt
                            const SweepConfig& config) {
   nlohmann::json j;
   j["schema"] = "pgvar-fdcheck/1";
-  j["meta"] = {{"version", PGVAR_VERSION}, {"git_commit", PGVAR_GIT_COMMIT}, {"seed", config.seed},
-               {"eps", o.eps}, {"episodes", o.episodes}, {"score_batch", o.score_batch},
-               {"threads", o.threads}, {"z_limit", o.z_limit}, {"config", config.given},
-               {"score_estimator", "reward-to-go, time baseline"}, {"reward_offset", 0}};
+  j["meta"] = {{"version", PGVAR_VERSION}, {"git_commit", PGVAR_GIT_COMMIT},
+               {"seed", config.seed},      {"eps", o.eps},
+               {"episodes", o.episodes},   {"score_batch", o.score_batch},
+               {"threads", o.threads},     {"z_limit", o.z_limit},
+               {"config", config.given},   {"score_estimator", "reward-to-go, time baseline"},
+               {"reward_offset", 0}};
   nlohmann::json list = nlohmann::json::array();
   for (const FdCheckEnv& e : envs) {
     nlohmann::json comps = nlohmann::json::array();
     for (const FdCheckComponent& c : e.components)
-      comps.push_back({{"name", c.name}, {"theta", c.theta}, {"finite_difference", c.fd},
-                       {"finite_difference_stderr", c.fd_stderr}, {"score_function", c.score},
-                       {"score_function_stderr", c.score_stderr}, {"z", Num(c.z)}});
-    list.push_back({{"env", e.name}, {"label", e.label}, {"env_params", e.params},
-                    {"objective", e.objective}, {"objective_stderr", e.objective_stderr},
+      comps.push_back({{"name", c.name},
+                       {"theta", c.theta},
+                       {"finite_difference", c.fd},
+                       {"finite_difference_stderr", c.fd_stderr},
+                       {"score_function", c.score},
+                       {"score_function_stderr", c.score_stderr},
+                       {"z", Num(c.z)}});
+    list.push_back({{"env", e.name},
+                    {"label", e.label},
+                    {"env_params", e.params},
+                    {"objective", e.objective},
+                    {"objective_stderr", e.objective_stderr},
                     {"finite_difference_episodes", e.fd_episodes},
-                    {"score_function_episodes", e.score_episodes}, {"components", comps},
-                    {"max_abs_z", Num(e.max_abs_z)}, {"agree", e.max_abs_z <= o.z_limit},
+                    {"score_function_episodes", e.score_episodes},
+                    {"components", comps},
+                    {"max_abs_z", Num(e.max_abs_z)},
+                    {"agree", e.max_abs_z <= o.z_limit},
                     {"seconds", e.seconds}});
   }
   j["envs"] = list;
@@ -139,20 +155,26 @@ std::string FdCheckText(const std::vector<FdCheckEnv>& envs, const FdCheckOption
   std::string s;
   for (const FdCheckEnv& e : envs) {
     const std::string policy =
-        e.params.contains("policy") ? fmt::format(", {} policy", e.params["policy"].get<std::string>()) : "";
+        e.params.contains("policy")
+            ? fmt::format(", {} policy", e.params["policy"].get<std::string>())
+            : "";
     s += fmt::format("## {} ({}{}): J = {:.4g} ± {:.2g}\n", e.label, e.name, policy, e.objective,
                      e.objective_stderr);
-    s += fmt::format("finite differences: eps = {:g}, {} episodes per side (common random numbers); "
-                     "score function: reward-to-go + time baseline, {} episodes; {:.1f} s\n\n",
-                     o.eps, e.fd_episodes, e.score_episodes, e.seconds);
-    s += fmt::format("| {:<14} | {:>9} | {:>11} | {:>9} | {:>11} | {:>9} | {:>6} |\n", "param", "theta",
-                     "finite diff", "± se", "score fn", "± se", "z");
-    s += "|----------------|-----------|-------------|-----------|-------------|-----------|--------|\n";
+    s += fmt::format(
+        "finite differences: eps = {:g}, {} episodes per side (common random numbers); "
+        "score function: reward-to-go + time baseline, {} episodes; {:.1f} s\n\n",
+        o.eps, e.fd_episodes, e.score_episodes, e.seconds);
+    s += fmt::format("| {:<14} | {:>9} | {:>11} | {:>9} | {:>11} | {:>9} | {:>6} |\n", "param",
+                     "theta", "finite diff", "± se", "score fn", "± se", "z");
+    s += "|----------------|-----------|-------------|-----------|-------------|-----------|-------"
+         "-|\n";
     for (const FdCheckComponent& c : e.components)
-      s += fmt::format("| {:<14} | {:>9.4g} | {:>11.4g} | {:>9.2g} | {:>11.4g} | {:>9.2g} | {:>6.2f} |\n",
-                       c.name, c.theta, c.fd, c.fd_stderr, c.score, c.score_stderr, c.z);
-    s += fmt::format("\nmax |z| = {:.2f} over {} components: {}\n\n", e.max_abs_z, e.components.size(),
-                     e.max_abs_z <= o.z_limit ? "agree" : fmt::format("DISAGREE (|z| > {:g})", o.z_limit));
+      s += fmt::format(
+          "| {:<14} | {:>9.4g} | {:>11.4g} | {:>9.2g} | {:>11.4g} | {:>9.2g} | {:>6.2f} |\n",
+          c.name, c.theta, c.fd, c.fd_stderr, c.score, c.score_stderr, c.z);
+    s += fmt::format(
+        "\nmax |z| = {:.2f} over {} components: {}\n\n", e.max_abs_z, e.components.size(),
+        e.max_abs_z <= o.z_limit ? "agree" : fmt::format("DISAGREE (|z| > {:g})", o.z_limit));
   }
   return s;
 }

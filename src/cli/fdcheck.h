@@ -10,13 +10,12 @@
 // for it to be negligible (README, "cartpole").
 #pragma once
 
+#include <Eigen/Core>
 #include <cstdint>
+#include <nlohmann/json.hpp>
 #include <optional>
 #include <string>
 #include <vector>
-
-#include <Eigen/Core>
-#include <nlohmann/json.hpp>
 
 #include "config/config.h"
 
@@ -24,10 +23,10 @@ namespace pgvar {
 
 struct FdCheckOptions {
   double eps = 0.1;
-  int64_t episodes = 20000;       // per finite-difference evaluation, and for the score function
-  int score_batch = 64;           // batch size of the score-function estimator (time baseline)
+  int64_t episodes = 20000;  // per finite-difference evaluation, and for the score function
+  int score_batch = 64;      // batch size of the score-function estimator (time baseline)
   int threads = 1;
-  double z_limit = 4.0;           // |z| above this is a disagreement
+  double z_limit = 4.0;  // |z| above this is a disagreement
 };
 
 struct FdCheckComponent {

@@ -1,5 +1,11 @@
 // pgvar: sweep policy-gradient estimators over batch size, reward offset, baseline and
 // reward-to-go, and report their bias and variance against the true gradient.
+#include <fmt/format.h>
+#include <omp.h>
+#include <unistd.h>
+
+#include <CLI/CLI.hpp>
+#include <Eigen/Core>
 #include <atomic>
 #include <chrono>
 #include <csignal>
@@ -9,29 +15,22 @@
 #include <sstream>
 #include <stdexcept>
 
-#include <unistd.h>
-
-#include <CLI/CLI.hpp>
-#include <Eigen/Core>
-#include <fmt/format.h>
-#include <omp.h>
-
-#include "sweep/checkpoint.h"
-#include "config/config.h"
-#include "report/diff.h"
 #include "cli/exit_status.h"
 #include "cli/fdcheck.h"
+#include "config/config.h"
 #include "config/json_check.h"
+#include "report/diff.h"
+#include "sweep/checkpoint.h"
 #include "sweep/merge.h"
 #ifdef PGVAR_HAVE_MPI
 #include "sweep/mpi/mpi_executor.h"
 #endif
-#include "report/report_io.h"
 #include "cli/quiet.h"
 #include "report/report_checks.h"
+#include "report/report_io.h"
 #include "report/report_schema.h"
-#include "sweep/sweep.h"
 #include "report/table.h"
+#include "sweep/sweep.h"
 #include "train/train.h"
 #include "train/train_report.h"
 
@@ -53,7 +52,8 @@ void WriteReport(const nlohmann::json& report, const std::string& out) {
     pgvar::ValidateReport(report);      // the writer keeps to the schema its readers check,
     pgvar::CheckReportMeaning(report);  // and to what they check beyond it
   } catch (const pgvar::ConfigError& e) {
-    throw std::logic_error(std::string("the report does not pass its own readers' checks: ") + e.what());
+    throw std::logic_error(std::string("the report does not pass its own readers' checks: ") +
+                           e.what());
   }
   pgvar::WriteFileAtomically(out, pgvar::ReportText(report));
   if (pgvar::Quiet()) return;
@@ -73,7 +73,8 @@ extern "C" void OnStopSignal(int sig) {
     [[maybe_unused]] const ssize_t w = ::write(STDERR_FILENO, msg, sizeof msg - 1);
     ::_exit(128 + sig);
   }
-  static const char msg[] = "\npgvar: stopping after the groups running now (again to stop at once)\n";
+  static const char msg[] =
+      "\npgvar: stopping after the groups running now (again to stop at once)\n";
   [[maybe_unused]] const ssize_t w = ::write(STDERR_FILENO, msg, sizeof msg - 1);
 }
 
@@ -101,8 +102,11 @@ std::string ResumeCommand(int argc, char** argv) {
   for (int i = 0; i < argc; ++i) {
     const std::string a = argv[i];
     has_resume = has_resume || a == "--resume";
-    const bool plain = !a.empty() && a.find_first_not_of(
-        "abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789-_./=:,+@%") == std::string::npos;
+    const bool plain =
+        !a.empty() &&
+        a.find_first_not_of(
+            "abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789-_./=:,+@%") ==
+            std::string::npos;
     std::string quoted = "'";
     for (char c : a) quoted += c == '\'' ? std::string("'\\''") : std::string(1, c);
     cmd += (i ? " " : "") + (plain ? a : quoted + "'");
@@ -125,13 +129,14 @@ int Sweep(const SweepArgs& a, int argc, char** argv) {
   pgvar::SetQuiet(a.quiet);
   const bool embedded = a.config_path.empty();
   const std::string source = embedded ? "(default sweep)" : a.config_path;
-  const nlohmann::json j =
-      pgvar::ParseJsonText(embedded ? pgvar::DefaultSweepConfig() : ReadText(a.config_path), source);
+  const nlohmann::json j = pgvar::ParseJsonText(
+      embedded ? pgvar::DefaultSweepConfig() : ReadText(a.config_path), source);
   pgvar::SweepConfig config = pgvar::ParseConfig(j);
   if (a.seed) config.OverrideSeed(static_cast<uint64_t>(*a.seed));
   pgvar::CheckSomeCellRuns(config);
   pgvar::SweepOptions options;
-  if (!a.shard.empty()) std::tie(options.shard_index, options.shard_count) = pgvar::ParseShard(a.shard);
+  if (!a.shard.empty())
+    std::tie(options.shard_index, options.shard_count) = pgvar::ParseShard(a.shard);
   options.part = !a.shard.empty();
   if (a.resume && a.checkpoint.empty())
     throw pgvar::ConfigError("--resume", "needs --checkpoint DIR, the directory to resume from");
@@ -139,7 +144,8 @@ int Sweep(const SweepArgs& a, int argc, char** argv) {
   // mpirun only rank 0 writes, so only rank 0 checks (--out may exist on its node alone).
   if (!IsMpiWorker()) {
     pgvar::CheckWritable(a.out);
-    if (!a.checkpoint.empty()) pgvar::Checkpoint::Check(a.checkpoint, pgvar::RunFingerprint(config), a.resume);
+    if (!a.checkpoint.empty())
+      pgvar::Checkpoint::Check(a.checkpoint, pgvar::RunFingerprint(config), a.resume);
   }
 
   options.threads = a.threads;
@@ -150,19 +156,21 @@ int Sweep(const SweepArgs& a, int argc, char** argv) {
 #ifdef PGVAR_HAVE_MPI
   if (pgvar::LaunchedAsMpiRanks()) {
     if (options.shard_count > 1)
-      throw pgvar::ConfigError("--shard", "is for separate processes; under mpirun the ranks share the groups already");
+      throw pgvar::ConfigError(
+          "--shard", "is for separate processes; under mpirun the ranks share the groups already");
     pgvar::MpiSession mpi(&argc, &argv);
     // Past MPI_Init an error on one rank must end every rank (MPI_Abort): the others would wait
     // for it forever.
     const int status = pgvar::RunReportingErrors([&] {
-      if (mpi.Rank() > 0) {  // a worker: no progress, no files; rank 0 reports
+      if (mpi.Rank() > 0) {              // a worker: no progress, no files; rank 0 reports
         omp_set_num_threads(a.threads);  // for its truths, e.g. a reference
         pgvar::SweepGroups groups(config, a.threads);
         pgvar::RunMpiWorker([&](size_t g) { return groups.Run(g); },
                             pgvar::FingerprintHash(pgvar::RunFingerprint(config)));
         return 0;
       }
-      pgvar::MpiExecutor executor(mpi, a.threads, pgvar::FingerprintHash(pgvar::RunFingerprint(config)));
+      pgvar::MpiExecutor executor(mpi, a.threads,
+                                  pgvar::FingerprintHash(pgvar::RunFingerprint(config)));
       options.executor = &executor;
       return RunAndWrite(config, options, a, argc, argv);
     });
@@ -182,11 +190,14 @@ int RunAndWrite(const pgvar::SweepConfig& config, pgvar::SweepOptions& options, 
     // The ETA from the estimated cost of the groups left, each env at its own measured rate
     // (SweepProgress): cart-pole groups take most of the time, bandit cells most of the count.
     options.progress = [start](const pgvar::SweepProgress& p) {
-      const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-      const std::string eta =
-          p.eta_seconds ? fmt::format("{:.0f}% · ETA {:.0f} s", 100.0 * s / (s + *p.eta_seconds), *p.eta_seconds)
-                        : std::string("ETA ?");
-      fmt::print(stderr, "\r  groups {}/{} · {:.1f} s · {}   ", p.groups_done, p.groups_total, s, eta);
+      const double s =
+          std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+      const std::string eta = p.eta_seconds
+                                  ? fmt::format("{:.0f}% · ETA {:.0f} s",
+                                                100.0 * s / (s + *p.eta_seconds), *p.eta_seconds)
+                                  : std::string("ETA ?");
+      fmt::print(stderr, "\r  groups {}/{} · {:.1f} s · {}   ", p.groups_done, p.groups_total, s,
+                 eta);
       if (p.groups_done == p.groups_total) fmt::print(stderr, "\n");
     };
   }
@@ -207,9 +218,10 @@ int RunAndWrite(const pgvar::SweepConfig& config, pgvar::SweepOptions& options, 
   if (options.part) {
     pgvar::WriteFileAtomically(a.out, pgvar::ReportText(report));
     if (!a.quiet)
-      fmt::print(stderr, "wrote {} (shard {}/{}: {} groups, {:.1f} s); join the shards with pgvar merge\n",
-               a.out, options.shard_index, options.shard_count, report["groups"].size(),
-               report["meta"]["seconds"].get<double>());
+      fmt::print(stderr,
+                 "wrote {} (shard {}/{}: {} groups, {:.1f} s); join the shards with pgvar merge\n",
+                 a.out, options.shard_index, options.shard_count, report["groups"].size(),
+                 report["meta"]["seconds"].get<double>());
     return 0;
   }
   WriteReport(report, a.out);
@@ -218,12 +230,14 @@ int RunAndWrite(const pgvar::SweepConfig& config, pgvar::SweepOptions& options, 
 
 int FdCheck(const std::string& config_path, const std::string& out, pgvar::FdCheckOptions o,
             std::optional<int64_t> seed) {
-  pgvar::SweepConfig config = pgvar::ParseConfig(pgvar::ParseJsonText(ReadText(config_path), config_path));
+  pgvar::SweepConfig config =
+      pgvar::ParseConfig(pgvar::ParseJsonText(ReadText(config_path), config_path));
   if (seed) config.OverrideSeed(static_cast<uint64_t>(*seed));
   if (!out.empty()) pgvar::CheckWritable(out);
   omp_set_num_threads(o.threads);
   const std::vector<pgvar::FdCheckEnv> envs = pgvar::RunFdCheck(config, o);
-  if (!out.empty()) pgvar::WriteFileAtomically(out, pgvar::FdCheckJson(envs, o, config).dump(1) + "\n");
+  if (!out.empty())
+    pgvar::WriteFileAtomically(out, pgvar::FdCheckJson(envs, o, config).dump(1) + "\n");
   fmt::print("{}", pgvar::FdCheckText(envs, o));
   bool agree = true;
   for (const pgvar::FdCheckEnv& e : envs) agree = agree && e.max_abs_z <= o.z_limit;
@@ -231,8 +245,10 @@ int FdCheck(const std::string& config_path, const std::string& out, pgvar::FdChe
 }
 
 // pgvar train: every training of the config's runs, and its report (src/train/TRAIN_NOTES.md).
-int Train(const std::string& config_path, const std::string& out, int threads, std::optional<int64_t> seed) {
-  pgvar::TrainConfig config = pgvar::ParseTrainConfig(pgvar::ParseJsonText(ReadText(config_path), config_path));
+int Train(const std::string& config_path, const std::string& out, int threads,
+          std::optional<int64_t> seed) {
+  pgvar::TrainConfig config =
+      pgvar::ParseTrainConfig(pgvar::ParseJsonText(ReadText(config_path), config_path));
   if (seed) config.sweep.OverrideSeed(static_cast<uint64_t>(*seed));
   pgvar::CheckWritable(out);
   omp_set_num_threads(threads);
@@ -244,8 +260,8 @@ int Train(const std::string& config_path, const std::string& out, int threads, s
   const nlohmann::json report = pgvar::TrainReport(config, runs, curves, std::move(meta));
   pgvar::WriteFileAtomically(out, pgvar::TrainReportText(report));
   fmt::print("{}", pgvar::RenderTrainTable(report, "md"));
-  fmt::print(stderr, "wrote {} ({} runs x {} seeds, {:.1f} s)\n", out, runs.size(), config.train.seeds,
-             report["meta"]["seconds"].get<double>());
+  fmt::print(stderr, "wrote {} ({} runs x {} seeds, {:.1f} s)\n", out, runs.size(),
+             config.train.seeds, report["meta"]["seconds"].get<double>());
   return 0;
 }
 
@@ -258,16 +274,20 @@ int main(int argc, char** argv) {
   Eigen::setNbThreads(1);
   CLI::App app{"pgvar: bias and variance of policy-gradient estimators, against the true gradient"};
   app.require_subcommand(1);
-  app.set_version_flag("--version", pgvar::BuildInfoLine(), "Print the build (version, commit, compiler, "
+  app.set_version_flag("--version", pgvar::BuildInfoLine(),
+                       "Print the build (version, commit, compiler, "
                        "flags, random streams) on one line and exit");
-  app.footer("Exit status: 0 success; 1 an internal error (or a failed check: fdcheck, "
-             "diff --fail-on-change); 2 bad input (config, flags, unreadable files), nothing written.");
+  app.footer(
+      "Exit status: 0 success; 1 an internal error (or a failed check: fdcheck, "
+      "diff --fail-on-change); 2 bad input (config, flags, unreadable files), nothing written.");
 
   auto* sweep = app.add_subcommand("sweep", "Run a sweep and write its JSON report");
   SweepArgs sa;
   int threads = omp_get_max_threads();
   sa.threads = threads;
-  sweep->add_option("CONFIG", sa.config_path, "Sweep config (JSON); without it, the embedded default sweep")
+  sweep
+      ->add_option("CONFIG", sa.config_path,
+                   "Sweep config (JSON); without it, the embedded default sweep")
       ->check(CLI::ExistingFile);
   sweep->add_option("--out", sa.out, "Report file (or part, with --shard), written atomically")
       ->capture_default_str();
@@ -275,8 +295,9 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(1, 1024))
       ->capture_default_str();
   sweep->add_option("--seed", sa.seed, "Override the config's seed")->check(CLI::NonNegativeNumber);
-  sweep->add_option("--alpha", sa.alpha,
-                    "Family-wise level of the bias verdicts over all cells (Holm), in (0, 1)")
+  sweep
+      ->add_option("--alpha", sa.alpha,
+                   "Family-wise level of the bias verdicts over all cells (Holm), in (0, 1)")
       ->check(CLI::Range(1e-12, 0.5))
       ->capture_default_str();
   sweep->add_option("--shard", sa.shard,
@@ -289,7 +310,8 @@ int main(int argc, char** argv) {
                   "Print nothing but warnings and errors: no progress, no table, no notices");
 
   auto* train = app.add_subcommand(
-      "train", "Follow each run's gradient estimate: learning curves, iterations to target (pgvar-train/1)");
+      "train",
+      "Follow each run's gradient estimate: learning curves, iterations to target (pgvar-train/1)");
   std::string train_config, train_out = "pgvar-train.json";
   int train_threads = threads;
   std::optional<int64_t> train_seed;
@@ -300,7 +322,8 @@ int main(int argc, char** argv) {
   train->add_option("--threads", train_threads, "OpenMP threads (results do not depend on it)")
       ->check(CLI::Range(1, 1024))
       ->capture_default_str();
-  train->add_option("--seed", train_seed, "Override the config's seed")->check(CLI::NonNegativeNumber);
+  train->add_option("--seed", train_seed, "Override the config's seed")
+      ->check(CLI::NonNegativeNumber);
 
   auto* merge = app.add_subcommand("merge", "Join the parts of a sharded sweep into one report");
   std::vector<std::string> parts;
@@ -316,16 +339,21 @@ int main(int argc, char** argv) {
   double offset = 0;
   std::string env;
   table->add_option("REPORT", report_path, "Report file written by `pgvar sweep`")->required();
-  auto* metric_opt = table->add_option("--metric", topt.metric, std::string("One of: ") + pgvar::TableMetrics())
-      ->capture_default_str();
+  auto* metric_opt =
+      table->add_option("--metric", topt.metric, std::string("One of: ") + pgvar::TableMetrics())
+          ->capture_default_str();
   table->add_option("--format", topt.format, "md, csv or json")->capture_default_str();
   auto* env_opt = table->add_option("--env", env, "Only the env with this label");
   auto* offset_opt = table->add_option("--offset", offset, "Only this reward offset");
-  table->add_flag("--ci", topt.ci, "md: each value with its 95% interval [lo, hi], where the report has one "
+  table->add_flag("--ci", topt.ci,
+                  "md: each value with its 95% interval [lo, hi], where the report has one "
                   "(csv and json always carry the bounds)");
-  auto* against_opt = table->add_option("--against", topt.against,
-                    "variance_ratio: the reference variant (the same estimator without a baseline)")
-      ->capture_default_str();
+  auto* against_opt =
+      table
+          ->add_option(
+              "--against", topt.against,
+              "variance_ratio: the reference variant (the same estimator without a baseline)")
+          ->capture_default_str();
 
   auto* diff = app.add_subcommand("diff", "Compare two reports cell by cell");
   std::string diff_a, diff_b;
@@ -337,26 +365,32 @@ int main(int argc, char** argv) {
   diff->add_option("--z", diff_z, "Significance threshold on |z|")->capture_default_str();
 
   auto* fdcheck = app.add_subcommand(
-      "fdcheck", "Check the score-function gradient against finite differences of J (common random "
-                 "numbers); exit 1 if some |z| > 4");
+      "fdcheck",
+      "Check the score-function gradient against finite differences of J (common random "
+      "numbers); exit 1 if some |z| > 4");
   std::string fd_config, fd_out;
   pgvar::FdCheckOptions fdopt;
   fdopt.threads = threads;
   std::optional<int64_t> fd_seed;
-  fdcheck->add_option("CONFIG", fd_config, "Sweep config (JSON) naming the envs to check; its seed is used")
+  fdcheck
+      ->add_option("CONFIG", fd_config,
+                   "Sweep config (JSON) naming the envs to check; its seed is used")
       ->required()
       ->check(CLI::ExistingFile);
   fdcheck->add_option("--eps", fdopt.eps, "Finite-difference step, on every parameter (> 0)")
       ->capture_default_str();  // checked by RunFdCheck, with a readable message
-  fdcheck->add_option("--episodes", fdopt.episodes,
-                      "Episodes per finite-difference evaluation, and for the score function")
+  fdcheck
+      ->add_option("--episodes", fdopt.episodes,
+                   "Episodes per finite-difference evaluation, and for the score function")
       ->check(CLI::Range(int64_t{2}, int64_t{1'000'000'000}))
       ->capture_default_str();
-  fdcheck->add_option("--out", fd_out, "Also write a JSON report here (schema pgvar-fdcheck/1), atomically");
+  fdcheck->add_option("--out", fd_out,
+                      "Also write a JSON report here (schema pgvar-fdcheck/1), atomically");
   fdcheck->add_option("--threads", fdopt.threads, "OpenMP threads (results do not depend on it)")
       ->check(CLI::Range(1, 1024))
       ->capture_default_str();
-  fdcheck->add_option("--seed", fd_seed, "Override the config's seed")->check(CLI::NonNegativeNumber);
+  fdcheck->add_option("--seed", fd_seed, "Override the config's seed")
+      ->check(CLI::NonNegativeNumber);
 
   try {
     app.parse(argc, argv);
@@ -389,8 +423,10 @@ int main(int argc, char** argv) {
     if (*diff) {
       for (const std::string& path : {diff_a, diff_b})
         if (pgvar::IsTrainReport(pgvar::ParseJsonText(ReadText(path), path)))
-          throw pgvar::ConfigError(path, "is a train report (pgvar-train/1): pgvar diff compares sweep "
-                                         "reports cell by cell; compare training runs with pgvar table on each");
+          throw pgvar::ConfigError(
+              path,
+              "is a train report (pgvar-train/1): pgvar diff compares sweep "
+              "reports cell by cell; compare training runs with pgvar table on each");
       const pgvar::DiffResult r =
           pgvar::DiffReports(pgvar::ReadReport(diff_a), pgvar::ReadReport(diff_b), diff_z);
       fmt::print("{}", r.text);
@@ -401,11 +437,14 @@ int main(int argc, char** argv) {
     if (const nlohmann::json any = pgvar::ParseJsonText(ReadText(report_path), report_path);
         pgvar::IsTrainReport(any)) {
       // A flag that does not apply is an error, never ignored.
-      for (const auto& [opt, name] : {std::pair{metric_opt, "--metric"}, std::pair{env_opt, "--env"},
-                                      std::pair{offset_opt, "--offset"}, std::pair{against_opt, "--against"}})
+      for (const auto& [opt, name] :
+           {std::pair{metric_opt, "--metric"}, std::pair{env_opt, "--env"},
+            std::pair{offset_opt, "--offset"}, std::pair{against_opt, "--against"}})
         if (opt->count() > 0)
-          throw pgvar::ConfigError(name, report_path + " is a train report: its table has one layout "
-                                         "(iterations to target per run), and no " + std::string(name));
+          throw pgvar::ConfigError(name, report_path +
+                                             " is a train report: its table has one layout "
+                                             "(iterations to target per run), and no " +
+                                             std::string(name));
       fmt::print("{}", pgvar::RenderTrainTable(any, topt.format));
       return 0;
     }

@@ -1,14 +1,14 @@
 #include "config/config.h"
 
+#include <fmt/format.h>
+
 #include <algorithm>
 #include <set>
 
-#include <fmt/format.h>
-
-#include "model/baseline_spec.h"
 #include "config/json_check.h"
 #include "core/rng.h"
 #include "default_sweep_text.h"
+#include "model/baseline_spec.h"
 
 namespace pgvar {
 namespace {
@@ -28,15 +28,18 @@ Baseline ParseBaseline(const nlohmann::json& j, const std::string& path) {
     if (!j.contains("name")) throw ConfigError(Join(path, "name"), "required");
     name = String(j["name"], Join(path, "name"));
   } else {
-    throw ConfigError(path, "expected a baseline name or {\"name\": ..., \"value\": ...}, got " + Describe(j));
+    throw ConfigError(
+        path, "expected a baseline name or {\"name\": ..., \"value\": ...}, got " + Describe(j));
   }
   const std::optional<BaselineKind> kind = ParseBaselineName(name);
-  if (!kind) throw ConfigError(j.is_object() ? Join(path, "name") : path,
-                               "unknown baseline \"" + name + "\" (known: " + AllBaselineNames() + ")");
+  if (!kind)
+    throw ConfigError(j.is_object() ? Join(path, "name") : path,
+                      "unknown baseline \"" + name + "\" (known: " + AllBaselineNames() + ")");
   Baseline b{*kind, 0.0};
   if (*kind == BaselineKind::kConstant) {
     if (!j.is_object() || !j.contains("value"))
-      throw ConfigError(path, "the constant baseline needs a value: {\"name\": \"constant\", \"value\": 2.5}");
+      throw ConfigError(
+          path, "the constant baseline needs a value: {\"name\": \"constant\", \"value\": 2.5}");
     b.value = Number(j["value"], Join(path, "value"));
   } else if (j.is_object() && j.contains("value")) {
     throw ConfigError(Join(path, "value"), "only the constant baseline takes a value");
@@ -65,7 +68,8 @@ std::vector<bool> ParseRewardToGo(const nlohmann::json& a, const std::string& pa
 
 // "decompose": true, false, or {"method": "exact" | "nested_mc", "outer": n, "actions": M,
 // "continuations": L} (src/stats/decomposition.h). Checked against what `env` can do.
-DecomposeSpec ParseDecompose(const nlohmann::json& j, const std::string& path, const EnvModel& env) {
+DecomposeSpec ParseDecompose(const nlohmann::json& j, const std::string& path,
+                             const EnvModel& env) {
   DecomposeSpec d;
   std::string method;
   if (j.is_boolean()) {
@@ -76,17 +80,22 @@ DecomposeSpec ParseDecompose(const nlohmann::json& j, const std::string& path, c
     if (j.contains("method")) {
       method = String(j["method"], Join(path, "method"));
       if (method != "exact" && method != "nested_mc")
-        throw ConfigError(Join(path, "method"), "expected \"exact\" or \"nested_mc\", got \"" + method + "\"");
+        throw ConfigError(Join(path, "method"),
+                          "expected \"exact\" or \"nested_mc\", got \"" + method + "\"");
     }
     if (j.contains("outer")) d.outer = Integer(j["outer"], Join(path, "outer"), 2, 10'000'000);
-    if (j.contains("actions")) d.actions = static_cast<int>(Integer(j["actions"], Join(path, "actions"), 2, 256));
+    if (j.contains("actions"))
+      d.actions = static_cast<int>(Integer(j["actions"], Join(path, "actions"), 2, 256));
     if (j.contains("total_episodes"))
       d.total_episodes = Integer(j["total_episodes"], Join(path, "total_episodes"), 2, 100'000'000);
     if (j.contains("continuations"))
-      d.continuations = static_cast<int>(Integer(j["continuations"], Join(path, "continuations"), 2, 256));
+      d.continuations =
+          static_cast<int>(Integer(j["continuations"], Join(path, "continuations"), 2, 256));
   } else {
-    throw ConfigError(path, "expected true, false or {\"method\": ..., \"outer\": ..., \"actions\": ..., "
-                            "\"continuations\": ...}, got " + Describe(j));
+    throw ConfigError(path,
+                      "expected true, false or {\"method\": ..., \"outer\": ..., \"actions\": ..., "
+                      "\"continuations\": ...}, got " +
+                          Describe(j));
   }
   if (!d.on) return d;
   std::string why;
@@ -94,20 +103,29 @@ DecomposeSpec ParseDecompose(const nlohmann::json& j, const std::string& path, c
                      env.Oracle()->EpisodeDecomposition(EpisodeEstimator{}, &why).has_value();
   const bool nested = env.SupportsNestedDecomposition();
   if (method == "exact" && !exact)
-    throw ConfigError(Join(path, "method"), fmt::format("env \"{}\" has no exact decomposition{}", env.Label(),
-                                                        why.empty() ? "" : ": " + why));
-  if (method == "nested_mc" && !nested)
     throw ConfigError(Join(path, "method"),
-                      fmt::format("env \"{}\" cannot restore its state, which the nested Monte Carlo needs", env.Label()));
+                      fmt::format("env \"{}\" has no exact decomposition{}", env.Label(),
+                                  why.empty() ? "" : ": " + why));
+  if (method == "nested_mc" && !nested)
+    throw ConfigError(
+        Join(path, "method"),
+        fmt::format("env \"{}\" cannot restore its state, which the nested Monte Carlo needs",
+                    env.Label()));
   if (!exact && !nested)
-    throw ConfigError(path, fmt::format("env \"{}\" has neither an exact decomposition nor a restorable state "
-                                        "for the nested Monte Carlo", env.Label()));
+    throw ConfigError(
+        path, fmt::format("env \"{}\" has neither an exact decomposition nor a restorable state "
+                          "for the nested Monte Carlo",
+                          env.Label()));
   d.force_nested = method == "nested_mc" || !exact;
   // The branch streams' counter word (src/stats/nested_mc.h) must stay below 2^32.
-  const double words = 1.0 + (static_cast<double>(env.Horizon()) * d.actions + d.actions) * (d.continuations + 1);
+  const double words =
+      1.0 + (static_cast<double>(env.Horizon()) * d.actions + d.actions) * (d.continuations + 1);
   if (d.force_nested && words >= static_cast<double>(Stream::kIndexLimit))
-    throw ConfigError(path, fmt::format("horizon {} x actions {} x continuations {} needs more branch streams than "
-                                        "the 32-bit counter holds", env.Horizon(), d.actions, d.continuations));
+    throw ConfigError(
+        path,
+        fmt::format("horizon {} x actions {} x continuations {} needs more branch streams than "
+                    "the 32-bit counter holds",
+                    env.Horizon(), d.actions, d.continuations));
   return d;
 }
 
@@ -127,7 +145,9 @@ class PathTrackingSax {
   bool boolean(bool v) { return Counted(), dom_.boolean(v); }
   bool number_integer(json::number_integer_t v) { return Counted(), dom_.number_integer(v); }
   bool number_unsigned(json::number_unsigned_t v) { return Counted(), dom_.number_unsigned(v); }
-  bool number_float(json::number_float_t v, const std::string& s) { return Counted(), dom_.number_float(v, s); }
+  bool number_float(json::number_float_t v, const std::string& s) {
+    return Counted(), dom_.number_float(v, s);
+  }
   bool string(std::string& v) { return Counted(), dom_.string(v); }
   bool binary(json::binary_t& v) { return Counted(), dom_.binary(v); }
   bool start_object(size_t n) {
@@ -207,15 +227,16 @@ void CheckBaselinesFor(const EnvModel& env, const std::vector<Baseline>& baselin
     const BaselineSpec& spec = SpecOf(baselines[b].kind);
     const std::string at = Index(baselines_path, b);
     if (spec.needs_oracle && env.Oracle() == nullptr)
-      throw ConfigError(at, fmt::format("\"{}\" needs an exact oracle, which env \"{}\" ({}) does not have",
-                                        spec.name, env.Label(), env_path));
+      throw ConfigError(
+          at, fmt::format("\"{}\" needs an exact oracle, which env \"{}\" ({}) does not have",
+                          spec.name, env.Label(), env_path));
     std::string why;
     if (spec.available && !spec.available(env, &why))
-      throw ConfigError(at, why.empty()
-                                ? fmt::format("\"{}\" needs {}, which env \"{}\" ({}) does not have",
-                                              spec.name, spec.requirement, env.Label(), env_path)
-                                : fmt::format("\"{}\" needs {}, which env \"{}\" ({}) cannot compute: {}",
-                                              spec.name, spec.requirement, env.Label(), env_path, why));
+      throw ConfigError(
+          at, why.empty() ? fmt::format("\"{}\" needs {}, which env \"{}\" ({}) does not have",
+                                        spec.name, spec.requirement, env.Label(), env_path)
+                          : fmt::format("\"{}\" needs {}, which env \"{}\" ({}) cannot compute: {}",
+                                        spec.name, spec.requirement, env.Label(), env_path, why));
   }
 }
 
@@ -226,16 +247,18 @@ void CheckSomeCellRuns(const SweepConfig& c) {
   for (size_t e = 0; e < c.envs.size(); ++e)
     for (const Baseline& b : c.BaselinesOf(e)) some_baseline |= largest >= MinBatchSize(b.kind);
   if (!some_baseline)
-    throw ConfigError("batch_sizes",
-                      fmt::format("every cell would be skipped: the largest batch size is {}, and every "
-                                  "baseline of every env needs a larger batch",
-                                  largest));
+    throw ConfigError(
+        "batch_sizes",
+        fmt::format("every cell would be skipped: the largest batch size is {}, and every "
+                    "baseline of every env needs a larger batch",
+                    largest));
   std::string first_reason;
   for (size_t e = 0; e < c.envs.size(); ++e)
     for (int n : c.batch_sizes)
       for (const Baseline& b : c.BaselinesOf(e))
         for (bool rtg : c.RewardToGoOf(e))
-          for (const Variant& v : ExpandAxes({.baseline = b, .reward_to_go = rtg, .offset = 0.0}, c.AxesOf(e))) {
+          for (const Variant& v :
+               ExpandAxes({.baseline = b, .reward_to_go = rtg, .offset = 0.0}, c.AxesOf(e))) {
             const std::string why = WhyImpossible(v, *c.envs[e], n);
             if (why.empty()) return;
             if (first_reason.empty()) first_reason = why;
@@ -244,8 +267,9 @@ void CheckSomeCellRuns(const SweepConfig& c) {
 }
 
 SweepConfig ParseConfig(const nlohmann::json& j) {
-  std::vector<std::string> keys = {"seed", "replicates", "batch_sizes", "reward_offsets", "baselines",
-                                    "reward_to_go", "sample_estimates", "envs"};
+  std::vector<std::string> keys = {
+      "seed",      "replicates",   "batch_sizes",      "reward_offsets",
+      "baselines", "reward_to_go", "sample_estimates", "envs"};
   for (const EstimatorAxis& a : EstimatorAxes()) keys.emplace_back(a.key);  // an axis is one row
   CheckObject(j, "", keys);
   SweepConfig c;
@@ -269,30 +293,36 @@ SweepConfig ParseConfig(const nlohmann::json& j) {
   }
   if (j.contains("reward_offsets")) {
     c.reward_offsets = NumberArray(j["reward_offsets"], "reward_offsets");
-    if (c.reward_offsets.empty()) throw ConfigError("reward_offsets", "expected at least one offset");
+    if (c.reward_offsets.empty())
+      throw ConfigError("reward_offsets", "expected at least one offset");
     for (size_t i = 0; i < c.reward_offsets.size(); ++i)  // the same cells twice, under one key
       if (std::find(c.reward_offsets.begin(), c.reward_offsets.begin() + i, c.reward_offsets[i]) !=
           c.reward_offsets.begin() + i)
-        throw ConfigError(Index("reward_offsets", i), fmt::format("{} is listed twice", c.reward_offsets[i]));
+        throw ConfigError(Index("reward_offsets", i),
+                          fmt::format("{} is listed twice", c.reward_offsets[i]));
   }
   if (j.contains("baselines")) c.baselines = ParseBaselines(j["baselines"], "baselines");
-  if (j.contains("reward_to_go")) c.reward_to_go = ParseRewardToGo(j["reward_to_go"], "reward_to_go");
+  if (j.contains("reward_to_go"))
+    c.reward_to_go = ParseRewardToGo(j["reward_to_go"], "reward_to_go");
   {
     nlohmann::json top = j;
     ParseAxisValues(top, "", false, c.axes);
   }
   if (!j.contains("envs")) throw ConfigError("envs", "required: a non-empty array of envs");
   const auto& envs = j["envs"];
-  if (!envs.is_array() || envs.empty()) throw ConfigError("envs", "expected a non-empty array of envs");
+  if (!envs.is_array() || envs.empty())
+    throw ConfigError("envs", "expected a non-empty array of envs");
   std::set<std::string> labels;
   for (size_t i = 0; i < envs.size(); ++i) {
     const std::string path = Index("envs", i);
     // The env's own "replicates" and "baselines" (SweepConfig::EnvAxes) are taken out before its
     // parser sees the object.
     nlohmann::json spec = envs[i];
-    SweepConfig::EnvAxes axes{.replicates = c.replicates, .baselines = c.baselines,
-                               .sample_estimates = c.sample_estimates, .reward_to_go = c.reward_to_go,
-                               .axes = c.axes};
+    SweepConfig::EnvAxes axes{.replicates = c.replicates,
+                              .baselines = c.baselines,
+                              .sample_estimates = c.sample_estimates,
+                              .reward_to_go = c.reward_to_go,
+                              .axes = c.axes};
     // The estimator axes an env gives replace the top-level ones, key by key; `axis_paths` says
     // where each came from, for the messages of CheckAxesFor.
     std::vector<std::string> axis_paths;
@@ -327,9 +357,11 @@ SweepConfig ParseConfig(const nlohmann::json& j) {
     }
     std::unique_ptr<EnvModel> env = MakeEnv(spec, path);
     if (!labels.insert(env->Label()).second)
-      throw ConfigError(Join(path, "label"), "label \"" + env->Label() + "\" is used by another env");
+      throw ConfigError(Join(path, "label"),
+                        "label \"" + env->Label() + "\" is used by another env");
     CheckBaselinesFor(*env, axes.baselines, baselines_path, path);
-    if (!decompose.is_null()) axes.decompose = ParseDecompose(decompose, Join(path, "decompose"), *env);
+    if (!decompose.is_null())
+      axes.decompose = ParseDecompose(decompose, Join(path, "decompose"), *env);
     CheckAxesFor(*env, axes.axes, axis_paths, path);
     c.envs.push_back(std::move(env));
     c.env_axes.push_back(std::move(axes));

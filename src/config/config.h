@@ -3,10 +3,9 @@
 
 #include <cstdint>
 #include <memory>
+#include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
-
-#include <nlohmann/json.hpp>
 
 #include "core/baseline.h"
 #include "model/env_model.h"
@@ -21,7 +20,7 @@ struct SweepConfig {
   std::vector<double> reward_offsets = {0.0};
   std::vector<Baseline> baselines = {{BaselineKind::kNone}};
   std::vector<bool> reward_to_go = {false};
-  int64_t sample_estimates = 0;  // replicate estimates kept per cell, for scatter plots
+  int64_t sample_estimates = 0;           // replicate estimates kept per cell, for scatter plots
   AxisValues axes = DefaultAxisValues();  // the estimator axes (estimator_axes.h)
   std::vector<std::unique_ptr<EnvModel>> envs;
   nlohmann::json given;  // the config as given, for the report (with the seed actually used)
@@ -44,14 +43,18 @@ struct SweepConfig {
     AxisValues axes;
   };
   std::vector<EnvAxes> env_axes;
-  int64_t ReplicatesOf(size_t e) const { return e < env_axes.size() ? env_axes[e].replicates : replicates; }
+  int64_t ReplicatesOf(size_t e) const {
+    return e < env_axes.size() ? env_axes[e].replicates : replicates;
+  }
   const std::vector<bool>& RewardToGoOf(size_t e) const {
     return e < env_axes.size() ? env_axes[e].reward_to_go : reward_to_go;
   }
   int64_t SampleEstimatesOf(size_t e) const {
     return e < env_axes.size() ? env_axes[e].sample_estimates : sample_estimates;
   }
-  DecomposeSpec DecomposeOf(size_t e) const { return e < env_axes.size() ? env_axes[e].decompose : DecomposeSpec{}; }
+  DecomposeSpec DecomposeOf(size_t e) const {
+    return e < env_axes.size() ? env_axes[e].decompose : DecomposeSpec{};
+  }
   const AxisValues& AxesOf(size_t e) const { return e < env_axes.size() ? env_axes[e].axes : axes; }
   const std::vector<Baseline>& BaselinesOf(size_t e) const {
     return e < env_axes.size() ? env_axes[e].baselines : baselines;

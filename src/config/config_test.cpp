@@ -2,11 +2,11 @@
 // config error naming the JSON path, never a cell of silent zeros.
 #include "config/config.h"
 
+#include <gtest/gtest.h>
+
 #include <array>
 #include <string>
 #include <vector>
-
-#include <gtest/gtest.h>
 
 #include "config/json_check.h"
 
@@ -20,7 +20,8 @@ class AnyOracle : public ExactOracle {
   Eigen::VectorXd Gradient(double) const override { return Eigen::VectorXd::Zero(1); }
   double StateValue(int, int, double) const override { return 0.0; }
   double OptimalBaseline(bool, double) const override { return 0.0; }
-  std::optional<Eigen::MatrixXd> EpisodeCovariance(const EpisodeEstimator&, std::string*) const override {
+  std::optional<Eigen::MatrixXd> EpisodeCovariance(const EpisodeEstimator&,
+                                                   std::string*) const override {
     return std::nullopt;
   }
 };
@@ -46,7 +47,8 @@ class OracleEnv : public EnvModel {
 
 std::string Rejection(const EnvModel& env, BaselineKind k) {
   try {
-    CheckBaselinesFor(env, {Baseline{BaselineKind::kNone}, Baseline{k}}, "envs[0].baselines", "envs[0]");
+    CheckBaselinesFor(env, {Baseline{BaselineKind::kNone}, Baseline{k}}, "envs[0].baselines",
+                      "envs[0]");
   } catch (const ConfigError& e) {
     return e.what();
   }
@@ -56,7 +58,8 @@ std::string Rejection(const EnvModel& env, BaselineKind k) {
 TEST(ConfigBaselines, ValueNeedsIntegerStatesNotJustAnOracle) {
   const OracleEnv<std::array<double, 2>> lqr;
   EXPECT_FALSE(lqr.SupportsValue());
-  EXPECT_EQ(Rejection(lqr, BaselineKind::kValue).rfind("envs[0].baselines[1]: \"value\" needs", 0), 0u)
+  EXPECT_EQ(Rejection(lqr, BaselineKind::kValue).rfind("envs[0].baselines[1]: \"value\" needs", 0),
+            0u)
       << Rejection(lqr, BaselineKind::kValue);
   EXPECT_EQ(Rejection(lqr, BaselineKind::kOptimal), "") << "b* needs only the oracle";
   EXPECT_EQ(Rejection(lqr, BaselineKind::kFittedValue), "") << "dense value features";
@@ -66,7 +69,8 @@ TEST(ConfigBaselines, FittedValueFollowsFromTheObservationType) {
   // No integer states and no DenseValueFeatures: neither fit exists.
   const OracleEnv<std::vector<double>> odd;
   EXPECT_FALSE(odd.SupportsFittedValue());
-  EXPECT_NE(Rejection(odd, BaselineKind::kFittedValue).find("envs[0].baselines[1]"), std::string::npos);
+  EXPECT_NE(Rejection(odd, BaselineKind::kFittedValue).find("envs[0].baselines[1]"),
+            std::string::npos);
   EXPECT_NE(Rejection(odd, BaselineKind::kFittedValueSameBatch).find("envs[0].baselines[1]"),
             std::string::npos);
   // Integer observations, but no state count (TabularStates() = 0): nothing to index by.

@@ -1,9 +1,9 @@
 #include "config/json_check.h"
 
+#include <fmt/format.h>
+
 #include <algorithm>
 #include <cmath>
-
-#include <fmt/format.h>
 
 namespace pgvar {
 
@@ -14,12 +14,18 @@ std::string Index(const std::string& path, size_t i) { return fmt::format("{}[{}
 
 std::string Describe(const nlohmann::json& j) {
   switch (j.type()) {
-    case nlohmann::json::value_t::null: return "null";
-    case nlohmann::json::value_t::boolean: return "a boolean";
-    case nlohmann::json::value_t::string: return "a string";
-    case nlohmann::json::value_t::array: return "an array";
-    case nlohmann::json::value_t::object: return "an object";
-    default: return "a number";
+    case nlohmann::json::value_t::null:
+      return "null";
+    case nlohmann::json::value_t::boolean:
+      return "a boolean";
+    case nlohmann::json::value_t::string:
+      return "a string";
+    case nlohmann::json::value_t::array:
+      return "an array";
+    case nlohmann::json::value_t::object:
+      return "an object";
+    default:
+      return "a number";
   }
 }
 
@@ -28,7 +34,8 @@ void CheckObject(const nlohmann::json& j, const std::string& path,
   CheckObject(j, path, std::vector<std::string>(allowed.begin(), allowed.end()));
 }
 
-void CheckObject(const nlohmann::json& j, const std::string& path, const std::vector<std::string>& allowed) {
+void CheckObject(const nlohmann::json& j, const std::string& path,
+                 const std::vector<std::string>& allowed) {
   if (!j.is_object()) throw ConfigError(path, "expected an object, got " + Describe(j));
   for (const auto& [key, value] : j.items()) {
     if (std::find(allowed.begin(), allowed.end(), key) == allowed.end()) {
@@ -48,12 +55,13 @@ double Number(const nlohmann::json& j, const std::string& path) {
 
 int64_t Integer(const nlohmann::json& j, const std::string& path, int64_t lo, int64_t hi) {
   if (!j.is_number_integer() && !(j.is_number_float() && std::isfinite(j.get<double>()) &&
-                                   j.get<double>() == std::floor(j.get<double>())))
+                                  j.get<double>() == std::floor(j.get<double>())))
     throw ConfigError(path, "expected an integer, got " + (j.is_number() ? j.dump() : Describe(j)));
   const double x = j.get<double>();
   // hi = INT64_MAX rounds up to 2^63 as a double; 2^63 itself would not convert back.
   if (x < static_cast<double>(lo) || x > static_cast<double>(hi) || x >= 0x1p63)
-    throw ConfigError(path, fmt::format("expected an integer in [{}, {}], got {}", lo, hi, j.dump()));
+    throw ConfigError(path,
+                      fmt::format("expected an integer in [{}, {}], got {}", lo, hi, j.dump()));
   return j.is_number_unsigned() ? static_cast<int64_t>(j.get<uint64_t>()) : j.get<int64_t>();
 }
 
@@ -79,7 +87,8 @@ std::vector<double> NumberArray(const nlohmann::json& j, const std::string& path
 }
 
 Eigen::MatrixXd NumberMatrix(const nlohmann::json& j, const std::string& path, int rows, int cols) {
-  if (!j.is_array()) throw ConfigError(path, "expected a nested array of numbers, got " + Describe(j));
+  if (!j.is_array())
+    throw ConfigError(path, "expected a nested array of numbers, got " + Describe(j));
   if (rows >= 0 && static_cast<int>(j.size()) != rows)
     throw ConfigError(path, fmt::format("expected {} rows, got {}", rows, j.size()));
   if (j.empty()) throw ConfigError(path, "expected at least one row");

@@ -1,13 +1,12 @@
 // Reading a JSON config strictly: every error names the JSON path of what is wrong.
 #pragma once
 
+#include <Eigen/Core>
 #include <initializer_list>
+#include <nlohmann/json.hpp>
 #include <stdexcept>
 #include <string>
 #include <vector>
-
-#include <Eigen/Core>
-#include <nlohmann/json.hpp>
 
 namespace pgvar {
 
@@ -25,7 +24,8 @@ std::string Index(const std::string& path, size_t i);
 // REQUIRES nothing; throws ConfigError unless `j` is an object whose keys are all in `allowed`.
 void CheckObject(const nlohmann::json& j, const std::string& path,
                  std::initializer_list<const char*> allowed);
-void CheckObject(const nlohmann::json& j, const std::string& path, const std::vector<std::string>& allowed);
+void CheckObject(const nlohmann::json& j, const std::string& path,
+                 const std::vector<std::string>& allowed);
 
 // A finite number.
 double Number(const nlohmann::json& j, const std::string& path);
@@ -34,8 +34,8 @@ int64_t Integer(const nlohmann::json& j, const std::string& path, int64_t lo, in
 bool Boolean(const nlohmann::json& j, const std::string& path);
 std::string String(const nlohmann::json& j, const std::string& path);
 // An array of finite numbers; with expected >= 0, exactly that many.
-std::vector<double> NumberArray(const nlohmann::json& j, const std::string& path,
-                                int expected = -1, const std::string& why = "");
+std::vector<double> NumberArray(const nlohmann::json& j, const std::string& path, int expected = -1,
+                                const std::string& why = "");
 // A rows x cols nested array of finite numbers (rows, cols < 0: any, but rectangular).
 Eigen::MatrixXd NumberMatrix(const nlohmann::json& j, const std::string& path, int rows, int cols);
 

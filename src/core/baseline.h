@@ -51,7 +51,8 @@ int MinBatchSize(BaselineKind k);
 inline bool IdenticallyZero(BaselineKind k, int batch_size, bool full_return, bool reward_to_go,
                             bool one_hot_fit) {
   if (batch_size != 1) return false;
-  if (full_return && (k == BaselineKind::kBatchMean || k == BaselineKind::kOptimalBatch)) return true;
+  if (full_return && (k == BaselineKind::kBatchMean || k == BaselineKind::kOptimalBatch))
+    return true;
   return reward_to_go && one_hot_fit && k == BaselineKind::kFittedValueSameBatch;
 }
 
@@ -71,16 +72,18 @@ struct Variant {
   Baseline baseline;
   bool reward_to_go = false;
   double offset = 0.0;
-  std::optional<double> gae_lambda = std::nullopt;          // GAE(lambda); nullopt: unused
-  std::optional<double> estimator_discount = std::nullopt;  // gamma' in the estimator; nullopt: the env's own
+  std::optional<double> gae_lambda = std::nullopt;  // GAE(lambda); nullopt: unused
+  std::optional<double> estimator_discount =
+      std::nullopt;  // gamma' in the estimator; nullopt: the env's own
   DiscountWeighting discount_weighting = DiscountWeighting::kTextbook;
-  bool normalize_advantages = false;         // per-batch standardised weights
+  bool normalize_advantages = false;  // per-batch standardised weights
   EstimatorKind estimator = EstimatorKind::kScoreFunction;
 
   // Whether every estimator axis is at its default: the variant is one of the batch-sums path.
   bool OnSumsPath() const {
-    return !gae_lambda && !estimator_discount && discount_weighting == DiscountWeighting::kTextbook &&
-           !normalize_advantages && estimator == EstimatorKind::kScoreFunction;
+    return !gae_lambda && !estimator_discount &&
+           discount_weighting == DiscountWeighting::kTextbook && !normalize_advantages &&
+           estimator == EstimatorKind::kScoreFunction;
   }
 };
 

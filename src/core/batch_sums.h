@@ -1,17 +1,16 @@
 // The sums one batch of N episodes is reduced to (src/core/rollout.h fills them), from which every
 // estimator variant of a cell is computed (src/core/estimator.h).
 //
-// Notation (src/model/oracle.h): s_t the score, R the return, Rb_t = sum_{k<t} gamma^k r_k the return
-// gathered before step t, D = sum_{k<T} gamma^k and Db_t = sum_{k<t} gamma^k the same for a
+// Notation (src/model/oracle.h): s_t the score, R the return, Rb_t = sum_{k<t} gamma^k r_k the
+// return gathered before step t, D = sum_{k<T} gamma^k and Db_t = sum_{k<t} gamma^k the same for a
 // reward of 1 per step (which is how an offset c enters: r_k -> r_k + c). Per episode i,
 //   S_i = sum_t s_t,  X_i = sum_t s_t Rb_t,  Y_i = sum_t s_t Db_t,
 // and the reward-to-go estimator is sum_t s_t w_t = S_i (R_i + c D_i) - X_i - c Y_i,
 // so one forward pass, with no look-ahead, serves every offset and both return weightings.
 #pragma once
 
-#include <vector>
-
 #include <Eigen/Core>
+#include <vector>
 
 #include "core/baseline.h"
 
@@ -19,12 +18,12 @@ namespace pgvar {
 
 // What a batch must gather beyond the basic sums.
 struct BatchNeeds {
-  bool norms = false;            // per-episode |S|^2 products (optimal_batch)
-  bool time = false;             // the time baseline
-  bool value = false;            // the oracle value baseline
-  bool fitted = false;           // fitted_value: a fit on an independent batch
-  bool fitted_same = false;      // fitted_value_same_batch
-  bool direct = false;           // estimators computed from the stored steps (DirectEstimator)
+  bool norms = false;        // per-episode |S|^2 products (optimal_batch)
+  bool time = false;         // the time baseline
+  bool value = false;        // the oracle value baseline
+  bool fitted = false;       // fitted_value: a fit on an independent batch
+  bool fitted_same = false;  // fitted_value_same_batch
+  bool direct = false;       // estimators computed from the stored steps (DirectEstimator)
   bool Steps() const { return time || value || fitted || fitted_same || direct; }
 };
 
@@ -48,13 +47,13 @@ struct ActionValueTable {
 // all_action instead sums sum_a grad pi(a|s_t) gamma^t Q_t(s_t, a) over the visited steps.
 struct DirectEstimator {
   double offset = 0;
-  double gamma = 1;          // gamma'
+  double gamma = 1;  // gamma'
   bool textbook = true;
   bool gae = false;
   double lambda = 1;
   bool normalize = false;
   BaselineKind baseline = BaselineKind::kNone;
-  double constant = 0;       // for the constant baseline
+  double constant = 0;  // for the constant baseline
   bool all_action = false;
 };
 
@@ -73,16 +72,16 @@ struct ValueTable {
 struct BatchSums {
   int episodes = 0;
   double steps = 0;
-  Eigen::VectorXd a1, a_r, a_d;      // sum_i S_i, sum_i R_i S_i, sum_i D_i S_i
-  Eigen::VectorXd x, y;              // sum_i X_i, sum_i Y_i
-  double sum_r = 0, sum_d = 0;       // sum_i R_i, sum_i D_i
-  double nn = 0, nn_r = 0, nn_d = 0; // sum_i |S_i|^2 {1, R_i, D_i}
-  double sx = 0, sy = 0;             // sum_i S_i.X_i, sum_i S_i.Y_i
+  Eigen::VectorXd a1, a_r, a_d;       // sum_i S_i, sum_i R_i S_i, sum_i D_i S_i
+  Eigen::VectorXd x, y;               // sum_i X_i, sum_i Y_i
+  double sum_r = 0, sum_d = 0;        // sum_i R_i, sum_i D_i
+  double nn = 0, nn_r = 0, nn_d = 0;  // sum_i |S_i|^2 {1, R_i, D_i}
+  double sx = 0, sy = 0;              // sum_i S_i.X_i, sum_i S_i.Y_i
   // Per-step baselines: sum_{i,t} s_t beta_t, at offset 0 (first) and the offset coefficient.
-  Eigen::VectorXd time0, time1;      // beta_t = M_t, the batch total of reward-to-go at step t
-  Eigen::VectorXd value0, value1;    // beta_t = gamma^t V_t(s_t)
-  Eigen::VectorXd fit0, fit1;        // beta_t = fitted value, independent batch
-  Eigen::VectorXd fitsb0, fitsb1;    // beta_t = fitted value, same batch
+  Eigen::VectorXd time0, time1;         // beta_t = M_t, the batch total of reward-to-go at step t
+  Eigen::VectorXd value0, value1;       // beta_t = gamma^t V_t(s_t)
+  Eigen::VectorXd fit0, fit1;           // beta_t = fitted value, independent batch
+  Eigen::VectorXd fitsb0, fitsb1;       // beta_t = fitted value, same batch
   std::vector<Eigen::VectorXd> direct;  // per DirectEstimator: sum_{i,t} s_t weight_t
 
   void Resize(int params) {

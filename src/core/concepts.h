@@ -2,9 +2,8 @@
 // the compiler can inline an environment's step and a policy's score: no virtual call per step.
 #pragma once
 
-#include <concepts>
-
 #include <Eigen/Core>
+#include <concepts>
 
 #include "core/rng.h"
 
@@ -46,9 +45,8 @@ concept Policy = requires(const P& p, const Obs& o, Action a, Stream& rng, doubl
 // weights into Index(s, a) and turn the table into a gradient once per batch
 // (ScatterToGradient), which makes a step cost O(1) instead of O(actions).
 template <class P, class Obs, class Action>
-concept TabularScore = Policy<P, Obs, Action> && requires(const P& p, const Obs& o, Action a,
-                                                          const Eigen::VectorXd& w,
-                                                          Eigen::VectorXd& g) {
+concept TabularScore = Policy<P, Obs, Action> &&
+    requires(const P& p, const Obs& o, Action a, const Eigen::VectorXd& w, Eigen::VectorXd& g) {
   { p.Index(o, a) } -> std::convertible_to<int>;
   p.ScatterToGradient(w, g);
 };

@@ -2,11 +2,11 @@
 // reference, finite difference and fingerprint runs on.
 #pragma once
 
+#include <omp.h>
+
 #include <algorithm>
 #include <functional>
 #include <vector>
-
-#include <omp.h>
 
 #include "core/concepts.h"
 #include "core/rng.h"
@@ -58,7 +58,9 @@ template <Environment E, class P, class Visit>
 // The return of one episode, nothing recorded.
 template <Environment E, class P>
 inline double EpisodeReturn(E& env, const P& policy, Stream& rng) {
-  return RunEpisode(env, policy, rng, env.MaxSteps(), [](int, const auto&, const auto&, double, double) {}).r;
+  return RunEpisode(env, policy, rng, env.MaxSteps(),
+                    [](int, const auto&, const auto&, double, double) {})
+      .r;
 }
 
 // One env per OpenMP thread, built before any parallel region, each on cache lines of its own:

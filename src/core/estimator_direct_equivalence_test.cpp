@@ -1,7 +1,7 @@
 // The safety net under the direct path (rollout.h, DirectEstimates): every estimator off the sums
 // path (gae_lambda, estimator_discount, discount_weighting, normalize_advantages, all_action;
-// src/core/ESTIMATOR_NOTES.md) computed NAIVELY, step by step, from stored trajectories, against the
-// production estimates of the same batches, to rounding. The variants with every axis at its
+// src/core/ESTIMATOR_NOTES.md) computed NAIVELY, step by step, from stored trajectories, against
+// the production estimates of the same batches, to rounding. The variants with every axis at its
 // default are estimator_equivalence_test.cpp's, whose replay this reuses: each episode on the
 // stream the rollout gives it, (key, kBatch or kFitBatch, replicate, episode). With r_t the
 // reward plus the offset c and gamma' the estimator's discount (the env's own when unset):
@@ -23,32 +23,32 @@
 // Tolerance as estimator_equivalence_test.cpp's: kRelTol * max(1, scale) per component, scale
 // the summed term magnitudes (1/N) sum |s_t|_inf f_t |A|_t, |A|_t the sum of A_t's terms'
 // absolute values (with the mean's and / (sd + 1e-8) when normalised: 1/sd magnifies rounding).
+#include <fmt/format.h>
+#include <gtest/gtest.h>
+
+#include <Eigen/Core>
+#include <Eigen/QR>
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <functional>
 #include <map>
+#include <nlohmann/json.hpp>
 #include <optional>
 #include <string>
 #include <utility>
 #include <vector>
 
-#include <Eigen/Core>
-#include <Eigen/QR>
-#include <fmt/format.h>
-#include <gtest/gtest.h>
-#include <nlohmann/json.hpp>
-
+#include "core/group.h"
+#include "core/rollout.h"
+#include "core/softmax.h"
 #include "envs/cartpole/cartpole.h"
+#include "envs/cartpole/linear_policy.h"
 #include "envs/chain/chain.h"
 #include "envs/chain/chain_oracle.h"
 #include "model/env_model.h"
-#include "core/group.h"
-#include "envs/cartpole/linear_policy.h"
-#include "testing/naive_replay.h"
-#include "core/rollout.h"
-#include "core/softmax.h"
 #include "sweep/sweep.h"
+#include "testing/naive_replay.h"
 
 namespace pgvar {
 namespace {
@@ -64,7 +64,6 @@ constexpr int64_t kReplicates = 3;
 // The largest |naive - production| / max(1, scale) seen by this binary, and |naive - production|.
 double g_worst = 0.0;
 double g_worst_abs = 0.0;
-
 
 // G_t = sum_{k>=t} gamma^{k-t} (r_k + c) for every t, term by term.
 template <class Ep>
@@ -351,7 +350,9 @@ ChainDef SmallChain(double discount) {
   return {.states = 4, .step_reward = 0.5, .horizon = 8, .discount = discount, .logits = logits};
 }
 
-StreamKey SweepKey(const EnvModel& model, uint64_t seed, int n) { return GroupStreamKey(model, n, seed); }
+StreamKey SweepKey(const EnvModel& model, uint64_t seed, int n) {
+  return GroupStreamKey(model, n, seed);
+}
 
 // The naive estimate of chain variant `v` on one batch (and its fit batch).
 Naive NaiveChain(const Batch<int>& batch, const Batch<int>& fit, const Variant& v,
@@ -470,7 +471,8 @@ TEST(EstimatorDirectEquivalence, WrongNaiveFormulasDoNotMatch) {
                      .reward_to_go = true,
                      .normalize_advantages = true};
   const int n = 5;
-  const auto cells = MeasureGroup(*model, n, 2, 3, 1, {gae, norm}, 1);  // R = 2, the least a config allows
+  const auto cells =
+      MeasureGroup(*model, n, 2, 3, 1, {gae, norm}, 1);  // R = 2, the least a config allows
   const auto batch = Replay(env, policy, SweepKey(*model, 3, n), Purpose::kBatch, 0, n);
   for (const auto& [k, mutation] :
        {std::pair{0, Mutation::kGaeWithoutDiscount}, std::pair{1, Mutation::kSdOverN}}) {

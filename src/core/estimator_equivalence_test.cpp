@@ -23,39 +23,39 @@
 // magnitude of the terms, (1/N) sum_{i,t} |s_t|_inf (|u_t| + |b_t|). The worst ratio seen is
 // printed, the dense fits (whose coefficients carry the conditioning of their normal equations)
 // apart from the closed forms.
+#include <fmt/format.h>
+#include <gtest/gtest.h>
+
+#include <Eigen/Core>
+#include <Eigen/QR>
 #include <algorithm>
 #include <array>
 #include <cmath>
 #include <cstdio>
 #include <functional>
 #include <map>
+#include <nlohmann/json.hpp>
 #include <optional>
 #include <string>
 #include <type_traits>
 #include <utility>
 #include <vector>
 
-#include <Eigen/Core>
-#include <Eigen/QR>
-#include <fmt/format.h>
-#include <gtest/gtest.h>
-#include <nlohmann/json.hpp>
-
-#include "envs/bandit/bandit.h"
 #include "core/baseline.h"
-#include "envs/cartpole/cartpole.h"
-#include "envs/cartpole/cartpole_analytic.h"
-#include "envs/chain/chain.h"
-#include "envs/chain/chain_oracle.h"
-#include "model/env_model.h"
 #include "core/estimator.h"
 #include "core/group.h"
-#include "envs/cartpole/linear_policy.h"
-#include "testing/naive_replay.h"
 #include "core/rollout.h"
 #include "core/softmax.h"
-#include "sweep/sweep.h"
+#include "envs/bandit/bandit.h"
+#include "envs/cartpole/cartpole.h"
+#include "envs/cartpole/cartpole_analytic.h"
+#include "envs/cartpole/linear_policy.h"
+#include "envs/chain/chain.h"
+#include "envs/chain/chain_oracle.h"
 #include "envs/tabular/tabular_groups.h"
+#include "model/env_model.h"
+#include "sweep/sweep.h"
+#include "testing/naive_replay.h"
 
 namespace pgvar {
 namespace {
@@ -71,7 +71,6 @@ const std::vector<uint64_t> kReplicates = {0, 1, 17};
 double g_worst_exact = 0.0;
 double g_worst_dense = 0.0;
 double g_worst_abs = 0.0;  // the largest |naive - production| itself
-
 
 // w_t = sum_{k>=t} gamma^k (r_k + c) for every t of an episode, straight from the definition.
 template <class Ep>

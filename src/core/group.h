@@ -4,14 +4,13 @@
 // on anything else, so groups can be run anywhere and in any order.
 #pragma once
 
+#include <Eigen/Core>
 #include <chrono>
 #include <cstdint>
 #include <functional>
 #include <string>
 #include <utility>
 #include <vector>
-
-#include <Eigen/Core>
 
 #include "core/episode.h"
 #include "core/estimator.h"
@@ -27,13 +26,13 @@ struct GroupPlan {
   int64_t replicates = 1;
   int threads = 1;
   std::vector<Variant> variants;
-  std::vector<double> optimal_b;         // per variant: the oracle's b* (kOptimal only)
-  std::vector<Eigen::VectorXd> truths;   // per variant: the gradient to compare against
+  std::vector<double> optimal_b;        // per variant: the oracle's b* (kOptimal only)
+  std::vector<Eigen::VectorXd> truths;  // per variant: the gradient to compare against
   BatchNeeds needs;
   const ValueTable* value = nullptr;
-  int fit_states = 0;                    // states for the one-hot fitted value
-  int64_t sample_count = 0;              // keep the estimates of replicates 0 .. sample_count-1
-  Purpose purpose = Purpose::kBatch;     // of the scored batches' streams (kTrain for training)
+  int fit_states = 0;                 // states for the one-hot fitted value
+  int64_t sample_count = 0;           // keep the estimates of replicates 0 .. sample_count-1
+  Purpose purpose = Purpose::kBatch;  // of the scored batches' streams (kTrain for training)
   // The variants off the sums path (Variant::OnSumsPath), computed from the stored steps:
   // direct_index[v] is variant v's entry in `direct`, or -1 for a variant of the sums path.
   std::vector<DirectEstimator> direct;
@@ -67,9 +66,9 @@ struct RawScale {
 struct GroupResult {
   std::vector<VariantResult> variants;
   RawScale raw_full, raw_rtg;  // RawScale of the full return and of reward-to-go
-  double seconds = 0.0;      // wall time of the rollouts and scoring
-  double episodes = 0.0;     // scored episodes (independent fit batches not counted)
-  double steps = 0.0;        // env steps of the scored episodes
+  double seconds = 0.0;        // wall time of the rollouts and scoring
+  double episodes = 0.0;       // scored episodes (independent fit batches not counted)
+  double steps = 0.0;          // env steps of the scored episodes
 };
 
 // The sums a batch must gather for these variants.
@@ -109,8 +108,13 @@ GroupResult RunGroup(const GroupPlan& plan, const P& policy, const std::function
     RawScale full, rtg;
   };
   auto make_local = [&] {
-    Local l{.acc = {}, .g = Eigen::VectorXd(dim), .u = Eigen::VectorXd(dim), .v = Eigen::VectorXd(dim),
-            .steps = 0.0, .full = {}, .rtg = {}};
+    Local l{.acc = {},
+            .g = Eigen::VectorXd(dim),
+            .u = Eigen::VectorXd(dim),
+            .v = Eigen::VectorXd(dim),
+            .steps = 0.0,
+            .full = {},
+            .rtg = {}};
     for (int v = 0; v < nv; ++v) l.acc.emplace_back(dim, plan.truths[v]);
     return l;
   };
@@ -138,7 +142,8 @@ GroupResult RunGroup(const GroupPlan& plan, const P& policy, const std::function
     for (int v = 0; v < nv; ++v) acc[static_cast<size_t>(b) * nv + v] = std::move(l.acc[v]);
   };
   RunReplicates(rollout, envs, plan.key, plan.batch_size,
-                {.first = 0, .count = plan.replicates, .blocks = blocks}, make_local, consume, close);
+                {.first = 0, .count = plan.replicates, .blocks = blocks}, make_local, consume,
+                close);
   GroupResult out;
   out.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   out.episodes = static_cast<double>(plan.replicates) * plan.batch_size;
@@ -148,8 +153,10 @@ GroupResult RunGroup(const GroupPlan& plan, const P& policy, const std::function
     out.raw_rtg.Add(block_rtg[b], 1.0 / static_cast<double>(plan.replicates));
   }
   for (int v = 0; v < nv; ++v) {
-    VariantResult vr{.all = GradientAccumulator(dim, plan.truths[v]), .block_totals = {},
-                     .block_mse = {}, .samples = std::move(samples[v])};
+    VariantResult vr{.all = GradientAccumulator(dim, plan.truths[v]),
+                     .block_totals = {},
+                     .block_mse = {},
+                     .samples = std::move(samples[v])};
     for (int b = 0; b < blocks; ++b) {
       const GradientAccumulator& a = acc[static_cast<size_t>(b) * nv + v];
       vr.all.Merge(a);

@@ -9,9 +9,9 @@
 // its ten rounds: 1.9 ns a block for one set of 16, 1.3 for two (a 2-core AMD EPYC, idle).
 #pragma once
 
-#include <cstdint>
-
 #include <Random123/philox.h>
+
+#include <cstdint>
 
 #if defined(__AVX512F__)
 #include <immintrin.h>
@@ -23,8 +23,8 @@ inline constexpr int kPhiloxLanes = 32;
 
 // out[2j] and out[2j + 1] get block j's words (v0 << 32 | v1, v2 << 32 | v3): the block of the
 // counter `base` with word `varying` (0 or 1) increased by j, under `key`, for j < kPhiloxLanes.
-inline void PhiloxLanes(r123::Philox4x32::ctr_type base, int varying, r123::Philox4x32::key_type key,
-                        uint64_t* out) {
+inline void PhiloxLanes(r123::Philox4x32::ctr_type base, int varying,
+                        r123::Philox4x32::key_type key, uint64_t* out) {
 #if defined(__AVX512F__)
   constexpr int kSets = kPhiloxLanes / 16;
   const __m512i iota = _mm512_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
@@ -66,8 +66,10 @@ inline void PhiloxLanes(r123::Philox4x32::ctr_type base, int varying, r123::Phil
     const __m512i w01hi = _mm512_unpackhi_epi32(v[1][s], v[0][s]);
     const __m512i w23lo = _mm512_unpacklo_epi32(v[3][s], v[2][s]);
     const __m512i w23hi = _mm512_unpackhi_epi32(v[3][s], v[2][s]);
-    const __m512i x0 = _mm512_unpacklo_epi64(w01lo, w23lo), x1 = _mm512_unpackhi_epi64(w01lo, w23lo);
-    const __m512i x2 = _mm512_unpacklo_epi64(w01hi, w23hi), x3 = _mm512_unpackhi_epi64(w01hi, w23hi);
+    const __m512i x0 = _mm512_unpacklo_epi64(w01lo, w23lo),
+                  x1 = _mm512_unpackhi_epi64(w01lo, w23lo);
+    const __m512i x2 = _mm512_unpacklo_epi64(w01hi, w23hi),
+                  x3 = _mm512_unpackhi_epi64(w01hi, w23hi);
     const __m512i t0 = _mm512_shuffle_i64x2(x0, x1, 0x44), t1 = _mm512_shuffle_i64x2(x2, x3, 0x44);
     const __m512i t2 = _mm512_shuffle_i64x2(x0, x1, 0xEE), t3 = _mm512_shuffle_i64x2(x2, x3, 0xEE);
     uint64_t* o = out + 32 * s;

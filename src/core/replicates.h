@@ -1,15 +1,16 @@
 // The replicate executor: replicate batches of one rollout spread over the threads of an env pool,
 // used by the cell groups (group.h) and the reference truths (reference.h); and the loop under it,
 // which the per-episode passes (finite differences, evaluation) use directly. (The nested
-// decomposition, src/stats/nested_mc.h, runs passes of its own over the pool, with barriers between.)
+// decomposition, src/stats/nested_mc.h, runs passes of its own over the pool, with barriers
+// between.)
 #pragma once
+
+#include <omp.h>
 
 #include <cstdint>
 #include <functional>
 #include <utility>
 #include <vector>
-
-#include <omp.h>
 
 #include "core/episode.h"
 #include "core/rollout.h"
@@ -22,7 +23,8 @@ namespace pgvar {
 // A body that writes only what belongs to i gives bit-identical results for any thread count. One
 // thread wakes no team (a training step's batch is often a single replicate).
 template <class E, class MakeLocal, class Body>
-void ForEachOnPool(EnvPool<E>& envs, int64_t count, int chunk, MakeLocal&& make_local, Body&& body) {
+void ForEachOnPool(EnvPool<E>& envs, int64_t count, int chunk, MakeLocal&& make_local,
+                   Body&& body) {
 #pragma omp parallel num_threads(envs.Threads()) if (envs.Threads() > 1)
   {
     E& env = envs.Mine();
@@ -34,14 +36,16 @@ void ForEachOnPool(EnvPool<E>& envs, int64_t count, int chunk, MakeLocal&& make_
 
 // The returns of episodes [0, count), each on its own stream (key, purpose, 0, i).
 template <Environment E, class P>
-std::vector<double> EpisodeReturns(const P& policy, const std::function<E()>& make_env, StreamKey key,
-                                   Purpose purpose, int64_t count, int threads) {
+std::vector<double> EpisodeReturns(const P& policy, const std::function<E()>& make_env,
+                                   StreamKey key, Purpose purpose, int64_t count, int threads) {
   EnvPool<E> envs(threads, make_env);
   std::vector<double> out(count);
-  ForEachOnPool(envs, count, 64, [] { return 0; }, [&](E& env, int&, int64_t i) {
-    Stream rng(key, purpose, 0, static_cast<uint64_t>(i));
-    out[i] = EpisodeReturn(env, policy, rng);
-  });
+  ForEachOnPool(
+      envs, count, 64, [] { return 0; },
+      [&](E& env, int&, int64_t i) {
+        Stream rng(key, purpose, 0, static_cast<uint64_t>(i));
+        out[i] = EpisodeReturn(env, policy, rng);
+      });
   return out;
 }
 
@@ -60,9 +64,9 @@ struct ReplicateBlocks {
 // make_local() (the accumulators of that block, say), so that no block sees what another left:
 // which thread ran which blocks changes nothing.
 template <Environment E, class P, class MakeLocal, class Consume, class Close>
-void RunReplicates(const BatchRollout<E, P>& rollout, EnvPool<E>& envs, StreamKey key, int batch_size,
-                   const ReplicateBlocks& blocks, MakeLocal&& make_local, Consume&& consume,
-                   Close&& close) {
+void RunReplicates(const BatchRollout<E, P>& rollout, EnvPool<E>& envs, StreamKey key,
+                   int batch_size, const ReplicateBlocks& blocks, MakeLocal&& make_local,
+                   Consume&& consume, Close&& close) {
   struct Worker {  // a thread's buffers, reused from block to block: nothing of a result
     RolloutScratch<typename E::Observation, typename E::Action> scratch;
     BatchSums sums;

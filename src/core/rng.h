@@ -6,12 +6,12 @@
 // count, and any single episode can be replayed on its own.
 #pragma once
 
+#include <Random123/philox.h>
+
+#include <Random123/uniform.hpp>
+#include <boost/random/normal_distribution.hpp>
 #include <cstdint>
 #include <string_view>
-
-#include <Random123/philox.h>
-#include <boost/random/normal_distribution.hpp>
-#include <Random123/uniform.hpp>
 
 #include "core/philox_lanes.h"
 
@@ -19,14 +19,14 @@ namespace pgvar {
 
 // Why a stream is drawn. Independent purposes never share random numbers.
 enum class Purpose : uint64_t {
-  kBatch = 0,      // the batch whose gradient estimate is measured
-  kFitBatch = 1,   // the independent batch a fitted baseline is trained on
-  kReference = 2,  // episodes for a reference (Monte Carlo) truth
-  kFiniteDiff = 3, // common random numbers for finite differences
-  kTest = 4,       // unit tests and benchmarks that need a stream of their own
-  kTrain = 5,      // the batches `pgvar train` follows its gradient estimate on
-  kEvaluation = 6, // Monte Carlo evaluation of J along a training run (never a training sample)
-  kDecompose = 7,  // the nested Monte Carlo of the variance decomposition (src/stats/nested_mc.h)
+  kBatch = 0,       // the batch whose gradient estimate is measured
+  kFitBatch = 1,    // the independent batch a fitted baseline is trained on
+  kReference = 2,   // episodes for a reference (Monte Carlo) truth
+  kFiniteDiff = 3,  // common random numbers for finite differences
+  kTest = 4,        // unit tests and benchmarks that need a stream of their own
+  kTrain = 5,       // the batches `pgvar train` follows its gradient estimate on
+  kEvaluation = 6,  // Monte Carlo evaluation of J along a training run (never a training sample)
+  kDecompose = 7,   // the nested Monte Carlo of the variance decomposition (src/stats/nested_mc.h)
 };
 
 struct StreamKey {
@@ -46,7 +46,8 @@ constexpr uint64_t Hash64(std::string_view text, uint64_t h = 0xcbf29ce484222325
 // (rng_test, Stream.IsPhiloxOfItsCounterBlockByBlock). The third part names how env streams are
 // keyed: by a canonical encoding of the env's parameters (model/stream_key.h), where they were
 // keyed by the JSON library's printing of them.
-inline constexpr const char* kStreamVersion = "philox4x32-10, 8-block refills, canonical parameter keys";
+inline constexpr const char* kStreamVersion =
+    "philox4x32-10, 8-block refills, canonical parameter keys";
 
 // splitmix64's finaliser: a bijective mix of 64 bits.
 constexpr uint64_t Mix64(uint64_t x) {
@@ -56,7 +57,8 @@ constexpr uint64_t Mix64(uint64_t x) {
 }
 
 // Throws std::out_of_range for a stream index past the 32-bit counter (Stream's constructor).
-[[noreturn, gnu::cold, gnu::noinline]] void ThrowIndexOutOfRange(uint64_t replicate, uint64_t episode);
+[[noreturn, gnu::cold, gnu::noinline]] void ThrowIndexOutOfRange(uint64_t replicate,
+                                                                 uint64_t episode);
 
 class EpisodeStreams;
 
@@ -134,7 +136,8 @@ class Stream {
 
   // The next 64 bits, not consumed.
   uint64_t Peek() {
-    if (used_ == available_) [[unlikely]] Refill();
+    if (used_ == available_) [[unlikely]]
+      Refill();
     return words_[used_];
   }
 
@@ -146,8 +149,9 @@ class Stream {
   static constexpr int kBlocks = kPhiloxLanes;
 
   // Out of line: inlined, its SIMD loop made every caller of Bits (the env steps, the policies'
-  // samples) larger, and the bandit's one-block episodes rarely refill (2.7%, Boost's slow path). Measured on an idle
-  // machine: BM_BanditRollout 10% faster than inline, the chain's and the lqr's no slower.
+  // samples) larger, and the bandit's one-block episodes rarely refill (2.7%, Boost's slow path).
+  // Measured on an idle machine: BM_BanditRollout 10% faster than inline, the chain's and the lqr's
+  // no slower.
   [[gnu::noinline]] void Refill() {
     const int blocks = ctr_.v[0] == 0 ? 1 : kBlocks;
     if (blocks == 1) {

@@ -2,13 +2,12 @@
 // stream of a smaller one.
 #include "core/rng.h"
 
+#include <gtest/gtest.h>
+
+#include <boost/random/normal_distribution.hpp>
 #include <cmath>
 #include <cstring>
 #include <stdexcept>
-
-#include <boost/random/normal_distribution.hpp>
-
-#include <gtest/gtest.h>
 
 namespace pgvar {
 namespace {
@@ -31,10 +30,12 @@ TEST(Stream, IndicesPastTheCounterAreRefused) {
 TEST(Stream, IsPhiloxOfItsCounterBlockByBlock) {
   const StreamKey key{3, 0x9e3779b97f4a7c15ULL};
   const uint64_t k = Mix64(Mix64(key.seed) ^ key.group);
-  const r123::Philox4x32::key_type philox_key = {{static_cast<uint32_t>(k), static_cast<uint32_t>(k >> 32)}};
+  const r123::Philox4x32::key_type philox_key = {
+      {static_cast<uint32_t>(k), static_cast<uint32_t>(k >> 32)}};
   Stream rng(key, Purpose::kReference, 5, 1234);
   for (uint32_t block = 0; block < 100; ++block) {
-    const r123::Philox4x32::ctr_type ctr = {{block, 1234, 5, static_cast<uint32_t>(Purpose::kReference)}};
+    const r123::Philox4x32::ctr_type ctr = {
+        {block, 1234, 5, static_cast<uint32_t>(Purpose::kReference)}};
     const r123::Philox4x32::ctr_type r = r123::Philox4x32()(ctr, philox_key);
     ASSERT_EQ(rng.Bits(), (uint64_t{r.v[0]} << 32) | r.v[1]) << "block " << block;
     ASSERT_EQ(rng.Bits(), (uint64_t{r.v[2]} << 32) | r.v[3]) << "block " << block;
@@ -53,7 +54,7 @@ TEST(Stream, NormalIsBoostsZigguratBitForBit) {
     ASSERT_EQ(std::memcmp(&a, &b, sizeof a), 0) << "draw " << k << ": " << a << " vs " << b;
     if (std::abs(a) > 3.4426198558966523) ++slow;  // past the first layer: the tail
   }
-  EXPECT_GT(slow, 100);  // the tail was taken (P ~ 5.8e-4 a draw)
+  EXPECT_GT(slow, 100);                   // the tail was taken (P ~ 5.8e-4 a draw)
   EXPECT_EQ(ours.Bits(), boosts.Bits());  // and both consumed the same words
 }
 

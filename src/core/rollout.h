@@ -2,8 +2,8 @@
 // estimator variant of a cell is computed (src/core/estimator.h). All variants share the same
 // trajectories (common random numbers), so comparing them is a paired comparison.
 //
-// Notation (src/model/oracle.h): s_t the score, R the return, Rb_t = sum_{k<t} gamma^k r_k the return
-// gathered before step t, D = sum_{k<T} gamma^k and Db_t = sum_{k<t} gamma^k the same for a
+// Notation (src/model/oracle.h): s_t the score, R the return, Rb_t = sum_{k<t} gamma^k r_k the
+// return gathered before step t, D = sum_{k<T} gamma^k and Db_t = sum_{k<t} gamma^k the same for a
 // reward of 1 per step (which is how an offset c enters: r_k -> r_k + c). Per episode i,
 //   S_i = sum_t s_t,  X_i = sum_t s_t Rb_t,  Y_i = sum_t s_t Db_t,
 // and the reward-to-go estimator is sum_t s_t w_t = S_i (R_i + c D_i) - X_i - c Y_i,
@@ -14,14 +14,13 @@
 // direct_estimates.h, the episode loop in episode.h; the per-step channels and the rollout here.
 #pragma once
 
+#include <Eigen/Core>
 #include <algorithm>
 #include <cmath>
 #include <cstddef>
 #include <stdexcept>
 #include <type_traits>
 #include <vector>
-
-#include <Eigen/Core>
 
 #include "core/batch_sums.h"
 #include "core/concepts.h"
@@ -39,7 +38,7 @@ namespace pgvar {
 // needs.value. Fitted baselines need an integer (tabular) observation, fitted one-hot over
 // (state, t), or one with DenseValueFeatures, fitted by dense least squares.
 template <Environment E, class P>
-  requires Policy<P, typename E::Observation, typename E::Action>
+requires Policy<P, typename E::Observation, typename E::Action>
 class BatchRollout {
  public:
   using Obs = typename E::Observation;
@@ -52,10 +51,16 @@ class BatchRollout {
   // `direct` lists the variants computed from the stored steps (needs.direct), `action_values`
   // the table their all-action estimators need.
   BatchRollout(const P& policy, BatchNeeds needs, const ValueTable* value, int fit_states,
-               Purpose purpose = Purpose::kBatch, const std::vector<DirectEstimator>* direct = nullptr,
+               Purpose purpose = Purpose::kBatch,
+               const std::vector<DirectEstimator>* direct = nullptr,
                const ActionValueTable* action_values = nullptr)
-      : policy_(policy), needs_(needs), value_(value), fit_states_(fit_states), purpose_(purpose),
-        direct_(direct != nullptr && !direct->empty() ? direct : nullptr), q_(action_values) {
+      : policy_(policy),
+        needs_(needs),
+        value_(value),
+        fit_states_(fit_states),
+        purpose_(purpose),
+        direct_(direct != nullptr && !direct->empty() ? direct : nullptr),
+        q_(action_values) {
     if (direct_ != nullptr) {
       needs_.direct = true;
       for (const DirectEstimator& d : *direct_) {
@@ -69,11 +74,12 @@ class BatchRollout {
           (record_fit_same_ && !needs.fitted_same))
         throw std::logic_error("BatchRollout: a direct estimator's baseline is not in the needs");
     }
-    if (needs.value && !(value != nullptr &&
-                         ((kSupport.state_tables && value->states > 0) ||
-                          (kSupport.vector_value && value->states == 0 && !value->quadratic.empty()))))
+    if (needs.value && !(value != nullptr && ((kSupport.state_tables && value->states > 0) ||
+                                              (kSupport.vector_value && value->states == 0 &&
+                                               !value->quadratic.empty()))))
       throw std::logic_error(
-          "BatchRollout: the value baseline needs integer observations and a value table, or vector "
+          "BatchRollout: the value baseline needs integer observations and a value table, or "
+          "vector "
           "observations and a quadratic one");
     if ((needs.fitted || needs.fitted_same) &&
         !(kSupport.dense_fit || (kSupport.state_tables && fit_states > 0)))
@@ -127,25 +133,27 @@ class BatchRollout {
                     BatchSums& out) const {
     const int begin = static_cast<int>(sc.steps.size());
     const bool dense_episode = !kTabular || needs_.norms;
-    const auto end = RunEpisode(env, policy_, rng, horizon,
-                                [&](int t, const Obs& obs, const Action& a, double rb, double db) {
-      if constexpr (kTabular) {
-        const int idx = policy_.Index(obs, a);
-        sc.visits.push_back(idx);
-        if (t > 0) {  // Rb_0 = Db_0 = 0
-          sc.wx[idx] += rb;
-          sc.wy[idx] += db;
-        }
-      }
-      if (dense_episode) {
-        policy_.AddScore(obs, a, 1.0, sc.s);
-        if (t > 0) {  // Rb_0 = Db_0 = 0
-          policy_.AddScore(obs, a, rb, sc.xi);
-          policy_.AddScore(obs, a, db, sc.yi);
-        }
-      }
-      if (needs_.Steps()) sc.steps.push_back({.obs = obs, .action = a, .t = t, .rb = rb, .db = db});
-    });
+    const auto end =
+        RunEpisode(env, policy_, rng, horizon,
+                   [&](int t, const Obs& obs, const Action& a, double rb, double db) {
+                     if constexpr (kTabular) {
+                       const int idx = policy_.Index(obs, a);
+                       sc.visits.push_back(idx);
+                       if (t > 0) {  // Rb_0 = Db_0 = 0
+                         sc.wx[idx] += rb;
+                         sc.wy[idx] += db;
+                       }
+                     }
+                     if (dense_episode) {
+                       policy_.AddScore(obs, a, 1.0, sc.s);
+                       if (t > 0) {  // Rb_0 = Db_0 = 0
+                         policy_.AddScore(obs, a, rb, sc.xi);
+                         policy_.AddScore(obs, a, db, sc.yi);
+                       }
+                     }
+                     if (needs_.Steps())
+                       sc.steps.push_back({.obs = obs, .action = a, .t = t, .rb = rb, .db = db});
+                   });
     const int t = end.steps;
     const double rb = end.r, db = end.d;
     out.steps += t;
@@ -263,7 +271,8 @@ class BatchRollout {
         FitOnIndependentBatch(env, policy_, fit_states_, key, replicate, n, sc);
         Channel(sc, out.fit0, out.fit1, [&](const auto& st) {
           const int cell = st.t * fit_states_ + st.obs;
-          return keep(record_fit_, sc.df0, sc.df1, st, std::pair{sc.fit.Fit0(cell), sc.fit.Fit1(cell)});
+          return keep(record_fit_, sc.df0, sc.df1, st,
+                      std::pair{sc.fit.Fit0(cell), sc.fit.Fit1(cell)});
         });
       }
     } else {
@@ -278,7 +287,8 @@ class BatchRollout {
               for (Eigen::Index j = 0; j < q.cols(); ++j) row += q(i, j) * st.obs[j];
               x_qx += st.obs[i] * row;
             }
-            return keep(record_value_, sc.dv0, sc.dv1, st, std::pair{x_qx + v.v0[st.t], v.v1[st.t]});
+            return keep(record_value_, sc.dv0, sc.dv1, st,
+                        std::pair{x_qx + v.v0[st.t], v.v1[st.t]});
           });
         }
       }
@@ -290,7 +300,8 @@ class BatchRollout {
   // The estimators off the sums path, from the stored steps (DirectEstimator, batch_sums.h).
   // Never inlined: inlined, it grew Run() enough to change GCC's inlining (and so its FMA
   // contractions) in the lqr's episode loop, and moved the existing cells' last bits.
-  [[gnu::noinline]] void DirectEstimates(RolloutScratch<Obs, Action>& sc, BatchSums& out, int n, int horizon) const {
+  [[gnu::noinline]] void DirectEstimates(RolloutScratch<Obs, Action>& sc, BatchSums& out, int n,
+                                         int horizon) const {
     out.direct.resize(direct_->size());
     for (Eigen::VectorXd& d : out.direct) d.setZero(out.a1.size());
     StepRewards(sc);
@@ -307,13 +318,16 @@ class BatchRollout {
   }
 
   // acc += sum_k s_k w[k] over the stored steps.
-  void AddWeighted(RolloutScratch<Obs, Action>& sc, const std::vector<double>& w, Eigen::VectorXd& acc) const {
+  void AddWeighted(RolloutScratch<Obs, Action>& sc, const std::vector<double>& w,
+                   Eigen::VectorXd& acc) const {
     if constexpr (kTabular) {
       sc.c0.setZero(acc.size());
-      for (size_t k = 0; k < sc.steps.size(); ++k) sc.c0[policy_.Index(sc.steps[k].obs, sc.steps[k].action)] += w[k];
+      for (size_t k = 0; k < sc.steps.size(); ++k)
+        sc.c0[policy_.Index(sc.steps[k].obs, sc.steps[k].action)] += w[k];
       policy_.ScatterToGradient(sc.c0, acc);
     } else {
-      for (size_t k = 0; k < sc.steps.size(); ++k) policy_.AddScore(sc.steps[k].obs, sc.steps[k].action, w[k], acc);
+      for (size_t k = 0; k < sc.steps.size(); ++k)
+        policy_.AddScore(sc.steps[k].obs, sc.steps[k].action, w[k], acc);
     }
   }
 
@@ -371,8 +385,10 @@ class BatchRollout {
     }
   }
 
-  static constexpr bool kAllAction =
-      kTabular && std::is_same_v<Obs, int> && requires(const P& p) { p.Prob(0, 0); p.Actions(); };
+  static constexpr bool kAllAction = kTabular && std::is_same_v<Obs, int> && requires(const P& p) {
+    p.Prob(0, 0);
+    p.Actions();
+  };
 
   const P& policy_;
   BatchNeeds needs_;

@@ -26,9 +26,9 @@ void DenseFitOnIndependentBatch(E& env, const P& policy, StreamKey key, uint64_t
     fit.BeginEpisode();
     const auto end = RunEpisode(env, policy, rng, horizon,
                                 [&](int t, const auto& obs, const auto&, double rb, double db) {
-      Features::Compute(obs, t, inv_horizon, fit.phi);
-      fit.AddStep(fit.phi, rb, db);
-    });
+                                  Features::Compute(obs, t, inv_horizon, fit.phi);
+                                  fit.AddStep(fit.phi, rb, db);
+                                });
     fit.EndEpisode(end.r, end.d);
   }
   fit.Solve();
@@ -47,18 +47,18 @@ void FitOn(Scratch& sc, int fit_states, int horizon) {
 
 // Rolls out n more episodes from the kFitBatch streams (no scores) and fits on them.
 template <Environment E, class P, class Scratch>
-void FitOnIndependentBatch(E& env, const P& policy, int fit_states, StreamKey key, uint64_t replicate,
-                           int n, Scratch& sc) {
+void FitOnIndependentBatch(E& env, const P& policy, int fit_states, StreamKey key,
+                           uint64_t replicate, int n, Scratch& sc) {
   const int horizon = env.MaxSteps();
   sc.fit.Clear(fit_states * horizon);
   auto& visits = sc.fit_visits;
   for (int i = 0; i < n; ++i) {
     Stream rng(key, Purpose::kFitBatch, replicate, static_cast<uint64_t>(i));
     visits.clear();
-    const auto end = RunEpisode(env, policy, rng, horizon,
-                                [&](int t, const auto& obs, const auto&, double rb, double db) {
-      visits.push_back({.cell = t * fit_states + obs, .rb = rb, .db = db});
-    });
+    const auto end = RunEpisode(
+        env, policy, rng, horizon, [&](int t, const auto& obs, const auto&, double rb, double db) {
+          visits.push_back({.cell = t * fit_states + obs, .rb = rb, .db = db});
+        });
     for (const auto& v : visits) sc.fit.Add(v.cell, end.r - v.rb, end.d - v.db);
   }
 }

@@ -1,12 +1,11 @@
 // Tabular softmax policy: pi(a | s) = exp(theta[s, a]) / sum_b exp(theta[s, b]).
 #pragma once
 
+#include <Eigen/Core>
 #include <cmath>
 #include <cstdint>
 #include <stdexcept>
 #include <vector>
-
-#include <Eigen/Core>
 
 #include "core/rng.h"
 
@@ -19,7 +18,9 @@ inline Eigen::VectorXd LogSoftmax(const Eigen::VectorXd& logits) {
   return (logits.array() - m - lse).matrix();
 }
 
-inline Eigen::VectorXd Softmax(const Eigen::VectorXd& logits) { return LogSoftmax(logits).array().exp(); }
+inline Eigen::VectorXd Softmax(const Eigen::VectorXd& logits) {
+  return LogSoftmax(logits).array().exp();
+}
 
 // A softmax table with one row per state. The parameter vector is the table flattened row by
 // row: parameter s * actions + a is theta[s, a]. The score of (s, a) is e_{s,a} - pi(.|s) placed
@@ -29,7 +30,8 @@ class TabularSoftmax {
   // REQUIRES: logits.rows() >= 1, logits.cols() >= 2, all finite.
   explicit TabularSoftmax(const Eigen::MatrixXd& logits)
       : states_(static_cast<int>(logits.rows())), actions_(static_cast<int>(logits.cols())) {
-    if (states_ < 1 || actions_ < 2) throw std::invalid_argument("softmax table needs >= 2 actions");
+    if (states_ < 1 || actions_ < 2)
+      throw std::invalid_argument("softmax table needs >= 2 actions");
     probs_.resize(states_ * actions_);
     threshold_.resize(states_ * actions_);
     alias_.resize(states_ * actions_);

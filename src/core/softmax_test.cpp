@@ -1,8 +1,8 @@
 #include "core/softmax.h"
 
-#include <cmath>
-
 #include <gtest/gtest.h>
+
+#include <cmath>
 
 namespace pgvar {
 namespace {
@@ -36,8 +36,9 @@ TEST(TabularSoftmax, ScoreMatchesFiniteDifferences) {
         Eigen::MatrixXd up = logits, dn = logits;
         up(p / 3, p % 3) += eps;
         dn(p / 3, p % 3) -= eps;
-        const double fd = (std::log(TabularSoftmax(up).Prob(s, a)) -
-                           std::log(TabularSoftmax(dn).Prob(s, a))) / (2 * eps);
+        const double fd =
+            (std::log(TabularSoftmax(up).Prob(s, a)) - std::log(TabularSoftmax(dn).Prob(s, a))) /
+            (2 * eps);
         EXPECT_NEAR(score[p], fd, 1e-7) << s << "," << a << "," << p;
       }
     }

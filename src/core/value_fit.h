@@ -2,15 +2,14 @@
 // squares over DenseValueFeatures for vector observations, and what an observation type supports.
 #pragma once
 
+#include <Eigen/Cholesky>
+#include <Eigen/Core>
 #include <algorithm>
 #include <array>
 #include <concepts>
 #include <cstddef>
 #include <type_traits>
 #include <vector>
-
-#include <Eigen/Cholesky>
-#include <Eigen/Core>
 
 namespace pgvar {
 namespace detail {
@@ -68,13 +67,12 @@ struct DenseValueFeatures<std::array<double, K>> {
 
 // The same features for a fixed-size Eigen vector observation (the lqr's states, lqr_env.h).
 template <int K, int Options>
-  requires(K > 0)
-struct DenseValueFeatures<Eigen::Matrix<double, K, 1, Options, K, 1>> {
+requires(K > 0) struct DenseValueFeatures<Eigen::Matrix<double, K, 1, Options, K, 1>> {
   static constexpr int kCount = 3 + K + K * (K + 1) / 2;
   static constexpr int kFree = 3;
   using Vector = Eigen::Matrix<double, kCount, 1>;
-  static void Compute(const Eigen::Matrix<double, K, 1, Options, K, 1>& s, int t, double inv_horizon,
-                      Vector& phi) {
+  static void Compute(const Eigen::Matrix<double, K, 1, Options, K, 1>& s, int t,
+                      double inv_horizon, Vector& phi) {
     const double tau = t * inv_horizon;
     phi[0] = 1.0;
     phi[1] = tau;
@@ -129,10 +127,10 @@ struct DenseFit {
   static constexpr double kPriorSteps = 100.0;
   using Vector = Eigen::Matrix<double, F, 1>;
   using Matrix = Eigen::Matrix<double, F, F>;
-  Matrix a;                     // lower triangle of sum phi phi^T
+  Matrix a;  // lower triangle of sum phi phi^T
   Vector b0, b1, beta0, beta1;
-  Vector ep, ep_rb, ep_db;      // the episode in progress: sum phi, sum phi Rb_t, sum phi Db_t
-  Vector phi;                   // scratch
+  Vector ep, ep_rb, ep_db;  // the episode in progress: sum phi, sum phi Rb_t, sum phi Db_t
+  Vector phi;               // scratch
   Eigen::LDLT<Matrix> ldlt;
 
   double steps = 0;
@@ -182,10 +180,10 @@ struct DenseFit {
 struct NoDenseFit {};
 
 template <class Obs>
-using DenseFitFor = std::conditional_t<(DenseValueFeatures<Obs>::kCount > 0),
-                                       DenseFit<std::max(DenseValueFeatures<Obs>::kCount, 1),
-                                                DenseValueFeatures<Obs>::kFree>,
-                                       NoDenseFit>;
+using DenseFitFor = std::conditional_t<
+    (DenseValueFeatures<Obs>::kCount > 0),
+    DenseFit<std::max(DenseValueFeatures<Obs>::kCount, 1), DenseValueFeatures<Obs>::kFree>,
+    NoDenseFit>;
 
 }  // namespace detail
 

@@ -3,9 +3,8 @@
 // is taken from the input itself so that inputs get past the key check to the reference.
 #include <cstddef>
 #include <cstdint>
-#include <string>
-
 #include <nlohmann/json.hpp>
+#include <string>
 
 #include "model/reference.h"
 

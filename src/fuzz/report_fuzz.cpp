@@ -5,8 +5,8 @@
 #include <cstdint>
 #include <string>
 
-#include "report/diff.h"
 #include "config/json_check.h"
+#include "report/diff.h"
 #include "report/report_io.h"
 #include "report/table.h"
 
@@ -14,8 +14,8 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   const std::string text(reinterpret_cast<const char*>(data), size);
   try {
     const nlohmann::json report = pgvar::ParseReportText(text, "fuzz.json");
-    for (const char* metric : {"total_variance", "relative_variance", "max_z", "detectable_bias",
-                               "noise_scale"}) {
+    for (const char* metric :
+         {"total_variance", "relative_variance", "max_z", "detectable_bias", "noise_scale"}) {
       pgvar::TableOptions options;
       options.metric = metric;
       (void)pgvar::RenderTable(report, options);

@@ -34,7 +34,8 @@ void Optimal(const BatchSums& b, const Variant&, const EstimateTerms& t, Eigen::
 }
 
 // b = sum_i S_i . Q_i / sum_i |S_i|^2 over this batch.
-void OptimalBatch(const BatchSums& b, const Variant& v, const EstimateTerms& t, Eigen::VectorXd& q) {
+void OptimalBatch(const BatchSums& b, const Variant& v, const EstimateTerms& t,
+                  Eigen::VectorXd& q) {
   const double c = t.offset;
   double num = b.nn_r + c * b.nn_d;
   if (v.reward_to_go) num -= b.sx + c * b.sy;
@@ -57,38 +58,71 @@ void Fitted(const BatchSums& b, const Variant&, const EstimateTerms& t, Eigen::V
   q -= b.fit0 + t.offset * b.fit1;
 }
 
-void FittedSameBatch(const BatchSums& b, const Variant&, const EstimateTerms& t, Eigen::VectorXd& q) {
+void FittedSameBatch(const BatchSums& b, const Variant&, const EstimateTerms& t,
+                     Eigen::VectorXd& q) {
   q -= b.fitsb0 + t.offset * b.fitsb1;
 }
 
 bool HasValue(const EnvModel& env, std::string*) { return env.SupportsValue(); }
-bool HasOptimal(const EnvModel& env, std::string* why) { return env.Oracle()->HasOptimalBaseline(why); }
+bool HasOptimal(const EnvModel& env, std::string* why) {
+  return env.Oracle()->HasOptimalBaseline(why);
+}
 bool HasFit(const EnvModel& env, std::string*) { return env.SupportsFittedValue(); }
 
 constexpr std::string_view kFitRequirement = "tabular states or dense value features";
 
 const std::array<BaselineSpec, 10> kBaselines = {{
-    {.kind = BaselineKind::kNone, .name = "none", .exact = ExactBaseline::kNone, .subtract = Nothing},
-    {.kind = BaselineKind::kConstant, .name = "constant", .exact = ExactBaseline::kConstant,
+    {.kind = BaselineKind::kNone,
+     .name = "none",
+     .exact = ExactBaseline::kNone,
+     .subtract = Nothing},
+    {.kind = BaselineKind::kConstant,
+     .name = "constant",
+     .exact = ExactBaseline::kConstant,
      .subtract = Constant},
     {.kind = BaselineKind::kBatchMean, .name = "batch_mean", .subtract = BatchMean},
     {.kind = BaselineKind::kLoo, .name = "loo", .min_batch = 2, .subtract = LeaveOneOut},
-    {.kind = BaselineKind::kOptimal, .name = "optimal", .needs_oracle = true,
-     .requirement = "the oracle's b*", .available = HasOptimal, .exact = ExactBaseline::kOptimal,
+    {.kind = BaselineKind::kOptimal,
+     .name = "optimal",
+     .needs_oracle = true,
+     .requirement = "the oracle's b*",
+     .available = HasOptimal,
+     .exact = ExactBaseline::kOptimal,
      .subtract = Optimal},
-    {.kind = BaselineKind::kOptimalBatch, .name = "optimal_batch", .need = &BatchNeeds::norms,
+    {.kind = BaselineKind::kOptimalBatch,
+     .name = "optimal_batch",
+     .need = &BatchNeeds::norms,
      .subtract = OptimalBatch},
-    {.kind = BaselineKind::kTime, .name = "time", .need = &BatchNeeds::time, .min_batch = 2,
-     .per_step = true, .subtract = Time},
-    {.kind = BaselineKind::kValue, .name = "value", .need = &BatchNeeds::value, .needs_oracle = true,
+    {.kind = BaselineKind::kTime,
+     .name = "time",
+     .need = &BatchNeeds::time,
+     .min_batch = 2,
      .per_step = true,
-     .requirement = "the oracle's V_t(s) (tabulated by integer state, or quadratic in a vector state)",
-     .available = HasValue, .exact = ExactBaseline::kValue, .subtract = Value},
-    {.kind = BaselineKind::kFittedValue, .name = "fitted_value", .need = &BatchNeeds::fitted,
-     .per_step = true, .requirement = kFitRequirement, .available = HasFit, .subtract = Fitted},
-    {.kind = BaselineKind::kFittedValueSameBatch, .name = "fitted_value_same_batch",
-     .need = &BatchNeeds::fitted_same, .per_step = true, .requirement = kFitRequirement,
-     .available = HasFit, .subtract = FittedSameBatch},
+     .subtract = Time},
+    {.kind = BaselineKind::kValue,
+     .name = "value",
+     .need = &BatchNeeds::value,
+     .needs_oracle = true,
+     .per_step = true,
+     .requirement =
+         "the oracle's V_t(s) (tabulated by integer state, or quadratic in a vector state)",
+     .available = HasValue,
+     .exact = ExactBaseline::kValue,
+     .subtract = Value},
+    {.kind = BaselineKind::kFittedValue,
+     .name = "fitted_value",
+     .need = &BatchNeeds::fitted,
+     .per_step = true,
+     .requirement = kFitRequirement,
+     .available = HasFit,
+     .subtract = Fitted},
+    {.kind = BaselineKind::kFittedValueSameBatch,
+     .name = "fitted_value_same_batch",
+     .need = &BatchNeeds::fitted_same,
+     .per_step = true,
+     .requirement = kFitRequirement,
+     .available = HasFit,
+     .subtract = FittedSameBatch},
 }};
 
 }  // namespace

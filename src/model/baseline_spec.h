@@ -5,12 +5,11 @@
 // one BaselineKind, and, if it needs a sum the rollout does not gather yet, one BatchNeeds field.
 #pragma once
 
+#include <Eigen/Core>
 #include <optional>
 #include <span>
 #include <string>
 #include <string_view>
-
-#include <Eigen/Core>
 
 #include "core/baseline.h"
 #include "core/batch_sums.h"
@@ -43,7 +42,8 @@ struct BaselineSpec {
   // The oracle's closed form of the estimator's covariance with this baseline, if any.
   std::optional<ExactBaseline> exact{};
   // q holds sum_i Q_i (the unbaselined estimate times N); subtracts the baseline's part.
-  void (*subtract)(const BatchSums& b, const Variant& v, const EstimateTerms& t, Eigen::VectorXd& q);
+  void (*subtract)(const BatchSums& b, const Variant& v, const EstimateTerms& t,
+                   Eigen::VectorXd& q);
 };
 
 // Every baseline, in the order of config messages and AllBaselineNames().

@@ -1,9 +1,9 @@
 // The baseline table: one row per kind, names that parse back, and needs that reach the rollout.
 #include "model/baseline_spec.h"
 
-#include <set>
-
 #include <gtest/gtest.h>
+
+#include <set>
 
 #include "core/group.h"
 
@@ -19,7 +19,8 @@ TEST(BaselineSpec, EveryKindHasExactlyOneRowAndANameThatParsesBack) {
     EXPECT_EQ(&SpecOf(s.kind), &s);
     EXPECT_EQ(ParseBaselineName(s.name), s.kind);
     EXPECT_NE(s.subtract, nullptr) << s.name;
-    EXPECT_EQ(s.available == nullptr, s.requirement.empty()) << s.name << ": a test needs its message";
+    EXPECT_EQ(s.available == nullptr, s.requirement.empty())
+        << s.name << ": a test needs its message";
     // A per-step baseline needs a channel the rollout fills from the stored steps.
     if (s.per_step) {
       EXPECT_NE(s.need, nullptr) << s.name;
@@ -31,7 +32,8 @@ TEST(BaselineSpec, EveryKindHasExactlyOneRowAndANameThatParsesBack) {
 
 TEST(BaselineSpec, NeedsFollowTheRows) {
   for (const BaselineSpec& s : Baselines()) {
-    const BatchNeeds n = NeedsOf({Variant{.baseline = {s.kind}, .reward_to_go = true, .offset = 0}});
+    const BatchNeeds n =
+        NeedsOf({Variant{.baseline = {s.kind}, .reward_to_go = true, .offset = 0}});
     const int set = n.norms + n.time + n.value + n.fitted + n.fitted_same;
     EXPECT_EQ(set, s.need ? 1 : 0) << s.name;
     if (s.need) {

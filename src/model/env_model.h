@@ -3,20 +3,19 @@
 // rollout is a template over the concrete environment and policy.
 #pragma once
 
+#include <Eigen/Core>
 #include <functional>
 #include <memory>
+#include <nlohmann/json.hpp>
 #include <optional>
 #include <stdexcept>
 #include <string>
 #include <string_view>
 #include <vector>
 
-#include <Eigen/Core>
-#include <nlohmann/json.hpp>
-
-#include "stats/decomposition.h"
 #include "core/group.h"
 #include "model/oracle.h"
+#include "stats/decomposition.h"
 
 namespace pgvar {
 
@@ -26,7 +25,7 @@ struct Truth {
   double objective = 0.0;
   std::optional<double> objective_stderr{};
   Eigen::VectorXd gradient{};
-  std::optional<Eigen::VectorXd> gradient_stderr{};  // per component, for a reference
+  std::optional<Eigen::VectorXd> gradient_stderr{};      // per component, for a reference
   std::optional<Eigen::MatrixXd> gradient_covariance{};  // all of the reference's error
 };
 
@@ -120,7 +119,8 @@ class EnvModel {
   // J* at offset 0: the best objective any policy attains (bandit: the best arm; chain: dynamic
   // programming; cart-pole: max_steps); nullopt, with `why`, where pgvar does not know it.
   virtual std::optional<double> BestObjective(std::string* why) const {
-    if (why) *why = "pgvar does not know the best attainable objective of env " + std::string(Name());
+    if (why)
+      *why = "pgvar does not know the best attainable objective of env " + std::string(Name());
     return std::nullopt;
   }
   // The policy's entropy where it is known without sampling (tabular: exact; Gaussian: from
@@ -133,7 +133,8 @@ class EnvModel {
   struct EvaluationEpisodes {
     std::vector<double> returns, entropies;
   };
-  virtual EvaluationEpisodes Evaluate(StreamKey /*key*/, int64_t /*episodes*/, int /*threads*/) const {
+  virtual EvaluationEpisodes Evaluate(StreamKey /*key*/, int64_t /*episodes*/,
+                                      int /*threads*/) const {
     throw std::logic_error("Evaluate: not supported by env " + std::string(Name()));
   }
 
@@ -143,9 +144,9 @@ class EnvModel {
   // One episode's decomposition of each of `variants`, on streams (key, Purpose::kDecompose, ...)
   // of its own; the same for any thread count.
   // REQUIRES: SupportsNestedDecomposition(), SupportsValue() for a variant with .value.
-  virtual std::vector<VarianceDecomposition> NestedDecomposition(const std::vector<NestedVariant>& /*variants*/,
-                                                                 const DecomposeSpec& /*spec*/,
-                                                                 StreamKey /*key*/, int /*threads*/) const {
+  virtual std::vector<VarianceDecomposition> NestedDecomposition(
+      const std::vector<NestedVariant>& /*variants*/, const DecomposeSpec& /*spec*/,
+      StreamKey /*key*/, int /*threads*/) const {
     throw std::logic_error("NestedDecomposition: not supported by env " + std::string(Name()));
   }
 

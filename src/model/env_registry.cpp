@@ -3,8 +3,8 @@
 #include <string>
 #include <vector>
 
-#include "model/env_model.h"
 #include "config/json_check.h"
+#include "model/env_model.h"
 
 namespace pgvar {
 
@@ -58,7 +58,8 @@ std::string EnvNamesWhere(const std::function<bool(const EnvModel&)>& has_capabi
 
 std::unique_ptr<EnvModel> MakeEnv(const nlohmann::json& spec, const std::string& path) {
   if (!spec.is_object()) throw ConfigError(path, "expected an env object, got " + Describe(spec));
-  if (!spec.contains("name")) throw ConfigError(Join(path, "name"), "required (one of: " + KnownEnvNames() + ")");
+  if (!spec.contains("name"))
+    throw ConfigError(Join(path, "name"), "required (one of: " + KnownEnvNames() + ")");
   const std::string name = String(spec["name"], Join(path, "name"));
   for (const Registration& r : kEnvs) {
     if (name != r.name) continue;
@@ -66,7 +67,8 @@ std::unique_ptr<EnvModel> MakeEnv(const nlohmann::json& spec, const std::string&
     env->SetLabel(spec.contains("label") ? String(spec["label"], Join(path, "label")) : name);
     return env;
   }
-  throw ConfigError(Join(path, "name"), "unknown env \"" + name + "\" (known: " + KnownEnvNames() + ")");
+  throw ConfigError(Join(path, "name"),
+                    "unknown env \"" + name + "\" (known: " + KnownEnvNames() + ")");
 }
 
 }  // namespace pgvar

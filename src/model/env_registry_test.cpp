@@ -1,6 +1,7 @@
 // The registry is the one list of envs: every registered env builds from its example, and the
 // lists made from it (names in messages, envs with a capability) follow it.
 #include <gtest/gtest.h>
+
 #include <nlohmann/json.hpp>
 
 #include "config/json_check.h"
@@ -26,8 +27,10 @@ TEST(EnvRegistry, EveryRegisteredEnvBuildsAndIsNamedInMessages) {
 
 TEST(EnvRegistry, CapabilityListsAreSubsetsInRegistrationOrder) {
   const std::vector<std::string> all = EnvNames();
-  const std::vector<std::string> finite_diff = EnvNames([](const EnvModel& e) { return e.SupportsFiniteDiff(); });
-  const std::vector<std::string> exact = EnvNames([](const EnvModel& e) { return e.Oracle() != nullptr; });
+  const std::vector<std::string> finite_diff =
+      EnvNames([](const EnvModel& e) { return e.SupportsFiniteDiff(); });
+  const std::vector<std::string> exact =
+      EnvNames([](const EnvModel& e) { return e.Oracle() != nullptr; });
   EXPECT_FALSE(finite_diff.empty());
   EXPECT_FALSE(exact.empty());
   for (const auto* subset : {&finite_diff, &exact}) {

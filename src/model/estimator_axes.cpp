@@ -1,19 +1,20 @@
 #include "model/estimator_axes.h"
 
+#include <fmt/format.h>
+
 #include <array>
 #include <cmath>
 
-#include <fmt/format.h>
-
-#include "model/env_model.h"
 #include "config/json_check.h"
+#include "model/env_model.h"
 
 namespace pgvar {
 namespace {
 
 nlohmann::json NullList() { return nlohmann::json::array({nullptr}); }
 
-double NumberIn(const nlohmann::json& j, const std::string& path, double lo, bool lo_open, double hi) {
+double NumberIn(const nlohmann::json& j, const std::string& path, double lo, bool lo_open,
+                double hi) {
   const double x = Number(j, path);
   if (x > hi || x < lo || (lo_open && x == lo))
     throw ConfigError(path, fmt::format("expected a number in {}{:g}, {:g}] or null, got {}",
@@ -56,8 +57,8 @@ std::string TagDiscount(const nlohmann::json& c) {
   const auto it = c.find("estimator_discount");
   if (it == c.end() || !it->is_number()) return "";
   double own = 1.0;
-  if (c.contains("env_params") && c["env_params"].is_object() && c["env_params"].contains("discount") &&
-      c["env_params"]["discount"].is_number())
+  if (c.contains("env_params") && c["env_params"].is_object() &&
+      c["env_params"].contains("discount") && c["env_params"]["discount"].is_number())
     own = c["env_params"]["discount"].get<double>();
   return it->get<double>() == own ? "" : Tag("disc", it->get<double>());
 }
@@ -80,7 +81,9 @@ std::string TagWeighting(const nlohmann::json& c) {
 }
 
 // ---- normalize_advantages: true or false ----
-nlohmann::json ParseNormalize(const nlohmann::json& j, const std::string& path) { return Boolean(j, path); }
+nlohmann::json ParseNormalize(const nlohmann::json& j, const std::string& path) {
+  return Boolean(j, path);
+}
 void ApplyNormalize(const nlohmann::json& x, Variant& v) { v.normalize_advantages = x.get<bool>(); }
 nlohmann::json ReportNormalize(const Variant& v, double) { return v.normalize_advantages; }
 std::string TagNormalize(const nlohmann::json& c) {
@@ -105,23 +108,46 @@ std::string TagEstimator(const nlohmann::json& c) {
 }
 
 const std::array<EstimatorAxis, 5> kAxes = {{
-    {.key = "gae_lambda", .field = "gae_lambda", .off_default = "gae_lambda",
-     .default_list = NullList, .parse = ParseLambda, .apply = ApplyLambda, .report = ReportLambda,
+    {.key = "gae_lambda",
+     .field = "gae_lambda",
+     .off_default = "gae_lambda",
+     .default_list = NullList,
+     .parse = ParseLambda,
+     .apply = ApplyLambda,
+     .report = ReportLambda,
      .tag = TagLambda},
-    {.key = "estimator_discount", .field = "estimator_discount", .off_default = "estimator_discount",
-     .default_list = NullList, .parse = ParseDiscount, .apply = ApplyDiscount,
-     .report = ReportDiscount, .tag = TagDiscount},
-    {.key = "discount_weighting", .field = "discount_weighting",
+    {.key = "estimator_discount",
+     .field = "estimator_discount",
+     .off_default = "estimator_discount",
+     .default_list = NullList,
+     .parse = ParseDiscount,
+     .apply = ApplyDiscount,
+     .report = ReportDiscount,
+     .tag = TagDiscount},
+    {.key = "discount_weighting",
+     .field = "discount_weighting",
      .off_default = "discount_weighting \"common\"",
-     .default_list = [] { return nlohmann::json::array({"textbook"}); }, .parse = ParseWeighting,
-     .apply = ApplyWeighting, .report = ReportWeighting, .tag = TagWeighting},
-    {.key = "normalize_advantages", .field = "normalize_advantages",
+     .default_list = [] { return nlohmann::json::array({"textbook"}); },
+     .parse = ParseWeighting,
+     .apply = ApplyWeighting,
+     .report = ReportWeighting,
+     .tag = TagWeighting},
+    {.key = "normalize_advantages",
+     .field = "normalize_advantages",
      .off_default = "normalize_advantages",
-     .default_list = [] { return nlohmann::json::array({false}); }, .parse = ParseNormalize,
-     .apply = ApplyNormalize, .report = ReportNormalize, .tag = TagNormalize},
-    {.key = "estimators", .field = "estimator", .off_default = "all_action",
+     .default_list = [] { return nlohmann::json::array({false}); },
+     .parse = ParseNormalize,
+     .apply = ApplyNormalize,
+     .report = ReportNormalize,
+     .tag = TagNormalize},
+    {.key = "estimators",
+     .field = "estimator",
+     .off_default = "all_action",
      .default_list = [] { return nlohmann::json::array({"score_function"}); },
-     .parse = ParseEstimator, .apply = ApplyEstimator, .report = ReportEstimator, .tag = TagEstimator},
+     .parse = ParseEstimator,
+     .apply = ApplyEstimator,
+     .report = ReportEstimator,
+     .tag = TagEstimator},
 }};
 
 size_t AxisIndex(std::string_view key) {
@@ -137,7 +163,10 @@ std::span<const EstimatorAxis> EstimatorAxes() { return kAxes; }
 std::string AxesOffDefault() {
   std::string out;
   for (size_t a = 0; a < kAxes.size(); ++a)
-    out += std::string(a == 0 ? "" : a + 1 == kAxes.size() ? " or " : ", ") + std::string(kAxes[a].off_default);
+    out += std::string(a == 0                  ? ""
+                       : a + 1 == kAxes.size() ? " or "
+                                               : ", ") +
+           std::string(kAxes[a].off_default);
   return out;
 }
 
@@ -176,8 +205,8 @@ void ParseAxisValues(nlohmann::json& j, const std::string& path, bool erase, Axi
   }
 }
 
-void CheckAxesFor(const EnvModel& env, AxisValues& values, const std::vector<std::string>& axis_paths,
-                  const std::string& env_path) {
+void CheckAxesFor(const EnvModel& env, AxisValues& values,
+                  const std::vector<std::string>& axis_paths, const std::string& env_path) {
   const size_t est = AxisIndex("estimators"), disc = AxisIndex("estimator_discount");
   for (size_t i = 0; i < values[est].size(); ++i)
     if (values[est][i] == "all_action" && !env.ActionValues())
@@ -188,7 +217,8 @@ void CheckAxesFor(const EnvModel& env, AxisValues& values, const std::vector<std
   bool null_listed = false;
   for (const auto& x : values[disc]) null_listed |= x.is_null();
   for (size_t i = 0; i < values[disc].size(); ++i)
-    if (null_listed && values[disc][i].is_number() && values[disc][i].get<double>() == env.Discount())
+    if (null_listed && values[disc][i].is_number() &&
+        values[disc][i].get<double>() == env.Discount())
       throw ConfigError(Index(axis_paths[disc], i),
                         fmt::format("{:g} is the discount of env \"{}\" ({}), which null already "
                                     "means: the two would be one cell",
@@ -232,14 +262,17 @@ std::string WhyImpossible(const Variant& v, const EnvModel& env, int n) {
   if (!v.reward_to_go)
     return "gae_lambda, estimator_discount, discount_weighting \"common\" and "
            "normalize_advantages are per-step weightings: they apply to reward-to-go cells";
-  if (k == BaselineKind::kBatchMean || k == BaselineKind::kOptimal || k == BaselineKind::kOptimalBatch)
-    return fmt::format("the {} baseline is not implemented with gae_lambda, estimator_discount, "
-                       "discount_weighting \"common\" or normalize_advantages",
-                       name);
+  if (k == BaselineKind::kBatchMean || k == BaselineKind::kOptimal ||
+      k == BaselineKind::kOptimalBatch)
+    return fmt::format(
+        "the {} baseline is not implemented with gae_lambda, estimator_discount, "
+        "discount_weighting \"common\" or normalize_advantages",
+        name);
   if (v.gae_lambda && !IsValueSource(k))
-    return fmt::format("gae_lambda needs a per-step value baseline (value, fitted_value, "
-                       "fitted_value_same_batch or time), not {}",
-                       name);
+    return fmt::format(
+        "gae_lambda needs a per-step value baseline (value, fitted_value, "
+        "fitted_value_same_batch or time), not {}",
+        name);
   if (v.normalize_advantages && static_cast<double>(n) * env.Horizon() < 2)
     return "normalize_advantages standardises the weights over the batch's steps: with a single "
            "step (N = 1 on a one-step env) the standard deviation is 0/0";

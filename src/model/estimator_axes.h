@@ -6,12 +6,11 @@
 // and one Variant field (baseline.h); src/core/ESTIMATOR_NOTES.md says what each computes.
 #pragma once
 
+#include <nlohmann/json.hpp>
 #include <span>
 #include <string>
 #include <string_view>
 #include <vector>
-
-#include <nlohmann/json.hpp>
 
 #include "core/baseline.h"
 
@@ -20,8 +19,8 @@ namespace pgvar {
 class EnvModel;
 
 struct EstimatorAxis {
-  std::string_view key;    // the config key: a non-empty list, at the top level or in an env
-  std::string_view field;  // the report cell's field
+  std::string_view key;          // the config key: a non-empty list, at the top level or in an env
+  std::string_view field;        // the report cell's field
   std::string_view off_default;  // the axis away from its default, in messages ("all_action")
   // The config list when the key is absent (one value: the default).
   nlohmann::json (*default_list)();
@@ -50,8 +49,8 @@ void ParseAxisValues(nlohmann::json& j, const std::string& path, bool erase, Axi
 // for a value the env cannot provide: all_action without the oracle's Q_t(s, a); an
 // estimator_discount listed both as null and as the env's own discount (two names of one cell).
 // Then writes an estimator_discount equal to the env's own as null, the name of that cell.
-void CheckAxesFor(const EnvModel& env, AxisValues& values, const std::vector<std::string>& axis_paths,
-                  const std::string& env_path);
+void CheckAxesFor(const EnvModel& env, AxisValues& values,
+                  const std::vector<std::string>& axis_paths, const std::string& env_path);
 
 // `base` with every combination of the axes' values, the last axis varying fastest.
 std::vector<Variant> ExpandAxes(const Variant& base, const AxisValues& values);

@@ -11,10 +11,9 @@
 //   E[|S|^2 R] / E[|S|^2]), the constant that minimises the trace of the covariance.
 #pragma once
 
+#include <Eigen/Core>
 #include <optional>
 #include <string>
-
-#include <Eigen/Core>
 
 #include "stats/decomposition.h"
 

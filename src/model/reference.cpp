@@ -1,22 +1,24 @@
 #include "model/reference.h"
 
+#include <fmt/format.h>
+
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <limits>
 #include <sstream>
 
-#include <fmt/format.h>
-
-#include "report/report_io.h"
 #include "model/stream_key.h"
+#include "report/report_io.h"
 
 namespace pgvar {
 namespace {
 
 constexpr const char* kSchema = "pgvar-reference/1";
 
-nlohmann::json Vec(const Eigen::VectorXd& v) { return std::vector<double>(v.data(), v.data() + v.size()); }
+nlohmann::json Vec(const Eigen::VectorXd& v) {
+  return std::vector<double>(v.data(), v.data() + v.size());
+}
 
 std::optional<Eigen::VectorXd> VecFrom(const nlohmann::json& j) {
   if (!j.is_array()) return std::nullopt;
@@ -34,7 +36,8 @@ std::optional<int64_t> IntegerIn(const nlohmann::json& j, int64_t lo, int64_t hi
   if (j.is_number_unsigned()) {
     const uint64_t u = j.get<uint64_t>();
     if (u > static_cast<uint64_t>(hi)) return std::nullopt;
-    return static_cast<int64_t>(u) >= lo ? std::optional<int64_t>(static_cast<int64_t>(u)) : std::nullopt;
+    return static_cast<int64_t>(u) >= lo ? std::optional<int64_t>(static_cast<int64_t>(u))
+                                         : std::nullopt;
   }
   if (!j.is_number_integer()) return std::nullopt;
   const int64_t v = j.get<int64_t>();
@@ -59,7 +62,8 @@ nlohmann::json ReferenceSettings::ToJson() const {
 // bit-identical to the computed one.
 nlohmann::json ReferenceToJson(const ReferenceEstimate& r) {
   nlohmann::json cov = nlohmann::json::array();
-  for (int i = 0; i < r.gradient_covariance.rows(); ++i) cov.push_back(Vec(Eigen::VectorXd(r.gradient_covariance.row(i).transpose())));
+  for (int i = 0; i < r.gradient_covariance.rows(); ++i)
+    cov.push_back(Vec(Eigen::VectorXd(r.gradient_covariance.row(i).transpose())));
   return {{"gradient", Vec(r.gradient)},
           {"stderr", Vec(r.gradient_stderr)},
           {"covariance", cov},
@@ -122,7 +126,8 @@ std::string ReferenceCacheDir() {
 std::string ReferenceCachePath(const nlohmann::json& key) {
   const std::string dir = ReferenceCacheDir();
   if (dir.empty()) return "";
-  return (std::filesystem::path(dir) / fmt::format("{:016x}.json", Hash64(CanonicalEncoding(key)))).string();
+  return (std::filesystem::path(dir) / fmt::format("{:016x}.json", Hash64(CanonicalEncoding(key))))
+      .string();
 }
 
 std::optional<ReferenceEstimate> LoadReference(const nlohmann::json& key) {

@@ -10,15 +10,14 @@
 // count.
 #pragma once
 
+#include <Eigen/Core>
 #include <chrono>
 #include <cstdint>
 #include <functional>
+#include <nlohmann/json.hpp>
 #include <optional>
 #include <string>
 #include <vector>
-
-#include <Eigen/Core>
-#include <nlohmann/json.hpp>
 
 #include "core/concepts.h"
 #include "core/episode.h"
@@ -35,7 +34,7 @@ struct ReferenceSettings {
   int64_t chunk = 64;                     // replicate batches added at a time
   int64_t min_replicates = 128;           // before the stopping rule is trusted
   int64_t max_episodes = int64_t{1} << 22;
-  double target_relative_stderr = 0.02;   // stop once |stderr| <= this * |gradient|
+  double target_relative_stderr = 0.02;  // stop once |stderr| <= this * |gradient|
   // Everything above, for cache keys.
   nlohmann::json ToJson() const;
 };
@@ -45,11 +44,11 @@ struct ReferenceEstimate {
   // The covariance of `gradient` (its stderr squared on the diagonal): a softmax's score ties
   // components together (the cart-pole's come in +- pairs), so the bias test needs all of it.
   Eigen::MatrixXd gradient_covariance;
-  double objective = 0, objective_stderr = 0; // E[R] at offset 0
+  double objective = 0, objective_stderr = 0;  // E[R] at offset 0
   int batch_size = 0;
   int64_t replicates = 0, episodes = 0;
-  double steps = 0;      // env steps of all the episodes
-  double seconds = 0;    // wall time of the computation (0 when loaded from the cache)
+  double steps = 0;        // env steps of all the episodes
+  double seconds = 0;      // wall time of the computation (0 when loaded from the cache)
   bool converged = false;  // the target was reached within max_episodes
   double RelativeStderr() const { return gradient_stderr.norm() / gradient.norm(); }
 };
@@ -62,7 +61,8 @@ std::optional<ReferenceEstimate> ReferenceFromJson(const nlohmann::json& j);
 // $XDG_CACHE_HOME/pgvar/reference or ~/.cache/pgvar/reference ("" without a home).
 std::string ReferenceCacheDir();
 // The cache file of `key` (any JSON describing everything the reference depends on):
-// DIR/<16 hex digits of Hash64(CanonicalEncoding(key)), model/stream_key.h>.json. Empty if there is no cache.
+// DIR/<16 hex digits of Hash64(CanonicalEncoding(key)), model/stream_key.h>.json. Empty if there is
+// no cache.
 std::string ReferenceCachePath(const nlohmann::json& key);
 // The cached reference of `key`, if a file exists, parses, and records exactly this key.
 std::optional<ReferenceEstimate> LoadReference(const nlohmann::json& key);
@@ -88,11 +88,12 @@ ReferenceEstimate EstimateReference(const P& policy, const std::function<E()>& m
   const BatchRollout<E, P> rollout(policy, needs, nullptr, 0, Purpose::kReference);
   const Variant variant{.baseline = {BaselineKind::kTime}, .reward_to_go = true, .offset = 0.0};
 
-  Eigen::MatrixXd g(dim, 0);   // column r: the estimate of replicate batch r
+  Eigen::MatrixXd g(dim, 0);       // column r: the estimate of replicate batch r
   std::vector<double> ret, steps;  // per replicate: mean return, env steps
   const int64_t max_replicates = std::max<int64_t>(2, s.max_episodes / n);
-  int64_t target = fixed_replicates > 0 ? fixed_replicates
-                                        : std::min(max_replicates, std::max<int64_t>(2, s.min_replicates));
+  int64_t target = fixed_replicates > 0
+                       ? fixed_replicates
+                       : std::min(max_replicates, std::max<int64_t>(2, s.min_replicates));
   ReferenceEstimate out;
   for (;;) {
     const int64_t done = g.cols();
@@ -101,7 +102,8 @@ ReferenceEstimate EstimateReference(const P& policy, const std::function<E()>& m
     steps.resize(target);
     // One replicate a block: each writes its own column, so the blocks' sizes change nothing.
     RunReplicates(
-        rollout, envs, key, n, {.first = done, .count = target - done, .blocks = static_cast<int>(target - done)},
+        rollout, envs, key, n,
+        {.first = done, .count = target - done, .blocks = static_cast<int>(target - done)},
         [&] { return Eigen::VectorXd(dim); },
         [&](Eigen::VectorXd& q, int64_t r, const BatchSums& sums) {
           Estimate(sums, variant, 0.0, q);

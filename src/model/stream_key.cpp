@@ -1,9 +1,9 @@
 #include "model/stream_key.h"
 
+#include <fmt/format.h>
+
 #include <bit>
 #include <stdexcept>
-
-#include <fmt/format.h>
 
 #include "core/rng.h"
 
@@ -18,7 +18,8 @@ void AppendNumber(double x, std::string& out) {
 constexpr uint64_t kExactIntegerLimit = uint64_t{1} << 53;  // every integer up to it is a double
 
 void AppendInteger(int64_t i, std::string& out) {
-  const uint64_t magnitude = i < 0 ? uint64_t{0} - static_cast<uint64_t>(i) : static_cast<uint64_t>(i);
+  const uint64_t magnitude =
+      i < 0 ? uint64_t{0} - static_cast<uint64_t>(i) : static_cast<uint64_t>(i);
   if (magnitude <= kExactIntegerLimit) {
     AppendNumber(static_cast<double>(i), out);
   } else {
@@ -42,12 +43,24 @@ void AppendString(std::string_view s, std::string& out) {
 void Append(const nlohmann::json& value, std::string& out) {
   using Type = nlohmann::json::value_t;
   switch (value.type()) {
-    case Type::null: out += 'n'; return;
-    case Type::boolean: out += value.get<bool>() ? 't' : 'f'; return;
-    case Type::number_float: AppendNumber(value.get<double>(), out); return;
-    case Type::number_integer: AppendInteger(value.get<int64_t>(), out); return;
-    case Type::number_unsigned: AppendInteger(value.get<uint64_t>(), out); return;
-    case Type::string: AppendString(value.get_ref<const std::string&>(), out); return;
+    case Type::null:
+      out += 'n';
+      return;
+    case Type::boolean:
+      out += value.get<bool>() ? 't' : 'f';
+      return;
+    case Type::number_float:
+      AppendNumber(value.get<double>(), out);
+      return;
+    case Type::number_integer:
+      AppendInteger(value.get<int64_t>(), out);
+      return;
+    case Type::number_unsigned:
+      AppendInteger(value.get<uint64_t>(), out);
+      return;
+    case Type::string:
+      AppendString(value.get_ref<const std::string&>(), out);
+      return;
     case Type::array:
       fmt::format_to(std::back_inserter(out), "a{}[", value.size());
       for (const auto& element : value) Append(element, out);
@@ -63,9 +76,11 @@ void Append(const nlohmann::json& value, std::string& out) {
       out += '}';
       return;
     case Type::binary:
-    case Type::discarded: break;
+    case Type::discarded:
+      break;
   }
-  throw std::invalid_argument("CanonicalEncoding: a binary or discarded JSON value has no encoding");
+  throw std::invalid_argument(
+      "CanonicalEncoding: a binary or discarded JSON value has no encoding");
 }
 
 }  // namespace
@@ -76,7 +91,8 @@ std::string CanonicalEncoding(const nlohmann::json& value) {
   return out;
 }
 
-uint64_t EnvStreamHash(std::string_view purpose, std::string_view env_name, const nlohmann::json& params) {
+uint64_t EnvStreamHash(std::string_view purpose, std::string_view env_name,
+                       const nlohmann::json& params) {
   return Hash64(fmt::format("{}|{}|{}", purpose, env_name, CanonicalEncoding(params)));
 }
 

@@ -15,10 +15,9 @@
 //   object              o + member count + '{' + (key as a string, value)... + '}', keys in
 //                       increasing byte order
 #include <cstdint>
+#include <nlohmann/json.hpp>
 #include <string>
 #include <string_view>
-
-#include <nlohmann/json.hpp>
 
 namespace pgvar {
 
@@ -27,6 +26,7 @@ namespace pgvar {
 std::string CanonicalEncoding(const nlohmann::json& value);
 
 // The key of the streams an env's `purpose` draws: Hash64 of "purpose|name|encoding(params)".
-uint64_t EnvStreamHash(std::string_view purpose, std::string_view env_name, const nlohmann::json& params);
+uint64_t EnvStreamHash(std::string_view purpose, std::string_view env_name,
+                       const nlohmann::json& params);
 
 }  // namespace pgvar

@@ -1,13 +1,13 @@
 #include "model/stream_key.h"
 
+#include <fmt/format.h>
+#include <gtest/gtest.h>
+
 #include <cmath>
 #include <limits>
 #include <map>
-#include <string>
-
-#include <fmt/format.h>
-#include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
+#include <string>
 
 #include "config/config.h"
 #include "model/env_model.h"
@@ -32,7 +32,8 @@ TEST(CanonicalEncoding, WritesEachKindAsDocumented) {
 TEST(CanonicalEncoding, OrdersObjectMembersByKey) {
   const json written_b_first = json::parse(R"({"b": 1, "a": 2})");
   EXPECT_EQ(CanonicalEncoding(written_b_first), "o2{s1:ad4000000000000000s1:bd3ff0000000000000}");
-  EXPECT_EQ(CanonicalEncoding(written_b_first), CanonicalEncoding(json::parse(R"({"a": 2.0, "b": 1.0})")));
+  EXPECT_EQ(CanonicalEncoding(written_b_first),
+            CanonicalEncoding(json::parse(R"({"a": 2.0, "b": 1.0})")));
 }
 
 TEST(CanonicalEncoding, IsOneKeyPerNumericValue) {
@@ -46,13 +47,15 @@ TEST(CanonicalEncoding, IsOneKeyPerNumericValue) {
   // Integers past 2^53 have no exact double: they keep their digits.
   EXPECT_EQ(CanonicalEncoding(json(int64_t{9007199254740993})), "i9007199254740993");
   EXPECT_EQ(CanonicalEncoding(json(uint64_t{18446744073709551615u})), "i18446744073709551615");
-  EXPECT_EQ(CanonicalEncoding(json(int64_t{9007199254740992})), CanonicalEncoding(json(9007199254740992.0)));
+  EXPECT_EQ(CanonicalEncoding(json(int64_t{9007199254740992})),
+            CanonicalEncoding(json(9007199254740992.0)));
 }
 
 TEST(CanonicalEncoding, CannotBeFooledByStringsThatLookLikeStructure) {
   // Lengths prefix strings and counts prefix containers, so no two values share an encoding.
   EXPECT_NE(CanonicalEncoding(json::array({"a", "b"})), CanonicalEncoding(json::array({"ab"})));
-  EXPECT_NE(CanonicalEncoding(json::array({json::array(), "x"})), CanonicalEncoding(json::array({json::array({"x"})})));
+  EXPECT_NE(CanonicalEncoding(json::array({json::array(), "x"})),
+            CanonicalEncoding(json::array({json::array({"x"})})));
 }
 
 TEST(CanonicalEncoding, RefusesBinaryValues) {
@@ -60,8 +63,9 @@ TEST(CanonicalEncoding, RefusesBinaryValues) {
 }
 
 // The group keys of the default study's envs at N = 8, pinned (labels that differ only in the
-// estimator axes share the env's parameters, so they share keys): if one of these changes, every number
-// a sweep of that env draws changes with it, so it must change on purpose (and kStreamVersion too).
+// estimator axes share the env's parameters, so they share keys): if one of these changes, every
+// number a sweep of that env draws changes with it, so it must change on purpose (and
+// kStreamVersion too).
 TEST(EnvStreamHash, IsPinnedForTheDefaultStudy) {
   const std::map<std::string, std::string> expected = {
       {"bandit10", "46eb7414f392f1f5"},
@@ -80,15 +84,19 @@ TEST(EnvStreamHash, IsPinnedForTheDefaultStudy) {
   const SweepConfig config = ParseConfig(ParseJsonText(DefaultSweepConfig(), "default config"));
   std::map<std::string, std::string> keys;
   for (const auto& env : config.envs)
-    keys[env->Label()] = fmt::format("{:016x}", EnvStreamHash("group|N=8", env->Name(), env->Params()));
+    keys[env->Label()] =
+        fmt::format("{:016x}", EnvStreamHash("group|N=8", env->Name(), env->Params()));
   EXPECT_EQ(keys, expected);
 }
 
 TEST(EnvStreamHash, SeparatesPurposesAndEnvs) {
   const json params = {{"arms", 3}};
-  EXPECT_NE(EnvStreamHash("group|N=8", "bandit", params), EnvStreamHash("group|N=16", "bandit", params));
-  EXPECT_NE(EnvStreamHash("group|N=8", "bandit", params), EnvStreamHash("group|N=8", "chain", params));
-  EXPECT_NE(EnvStreamHash("train", "bandit", params), EnvStreamHash("train", "bandit", json{{"arms", 4}}));
+  EXPECT_NE(EnvStreamHash("group|N=8", "bandit", params),
+            EnvStreamHash("group|N=16", "bandit", params));
+  EXPECT_NE(EnvStreamHash("group|N=8", "bandit", params),
+            EnvStreamHash("group|N=8", "chain", params));
+  EXPECT_NE(EnvStreamHash("train", "bandit", params),
+            EnvStreamHash("train", "bandit", json{{"arms", 4}}));
 }
 
 }  // namespace

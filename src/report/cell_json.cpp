@@ -1,13 +1,13 @@
 // One cell of the report as JSON (CellJson, declared in sweep.h): what a measured cell says,
 // every number at full precision. Out of sweep.cpp, which runs the stages.
+#include <fmt/format.h>
+
 #include <algorithm>
 #include <cmath>
 #include <optional>
 
-#include <fmt/format.h>
-
-#include "report/decomposition_report.h"
 #include "model/estimator_axes.h"
+#include "report/decomposition_report.h"
 #include "report/json_num.h"
 #include "sweep/sweep.h"
 
@@ -22,13 +22,15 @@ struct Angle {
   double deg, stderr_deg, noise_deg;
 };
 std::optional<Angle> AngleOf(const Eigen::VectorXd& mean, const Eigen::MatrixXd& cov_of_mean,
-                             const Eigen::VectorXd& truth, const std::optional<Eigen::MatrixXd>& truth_cov) {
+                             const Eigen::VectorXd& truth,
+                             const std::optional<Eigen::MatrixXd>& truth_cov) {
   const double nm = mean.norm(), ng = truth.norm();
   if (!(nm > 0) || !(ng > 0)) return std::nullopt;
   const Eigen::VectorXd mh = mean / nm, gh = truth / ng;
   const double cos = std::clamp(mh.dot(gh), -1.0, 1.0);
   const double theta = std::acos(cos), sin = std::sqrt(std::max(0.0, 1.0 - cos * cos));
-  const Eigen::MatrixXd p = Eigen::MatrixXd::Identity(mean.size(), mean.size()) - mh * mh.transpose();
+  const Eigen::MatrixXd p =
+      Eigen::MatrixXd::Identity(mean.size(), mean.size()) - mh * mh.transpose();
   const double noise = std::sqrt(std::max(0.0, (p * cov_of_mean * p).trace())) / nm;
   double se = noise;  // at theta = 0 the delta method has no direction: the noise scale instead
   if (sin > 1e-9) {
@@ -54,11 +56,13 @@ nlohmann::json CellJson(const EnvModel& env, const CellMeasurement& m) {
   c["batch_size"] = m.batch_size;
   c["reward_offset"] = m.variant.offset;
   c["baseline"] = BaselineName(m.variant.baseline.kind);
-  if (m.variant.baseline.kind == BaselineKind::kConstant) c["baseline_value"] = m.variant.baseline.value;
+  if (m.variant.baseline.kind == BaselineKind::kConstant)
+    c["baseline_value"] = m.variant.baseline.value;
   c["reward_to_go"] = m.variant.reward_to_go;
   WriteAxisFields(m.variant, env.Discount(), c);
   c["replicates"] = m.replicates;
-  nlohmann::json truth = {{"source", m.truth.source}, {"objective", m.truth.objective},
+  nlohmann::json truth = {{"source", m.truth.source},
+                          {"objective", m.truth.objective},
                           {"gradient", Vec(m.truth.gradient)}};
   if (m.truth.objective_stderr) truth["objective_stderr"] = *m.truth.objective_stderr;
   if (m.truth.gradient_stderr) truth["stderr"] = Vec(*m.truth.gradient_stderr);
@@ -66,13 +70,15 @@ nlohmann::json CellJson(const EnvModel& env, const CellMeasurement& m) {
   c["mean_gradient"] = Vec(m.stats.Mean());
   const Eigen::VectorXd bias = m.Bias();
   const std::optional<double> max_z = m.MaxZ();
-  c["bias"] = {{"vector", Vec(bias)}, {"norm", bias.norm()},
+  c["bias"] = {{"vector", Vec(bias)},
+               {"norm", bias.norm()},
                {"max_z", max_z ? Num(*max_z) : nlohmann::json()},
-               {"stderr", Vec(m.BiasStderr())}, {"test", BiasTestJson(m.Test())}};
+               {"stderr", Vec(m.BiasStderr())},
+               {"test", BiasTestJson(m.Test())}};
   // significant and detectable are decided over the whole report (ApplyFamilyVerdicts).
   const bool degenerate = m.Degenerate();
-  const Eigen::MatrixXd cov = degenerate ? Eigen::MatrixXd::Zero(bias.size(), bias.size())
-                                         : m.stats.Covariance();
+  const Eigen::MatrixXd cov =
+      degenerate ? Eigen::MatrixXd::Zero(bias.size(), bias.size()) : m.stats.Covariance();
   const double reps = static_cast<double>(std::max<int64_t>(1, m.stats.Count()));
   {
     std::optional<Eigen::MatrixXd> truth_cov = m.truth.gradient_covariance;
@@ -93,9 +99,11 @@ nlohmann::json CellJson(const EnvModel& env, const CellMeasurement& m) {
     for (int k = 0; k < e.size(); ++k)
       if (se[k] > m.rounding / std::sqrt(reps))
         z = std::max(z.value_or(0.0), std::abs(m.stats.Mean()[k] - e[k]) / se[k]);
-    const std::optional<Angle> a = AngleOf(e, Eigen::MatrixXd::Zero(e.size(), e.size()),
-                                           m.truth.gradient, std::nullopt);
-    c["truth_of_estimator"] = {{"mean", Vec(e)}, {"bias", Vec(exact_bias)}, {"bias_norm", exact_bias.norm()},
+    const std::optional<Angle> a =
+        AngleOf(e, Eigen::MatrixXd::Zero(e.size(), e.size()), m.truth.gradient, std::nullopt);
+    c["truth_of_estimator"] = {{"mean", Vec(e)},
+                               {"bias", Vec(exact_bias)},
+                               {"bias_norm", exact_bias.norm()},
                                {"angle_deg", a ? Num(a->deg) : nlohmann::json()},
                                {"max_z", z ? Num(*z) : nlohmann::json()}};
   } else {
@@ -103,8 +111,8 @@ nlohmann::json CellJson(const EnvModel& env, const CellMeasurement& m) {
     c["truth_of_estimator_note"] = m.estimator_mean_note;
   }
   const double total = cov.trace();
-  nlohmann::json var = {{"total", total}, {"per_component", Vec(cov.diagonal())},
-                        {"degenerate", degenerate}};
+  nlohmann::json var = {
+      {"total", total}, {"per_component", Vec(cov.diagonal())}, {"degenerate", degenerate}};
   if (degenerate) {
     var["ci95"] = {0.0, 0.0};
     var["stderr"] = 0.0;
@@ -119,27 +127,31 @@ nlohmann::json CellJson(const EnvModel& env, const CellMeasurement& m) {
   var["exact_total"] = m.exact_total ? nlohmann::json(*m.exact_total) : nlohmann::json();
   if (!m.exact_total) var["exact_note"] = m.exact_note;
   if (m.decompose) {
-    var["decomposition"] = m.decomposition ? DecompositionJson(*m.decomposition, m.batch_size, m.steps)
-                                           : nlohmann::json();
+    var["decomposition"] = m.decomposition
+                               ? DecompositionJson(*m.decomposition, m.batch_size, m.steps)
+                               : nlohmann::json();
     if (!m.decomposition) var["decomposition_note"] = m.decomposition_note;
   }
   if (m.vs_reference) {
     const PairedComparison& p = *m.vs_reference;
     // The same estimator with no baseline, on the same trajectories (AddPairedComparisons).
-    var["vs_reference"] = {{"reference", "none"},
-                           {"ratio", Num(p.ratio)},
-                           {"ratio_ci95", {Num(p.ratio_ci.lo), Num(p.ratio_ci.hi)}},
-                           {"log_ratio_stderr", Num(p.ratio_ci.se)},
-                           {"mse_difference", Num(p.difference)},
-                           {"mse_difference_ci95", {Num(p.difference_ci.lo), Num(p.difference_ci.hi)}},
-                           {"method", "paired batch means over the same replicate blocks, delta method "
-                                      "on log(ratio), Student t"}};
+    var["vs_reference"] = {
+        {"reference", "none"},
+        {"ratio", Num(p.ratio)},
+        {"ratio_ci95", {Num(p.ratio_ci.lo), Num(p.ratio_ci.hi)}},
+        {"log_ratio_stderr", Num(p.ratio_ci.se)},
+        {"mse_difference", Num(p.difference)},
+        {"mse_difference_ci95", {Num(p.difference_ci.lo), Num(p.difference_ci.hi)}},
+        {"method",
+         "paired batch means over the same replicate blocks, delta method "
+         "on log(ratio), Student t"}};
   } else if (m.variant.baseline.kind != BaselineKind::kNone) {
     var["vs_reference"] = nullptr;
     var["vs_reference_note"] = m.vs_reference_note;
   }
   if (m.all_action_total)
-    var["over_all_action"] = *m.all_action_total > 0 ? Num(total / *m.all_action_total) : nlohmann::json();
+    var["over_all_action"] =
+        *m.all_action_total > 0 ? Num(total / *m.all_action_total) : nlohmann::json();
   c["variance"] = var;
   const double g2 = m.truth.gradient.squaredNorm();
   c["relative_variance"] = Num(total / g2);
@@ -159,7 +171,8 @@ nlohmann::json CellJson(const EnvModel& env, const CellMeasurement& m) {
     // looking at; every statistic above is computed at full precision).
     for (int r = 0; r < m.samples.cols(); ++r) {
       std::vector<double> g(m.samples.rows());
-      for (int k = 0; k < m.samples.rows(); ++k) g[k] = std::stod(fmt::format("{:.6g}", m.samples(k, r)));
+      for (int k = 0; k < m.samples.rows(); ++k)
+        g[k] = std::stod(fmt::format("{:.6g}", m.samples(k, r)));
       samples.push_back(g);
     }
     c["samples"] = samples;

@@ -1,10 +1,10 @@
 #include "report/decomposition_report.h"
 
+#include <fmt/format.h>
+
 #include <algorithm>
 #include <cmath>
 #include <vector>
-
-#include <fmt/format.h>
 
 #include "config/json_check.h"
 
@@ -34,8 +34,8 @@ nlohmann::json DecompositionJson(const VarianceDecomposition& d, int n, double c
                  {"continuations", d.continuations},
                  {"env_steps", d.env_steps},
                  {"cell_group_env_steps", cell_steps},
-                 {"relative_to_cell_group", cell_steps > 0 ? nlohmann::json(d.env_steps / cell_steps)
-                                                           : nlohmann::json()}};
+                 {"relative_to_cell_group",
+                  cell_steps > 0 ? nlohmann::json(d.env_steps / cell_steps) : nlohmann::json()}};
   }
   return j;
 }
@@ -66,15 +66,22 @@ std::string RenderDecompositionTable(const nlohmann::json& report, const TableOp
     const nlohmann::json& d = c[ptr];
     const double sum = d.at("state").get<double>() + d.at("action").get<double>() +
                        d.at("trajectory").get<double>() + d.at("cross_time").get<double>();
-    rows.push_back({.label = label, .offset = offset, .n = c.at("batch_size").get<int>(),
-                    .column = TableColumn(c), .method = d.at("method").get<std::string>(),
-                    .state = d.at("state").get<double>() / sum, .action = d.at("action").get<double>() / sum,
+    rows.push_back({.label = label,
+                    .offset = offset,
+                    .n = c.at("batch_size").get<int>(),
+                    .column = TableColumn(c),
+                    .method = d.at("method").get<std::string>(),
+                    .state = d.at("state").get<double>() / sum,
+                    .action = d.at("action").get<double>() / sum,
                     .trajectory = d.at("trajectory").get<double>() / sum,
-                    .cross_time = d.at("cross_time").get<double>() / sum, .sum = sum,
+                    .cross_time = d.at("cross_time").get<double>() / sum,
+                    .sum = sum,
                     .total = c.at("variance").at("total").get<double>()});
   }
-  if (rows.empty()) throw ConfigError("", "no cells with a variance decomposition match the filters "
-                                          "(an env asks for it with \"decompose\": true)");
+  if (rows.empty())
+    throw ConfigError("",
+                      "no cells with a variance decomposition match the filters "
+                      "(an env asks for it with \"decompose\": true)");
   // Blocks by (label, offset) in first-seen order, rows by N then column as in the report.
   std::vector<std::pair<std::string, double>> blocks;
   for (const Row& r : rows)
@@ -90,38 +97,54 @@ std::string RenderDecompositionTable(const nlohmann::json& report, const TableOp
   if (o.format == "md") {
     std::string out;
     for (const auto& b : blocks) {
-      out += fmt::format("### {} · offset {:g} · decomposition\n\n"
-                         "| N | variant | state | action | trajectory | cross_time | sum | measured total | method |\n"
-                         "|---:|---|---:|---:|---:|---:|---:|---:|---|\n",
-                         b.first, b.second);
+      out += fmt::format(
+          "### {} · offset {:g} · decomposition\n\n"
+          "| N | variant | state | action | trajectory | cross_time | sum | measured total | "
+          "method |\n"
+          "|---:|---|---:|---:|---:|---:|---:|---:|---|\n",
+          b.first, b.second);
       for (const Row& r : in_block(b))
-        out += fmt::format("| {} | {} | {} | {} | {} | {} | {} | {} | {} |\n", r.n, r.column, Share(r.state),
-                           Share(r.action), Share(r.trajectory), Share(r.cross_time), Num(r.sum),
-                           Num(r.total), r.method);
+        out += fmt::format("| {} | {} | {} | {} | {} | {} | {} | {} | {} |\n", r.n, r.column,
+                           Share(r.state), Share(r.action), Share(r.trajectory),
+                           Share(r.cross_time), Num(r.sum), Num(r.total), r.method);
       out += "\n";
     }
-    out += "Shares of each term in their sum (state + action + trajectory + cross_time = tr Cov of the "
-           "batch estimate); sum: that total from the decomposition, measured total: variance.total of "
-           "the cell's replicates. action is all that any baseline can change; trajectory none can.\n";
+    out +=
+        "Shares of each term in their sum (state + action + trajectory + cross_time = tr Cov of "
+        "the "
+        "batch estimate); sum: that total from the decomposition, measured total: variance.total "
+        "of "
+        "the cell's replicates. action is all that any baseline can change; trajectory none can.\n";
     return out;
   }
   if (o.format == "csv") {
-    std::string out = "label,reward_offset,batch_size,variant,state,action,trajectory,cross_time,sum,measured_total,method\n";
+    std::string out =
+        "label,reward_offset,batch_size,variant,state,action,trajectory,cross_time,sum,measured_"
+        "total,method\n";
     for (const auto& b : blocks)
       for (const Row& r : in_block(b))
-        out += fmt::format("{},{:g},{},{},{:.17g},{:.17g},{:.17g},{:.17g},{:.17g},{:.17g},{}\n", r.label, r.offset,
-                           r.n, r.column, r.state, r.action, r.trajectory, r.cross_time, r.sum, r.total, r.method);
+        out += fmt::format("{},{:g},{},{},{:.17g},{:.17g},{:.17g},{:.17g},{:.17g},{:.17g},{}\n",
+                           r.label, r.offset, r.n, r.column, r.state, r.action, r.trajectory,
+                           r.cross_time, r.sum, r.total, r.method);
     return out;
   }
   if (o.format == "json") {
     nlohmann::json out = nlohmann::json::array();
     for (const auto& b : blocks) {
-      nlohmann::json jb = {{"label", b.first}, {"reward_offset", b.second}, {"metric", "decomposition"},
+      nlohmann::json jb = {{"label", b.first},
+                           {"reward_offset", b.second},
+                           {"metric", "decomposition"},
                            {"rows", nlohmann::json::array()}};
       for (const Row& r : in_block(b))
-        jb["rows"].push_back({{"batch_size", r.n}, {"variant", r.column}, {"state", r.state},
-                              {"action", r.action}, {"trajectory", r.trajectory}, {"cross_time", r.cross_time},
-                              {"sum", r.sum}, {"measured_total", r.total}, {"method", r.method}});
+        jb["rows"].push_back({{"batch_size", r.n},
+                              {"variant", r.column},
+                              {"state", r.state},
+                              {"action", r.action},
+                              {"trajectory", r.trajectory},
+                              {"cross_time", r.cross_time},
+                              {"sum", r.sum},
+                              {"measured_total", r.total},
+                              {"method", r.method}});
       out.push_back(jb);
     }
     return out.dump(2) + "\n";

@@ -1,13 +1,13 @@
 // The variance decomposition in a report: a cell's `variance.decomposition` and
-// `pgvar table --metric decomposition` (src/stats/decomposition.h, src/stats/DECOMPOSITION_NOTES.md).
+// `pgvar table --metric decomposition` (src/stats/decomposition.h,
+// src/stats/DECOMPOSITION_NOTES.md).
 #pragma once
 
+#include <nlohmann/json.hpp>
 #include <string>
 
-#include <nlohmann/json.hpp>
-
-#include "stats/decomposition.h"
 #include "report/table.h"
+#include "stats/decomposition.h"
 
 namespace pgvar {
 

@@ -1,14 +1,14 @@
 // The variance decomposition through the sweep: the config flag and its errors, the cell's
 // variance.decomposition (its terms add up to the exact total), that turning it on changes no
 // other number of any cell, that it is the same for any thread count, and the table.
-#include <string>
-
 #include <gtest/gtest.h>
+
+#include <string>
 
 #include "config/config.h"
 #include "config/json_check.h"
-#include "sweep/sweep.h"
 #include "report/table.h"
+#include "sweep/sweep.h"
 
 namespace pgvar {
 namespace {
@@ -51,7 +51,8 @@ TEST(Decomposition, TurningItOnChangesNoOtherNumber) {
 }
 
 TEST(Decomposition, SameForAnyThreadCount) {
-  EXPECT_EQ(Cells(Config("true", kNested), 1, false).dump(), Cells(Config("true", kNested), 2, false).dump());
+  EXPECT_EQ(Cells(Config("true", kNested), 1, false).dump(),
+            Cells(Config("true", kNested), 2, false).dump());
 }
 
 TEST(Decomposition, CellsCarryTermsThatAddUpToTheExactTotal) {
@@ -63,17 +64,19 @@ TEST(Decomposition, CellsCarryTermsThatAddUpToTheExactTotal) {
     const std::string baseline = c["baseline"];
     if (baseline == "loo" || baseline == "batch_mean") {
       EXPECT_TRUE(v["decomposition"].is_null());
-      EXPECT_NE(v["decomposition_note"].get<std::string>().find("not a fixed function"), std::string::npos);
+      EXPECT_NE(v["decomposition_note"].get<std::string>().find("not a fixed function"),
+                std::string::npos);
       ++none;
       continue;
     }
     const auto& d = v["decomposition"];
-    const double sum = d["state"].get<double>() + d["action"].get<double>() + d["trajectory"].get<double>() +
-                       d["cross_time"].get<double>();
+    const double sum = d["state"].get<double>() + d["action"].get<double>() +
+                       d["trajectory"].get<double>() + d["cross_time"].get<double>();
     EXPECT_NEAR(sum, d["sum"].get<double>(), 1e-12 * std::abs(sum));
     if (d["method"] == "exact") {
       ++exact;
-      EXPECT_NEAR(sum, v["exact_total"].get<double>(), 1e-9 * v["exact_total"].get<double>()) << c.dump();
+      EXPECT_NEAR(sum, v["exact_total"].get<double>(), 1e-9 * v["exact_total"].get<double>())
+          << c.dump();
       EXPECT_EQ(d["stderr"]["action"], 0.0);
     } else {
       ++nested;
@@ -100,11 +103,14 @@ TEST(Decomposition, BadConfigIsOneErrorAtItsPath) {
     }
     return std::string("no error");
   };
-  EXPECT_EQ(error("3", ""), "envs[0].decompose: expected true, false or {\"method\": ..., \"outer\": ..., "
-                            "\"actions\": ..., \"continuations\": ...}, got a number");
-  EXPECT_NE(error("", R"({"method": "exact"})").find("envs[2].decompose.method: env \"di\" has no exact decomposition"),
+  EXPECT_EQ(error("3", ""),
+            "envs[0].decompose: expected true, false or {\"method\": ..., \"outer\": ..., "
+            "\"actions\": ..., \"continuations\": ...}, got a number");
+  EXPECT_NE(error("", R"({"method": "exact"})")
+                .find("envs[2].decompose.method: env \"di\" has no exact decomposition"),
             std::string::npos);
-  EXPECT_NE(error(R"({"method": "fast"})", "").find("envs[0].decompose.method: expected"), std::string::npos);
+  EXPECT_NE(error(R"({"method": "fast"})", "").find("envs[0].decompose.method: expected"),
+            std::string::npos);
   EXPECT_NE(error("", R"({"actions": 1})").find("envs[2].decompose.actions"), std::string::npos);
   EXPECT_NE(error("", R"({"outer": 10, "depth": 2})").find("envs[2].decompose"), std::string::npos);
 }
@@ -112,14 +118,18 @@ TEST(Decomposition, BadConfigIsOneErrorAtItsPath) {
 TEST(Decomposition, TableShowsTheShares) {
   const SweepConfig c = ParseConfig(nlohmann::json::parse(Config("true", kNested)));
   const nlohmann::json r = RunSweep(c, SweepOptions{.threads = 2});
-  const std::string md = RenderTable(r, {.metric = "decomposition", .format = "md", .env = "c", .offset = 10.0});
+  const std::string md =
+      RenderTable(r, {.metric = "decomposition", .format = "md", .env = "c", .offset = 10.0});
   EXPECT_NE(md.find("### c · offset 10 · decomposition"), std::string::npos) << md;
   EXPECT_NE(md.find("| 4 | value+rtg |"), std::string::npos) << md;
-  const std::string csv = RenderTable(r, {.metric = "decomposition", .format = "csv", .env = {}, .offset = {}});
+  const std::string csv =
+      RenderTable(r, {.metric = "decomposition", .format = "csv", .env = {}, .offset = {}});
   EXPECT_NE(csv.find("di,0,1,none,"), std::string::npos) << csv;
   EXPECT_NE(csv.find("nested_mc"), std::string::npos);
   const SweepConfig plain = ParseConfig(nlohmann::json::parse(Config("", "")));
-  EXPECT_THROW(RenderTable(RunSweep(plain, SweepOptions{.threads = 2}), {.metric = "decomposition"}), ConfigError);
+  EXPECT_THROW(
+      RenderTable(RunSweep(plain, SweepOptions{.threads = 2}), {.metric = "decomposition"}),
+      ConfigError);
 }
 
 }  // namespace

@@ -1,12 +1,12 @@
 #include "report/diff.h"
 
+#include <fmt/format.h>
+
 #include <cmath>
 #include <map>
+#include <tuple>
 #include <utility>
 #include <vector>
-#include <tuple>
-
-#include <fmt/format.h>
 
 #include "report/table.h"
 
@@ -73,7 +73,9 @@ DiffResult DiffReports(const nlohmann::json& a, const nlohmann::json& b, double 
   for (const auto& c : b.at("cells")) in_b[KeyOf(c)] = &c;
   DiffResult r;
   std::string& out = r.text;
-  out += fmt::format("| label | N | offset | variant | variance A | variance B | change | z | bias A | bias B | bias z | verdict | |\n");
+  out += fmt::format(
+      "| label | N | offset | variant | variance A | variance B | change | z | bias A | bias B | "
+      "bias z | verdict | |\n");
   out += "|---|---:|---:|---|---:|---:|---:|---:|---:|---:|---:|---|---|\n";
   for (const auto& [key, ca] : in_a) {
     const auto it = in_b.find(key);
@@ -86,16 +88,17 @@ DiffResult DiffReports(const nlohmann::json& a, const nlohmann::json& b, double 
     const bool sig = std::abs(zv) > z_threshold || VerdictChanged(*ca, a, cb, b);
     r.significant += sig;
     const auto& [label, n, offset, column] = key;
-    const std::string verdict =
-        verdict_a == verdict_b ? verdict_a : verdict_a + " → " + verdict_b;
+    const std::string verdict = verdict_a == verdict_b ? verdict_a : verdict_a + " → " + verdict_b;
     const std::string change = va > 0 ? fmt::format("{:+.1f}%", 100.0 * (vb - va) / va) : "—";
-    out += fmt::format("| {} | {} | {:g} | {} | {:.4g} | {:.4g} | {} | {:+.2f} | {:.3g} | {:.3g} | {:.2f} | {} | {} |\n",
-                       label, n, offset, column, va, vb, change, zv,
-                       Num((*ca)["bias"]["norm"]), Num(cb["bias"]["norm"]), zb, verdict,
-                       sig ? "**changed**" : "");
+    out += fmt::format(
+        "| {} | {} | {:g} | {} | {:.4g} | {:.4g} | {} | {:+.2f} | {:.3g} | {:.3g} | {:.2f} | {} | "
+        "{} |\n",
+        label, n, offset, column, va, vb, change, zv, Num((*ca)["bias"]["norm"]),
+        Num(cb["bias"]["norm"]), zb, verdict, sig ? "**changed**" : "");
   }
   // The cells of one report only, by their keys, so that a reader can find them.
-  auto only = [](const std::map<Key, const nlohmann::json*>& here, const std::map<Key, const nlohmann::json*>& there) {
+  auto only = [](const std::map<Key, const nlohmann::json*>& here,
+                 const std::map<Key, const nlohmann::json*>& there) {
     std::vector<std::string> keys;
     for (const auto& [key, c] : here)
       if (!there.count(key)) {
@@ -105,22 +108,27 @@ DiffResult DiffReports(const nlohmann::json& a, const nlohmann::json& b, double 
     return keys;
   };
   const std::vector<std::string> only_a = only(in_a, in_b), only_b = only(in_b, in_a);
-  out += fmt::format("\n{} cells matched, {} changed significantly (variance |z| > {:g}, or a bias verdict that differs); {} only in A, {} only in B.\n",
-                     r.matched, r.significant, z_threshold, only_a.size(), only_b.size());
+  out += fmt::format(
+      "\n{} cells matched, {} changed significantly (variance |z| > {:g}, or a bias verdict that "
+      "differs); {} only in A, {} only in B.\n",
+      r.matched, r.significant, z_threshold, only_a.size(), only_b.size());
   constexpr size_t kListed = 20;
   for (const auto& [name, keys] : {std::pair{"A", &only_a}, std::pair{"B", &only_b}}) {
     if (keys->empty()) continue;
     out += fmt::format("Only in {}:", name);
-    for (size_t k = 0; k < std::min(keys->size(), kListed); ++k) out += (k ? "; " : " ") + (*keys)[k];
+    for (size_t k = 0; k < std::min(keys->size(), kListed); ++k)
+      out += (k ? "; " : " ") + (*keys)[k];
     out += keys->size() > kListed ? fmt::format("; and {} more.\n", keys->size() - kListed) : ".\n";
   }
-  out += "\nColumns: variance A and B, tr Cov of the batch estimate in each report; change, B over A in "
-         "percent; z = (B - A) / sqrt(SE_A^2 + SE_B^2) of the total variance, from the two reports' "
-         "standard errors; bias A and B, the norm of the mean estimate minus the truth; bias z, the "
-         "largest |z| over the components of the change of the bias vector (a description only: over "
-         "many components and cells a 4 sigma line on it would flag unchanged cells); verdict, "
-         "bias.significant in A (→ B if it differs); **changed**: |z| above the threshold, or a "
-         "verdict that differs where the unflagged side has p > alpha.\n";
+  out +=
+      "\nColumns: variance A and B, tr Cov of the batch estimate in each report; change, B over A "
+      "in "
+      "percent; z = (B - A) / sqrt(SE_A^2 + SE_B^2) of the total variance, from the two reports' "
+      "standard errors; bias A and B, the norm of the mean estimate minus the truth; bias z, the "
+      "largest |z| over the components of the change of the bias vector (a description only: over "
+      "many components and cells a 4 sigma line on it would flag unchanged cells); verdict, "
+      "bias.significant in A (→ B if it differs); **changed**: |z| above the threshold, or a "
+      "verdict that differs where the unflagged side has p > alpha.\n";
   return r;
 }
 

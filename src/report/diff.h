@@ -1,16 +1,15 @@
 // Comparing two reports cell by cell: did an estimator's variance or bias change?
 #pragma once
 
-#include <string>
-
 #include <nlohmann/json.hpp>
+#include <string>
 
 namespace pgvar {
 
 struct DiffResult {
-  std::string text;       // the printed comparison
-  int significant = 0;    // cells whose variance or bias changed significantly
-  int matched = 0;        // cells present in both reports
+  std::string text;     // the printed comparison
+  int significant = 0;  // cells whose variance or bias changed significantly
+  int matched = 0;      // cells present in both reports
 };
 
 // Matches cells by (label, batch_size, reward_offset, baseline, reward_to_go). A cell changed

@@ -1,11 +1,10 @@
 // Numbers into report JSON, shared by the writers of the sweep's report.
 #pragma once
 
-#include <cmath>
-#include <vector>
-
 #include <Eigen/Core>
+#include <cmath>
 #include <nlohmann/json.hpp>
+#include <vector>
 
 namespace pgvar {
 
@@ -14,6 +13,8 @@ inline nlohmann::json Vec(const Eigen::VectorXd& v) {
 }
 
 // JSON has no NaN or infinity; a metric that is undefined is written as null.
-inline nlohmann::json Num(double x) { return std::isfinite(x) ? nlohmann::json(x) : nlohmann::json(); }
+inline nlohmann::json Num(double x) {
+  return std::isfinite(x) ? nlohmann::json(x) : nlohmann::json();
+}
 
 }  // namespace pgvar

@@ -1,9 +1,9 @@
 #include "report/report_checks.h"
 
+#include <fmt/format.h>
+
 #include <cmath>
 #include <map>
-
-#include <fmt/format.h>
 
 #include "config/json_check.h"
 #include "report/table.h"
@@ -36,8 +36,10 @@ class Checker {
     if (const nlohmann::json* v = At(pointer)) {
       const double x = v->get<double>();
       if (!(x >= lo && x <= hi))
-        Fail(pointer, hi == INFINITY ? fmt::format("expected {} >= {:g}, got {}", what, lo, v->dump())
-                                     : fmt::format("expected {} in [{:g}, {:g}], got {}", what, lo, hi, v->dump()));
+        Fail(pointer,
+             hi == INFINITY
+                 ? fmt::format("expected {} >= {:g}, got {}", what, lo, v->dump())
+                 : fmt::format("expected {} in [{:g}, {:g}], got {}", what, lo, hi, v->dump()));
     }
   }
   // Every number of an array at least `lo`, if present.
@@ -45,13 +47,15 @@ class Checker {
     if (const nlohmann::json* v = At(pointer))
       for (size_t k = 0; k < v->size(); ++k)
         if (!((*v)[k].get<double>() >= lo))
-          Fail(pointer, fmt::format("expected every {} >= {:g}, got {} at [{}]", what, lo, (*v)[k].dump(), k));
+          Fail(pointer, fmt::format("expected every {} >= {:g}, got {} at [{}]", what, lo,
+                                    (*v)[k].dump(), k));
   }
   // An array as long as the parameter vector, if present.
   void Length(const char* pointer, size_t params) const {
     if (const nlohmann::json* v = At(pointer); v && v->size() != params)
       Fail(pointer, fmt::format("has {} components, but the cell's truth.gradient has {} (one per "
-                                "policy parameter)", v->size(), params));
+                                "policy parameter)",
+                                v->size(), params));
   }
 
  private:
@@ -64,20 +68,24 @@ void CheckCell(const nlohmann::json& c, const std::string& where, const std::str
   k.InRange("/batch_size", 1, INFINITY, "a batch size");
   k.InRange("/replicates", 2, INFINITY, "a replicate count (a variance needs two)");
   const size_t params = c["truth"]["gradient"].size();
-  if (params == 0) k.Fail("/truth/gradient", "expected one component per policy parameter, got none");
-  for (const char* v : {"/mean_gradient", "/truth/stderr", "/bias/vector", "/bias/stderr",
-                        "/variance/per_component", "/truth_of_estimator/mean", "/truth_of_estimator/bias"})
+  if (params == 0)
+    k.Fail("/truth/gradient", "expected one component per policy parameter, got none");
+  for (const char* v :
+       {"/mean_gradient", "/truth/stderr", "/bias/vector", "/bias/stderr",
+        "/variance/per_component", "/truth_of_estimator/mean", "/truth_of_estimator/bias"})
     k.Length(v, params);
   if (const nlohmann::json* samples = k.At("/samples"))
     for (size_t s = 0; s < samples->size(); ++s)
       if ((*samples)[s].size() != params)
-        k.Fail("/samples", fmt::format("[{}] has {} components, but the cell's truth.gradient has {}", s,
-                                       (*samples)[s].size(), params));
+        k.Fail("/samples",
+               fmt::format("[{}] has {} components, but the cell's truth.gradient has {}", s,
+                           (*samples)[s].size(), params));
   k.InRange("/truth/objective_stderr", 0, INFINITY, "a standard error");
   k.EachAtLeast("/truth/stderr", 0, "standard error");
   k.EachAtLeast("/bias/stderr", 0, "standard error");
   k.InRange("/bias/norm", 0, INFINITY, "a norm");
-  k.InRange("/bias/detectable", 0, INFINITY, "a detectable bias (a fraction of the norm of the gradient)");
+  k.InRange("/bias/detectable", 0, INFINITY,
+            "a detectable bias (a fraction of the norm of the gradient)");
   k.InRange("/bias/test/p_value", 0, 1, "a p-value");
   k.InRange("/bias/test/df", 0, INFINITY, "degrees of freedom");
   k.InRange("/bias/test/untested_directions", 0, INFINITY, "a count");
@@ -87,15 +95,19 @@ void CheckCell(const nlohmann::json& c, const std::string& where, const std::str
   k.InRange("/variance/stderr", 0, INFINITY, "a standard error");
   k.InRange("/variance/exact_total", 0, INFINITY, "a total variance");
   if (const nlohmann::json* ci = k.At("/variance/ci95")) {
-    if (ci->size() != 2) k.Fail("/variance/ci95", fmt::format("expected [lo, hi], got {} numbers", ci->size()));
+    if (ci->size() != 2)
+      k.Fail("/variance/ci95", fmt::format("expected [lo, hi], got {} numbers", ci->size()));
     if (!((*ci)[0].get<double>() <= (*ci)[1].get<double>()))
       k.Fail("/variance/ci95", fmt::format("expected lo <= hi, got {}", ci->dump()));
-    if (!((*ci)[0].get<double>() >= 0)) k.Fail("/variance/ci95", fmt::format("expected lo >= 0, got {}", ci->dump()));
+    if (!((*ci)[0].get<double>() >= 0))
+      k.Fail("/variance/ci95", fmt::format("expected lo >= 0, got {}", ci->dump()));
   }
   k.InRange("/variance/vs_reference/ratio", 0, INFINITY, "a variance ratio");
-  for (const char* ci : {"/variance/vs_reference/ratio_ci95", "/variance/vs_reference/mse_difference_ci95"})
+  for (const char* ci :
+       {"/variance/vs_reference/ratio_ci95", "/variance/vs_reference/mse_difference_ci95"})
     if (const nlohmann::json* v = k.At(ci))
-      if (v->size() != 2 || ((*v)[0].is_number() && (*v)[1].is_number() && !((*v)[0].get<double>() <= (*v)[1].get<double>())))
+      if (v->size() != 2 || ((*v)[0].is_number() && (*v)[1].is_number() &&
+                             !((*v)[0].get<double>() <= (*v)[1].get<double>())))
         k.Fail(ci, fmt::format("expected [lo, hi] with lo <= hi, got {}", v->dump()));
   k.InRange("/relative_variance", 0, INFINITY, "a relative variance");
   k.InRange("/noise_scale", 0, INFINITY, "a noise scale");
@@ -110,12 +122,13 @@ void CheckCell(const nlohmann::json& c, const std::string& where, const std::str
 // writes it: shortest round trip), so that offsets 1e6 and 1e6 + 1 are two cells.
 std::string KeyText(const nlohmann::json& c) {
   nlohmann::json key = nlohmann::json::object();
-  for (const char* k : {"label", "batch_size", "reward_offset", "baseline", "baseline_value", "reward_to_go",
-                        "gae_lambda", "estimator_discount", "discount_weighting", "normalize_advantages",
-                        "estimator"})
+  for (const char* k : {"label", "batch_size", "reward_offset", "baseline", "baseline_value",
+                        "reward_to_go", "gae_lambda", "estimator_discount", "discount_weighting",
+                        "normalize_advantages", "estimator"})
     if (c.contains(k)) key[k] = c[k];
-  return fmt::format("{} N={} offset={} {} ({})", c["label"].get<std::string>(), c["batch_size"].get<int64_t>(),
-                     c["reward_offset"].dump(), TableColumn(c), key.dump());
+  return fmt::format("{} N={} offset={} {} ({})", c["label"].get<std::string>(),
+                     c["batch_size"].get<int64_t>(), c["reward_offset"].dump(), TableColumn(c),
+                     key.dump());
 }
 
 }  // namespace
@@ -135,13 +148,15 @@ void CheckReportMeaning(const nlohmann::json& report, const std::string& where) 
     CheckCell(cells[i], where, path);
     const std::string key = KeyText(cells[i]);
     if (const auto [it, fresh] = seen.emplace(key, i); !fresh)
-      Checker(cells[i], where, path).Fail("", fmt::format("is the cell {} again (also cells[{}])", key, it->second));
+      Checker(cells[i], where, path)
+          .Fail("", fmt::format("is the cell {} again (also cells[{}])", key, it->second));
   }
   const nlohmann::json& skipped = report["skipped"];
   for (size_t i = 0; i < skipped.size(); ++i) {
     const Checker k(skipped[i], where, Index("skipped", i));
     k.InRange("/batch_size", 1, INFINITY, "a batch size");
-    if (skipped[i]["reason"].get<std::string>().empty()) k.Fail("/reason", "expected why the cell was skipped");
+    if (skipped[i]["reason"].get<std::string>().empty())
+      k.Fail("/reason", "expected why the cell was skipped");
   }
 }
 

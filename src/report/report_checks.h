@@ -3,9 +3,8 @@
 // is refused as strictly as a config would be.
 #pragma once
 
-#include <string>
-
 #include <nlohmann/json.hpp>
+#include <string>
 
 namespace pgvar {
 

@@ -1,5 +1,9 @@
 #include "report/report_io.h"
 
+#include <fcntl.h>
+#include <fmt/format.h>
+#include <unistd.h>
+
 #include <cerrno>
 #include <cstdio>
 #include <cstring>
@@ -8,11 +12,6 @@
 #include <random>
 #include <sstream>
 #include <stdexcept>
-
-#include <fcntl.h>
-#include <unistd.h>
-
-#include <fmt/format.h>
 
 #include "config/config.h"
 #include "config/json_check.h"
@@ -126,12 +125,13 @@ nlohmann::json ParseReportText(const std::string& text, const std::string& sourc
   nlohmann::json j = ParseJsonText(text, source);
   const std::string at = source + ": schema";
   if (!j.is_object() || !j.contains("schema") || !j["schema"].is_string())
-    throw ConfigError(at, std::string("not a pgvar report (expected \"schema\": \"") + kReportSchema +
-                              "\")");
+    throw ConfigError(
+        at, std::string("not a pgvar report (expected \"schema\": \"") + kReportSchema + "\")");
   const std::string schema = j["schema"].get<std::string>();
   if (schema == "pgvar-report/1")
-    throw ConfigError(at, "pgvar-report/1 predates the calibrated bias verdicts; re-run `pgvar sweep` "
-                          "to get a pgvar-report/2 report");
+    throw ConfigError(at,
+                      "pgvar-report/1 predates the calibrated bias verdicts; re-run `pgvar sweep` "
+                      "to get a pgvar-report/2 report");
   if (schema != kReportSchema)
     throw ConfigError(at, "\"" + schema + "\" is not a schema this pgvar reads (it reads \"" +
                               kReportSchema + "\"); a newer pgvar wrote it?");

@@ -1,9 +1,8 @@
 // Reading and writing report files.
 #pragma once
 
-#include <string>
-
 #include <nlohmann/json.hpp>
+#include <string>
 
 namespace pgvar {
 

@@ -42,16 +42,20 @@ void Check(const nlohmann::json& v, const nlohmann::json& s, const std::string& 
   if (s.contains("type")) {
     const nlohmann::json& type = s["type"];
     bool ok = false;
-    if (type.is_string()) ok = HasType(v, type.get<std::string>());
+    if (type.is_string())
+      ok = HasType(v, type.get<std::string>());
     else
       for (const nlohmann::json& t : type) ok = ok || HasType(v, t.get<std::string>());
     if (!ok)
-      throw ConfigError(Shown(where, path), fmt::format("expected {}, got {}", Expected(type), Describe(v)));
+      throw ConfigError(Shown(where, path),
+                        fmt::format("expected {}, got {}", Expected(type), Describe(v)));
   }
   if (s.contains("enum")) {
     bool ok = false;
     for (const nlohmann::json& e : s["enum"]) ok = ok || v == e;
-    if (!ok) throw ConfigError(Shown(where, path), fmt::format("expected one of {}, got {}", s["enum"].dump(), v.dump()));
+    if (!ok)
+      throw ConfigError(Shown(where, path),
+                        fmt::format("expected one of {}, got {}", s["enum"].dump(), v.dump()));
   }
   if (v.is_object()) {
     if (s.contains("required"))

@@ -1,11 +1,10 @@
-// A report checked against its schema (src/report/report_schema.json), the one description shared by
-// the writer (`pgvar sweep` checks what it is about to write), the readers (`pgvar table`,
+// A report checked against its schema (src/report/report_schema.json), the one description shared
+// by the writer (`pgvar sweep` checks what it is about to write), the readers (`pgvar table`,
 // `pgvar diff`) and the scripts (scripts/report_schema.py implements the same subset).
 #pragma once
 
-#include <string>
-
 #include <nlohmann/json.hpp>
+#include <string>
 
 namespace pgvar {
 

@@ -2,16 +2,16 @@
 // with the JSON path named.
 #include "report/report_schema.h"
 
+#include <gtest/gtest.h>
+
 #include <fstream>
 #include <sstream>
 #include <string>
 
-#include <gtest/gtest.h>
-
-#include "testing/binary_test_fixture.h"
 #include "config/config.h"
 #include "config/json_check.h"
 #include "sweep/sweep.h"
+#include "testing/binary_test_fixture.h"
 
 namespace pgvar {
 namespace {
@@ -57,7 +57,8 @@ TEST(ReportSchema, NamesThePathOfTheFirstViolation) {
   EXPECT_EQ(ErrorOf(r), "cells[2].bias.max_z: expected a number or null, got a boolean");
   r = CommittedStudy();
   r["cells"][1]["truth"]["source"] = "guess";
-  EXPECT_EQ(ErrorOf(r), "cells[1].truth.source: expected one of [\"exact\",\"reference\"], got \"guess\"");
+  EXPECT_EQ(ErrorOf(r),
+            "cells[1].truth.source: expected one of [\"exact\",\"reference\"], got \"guess\"");
   EXPECT_EQ(ErrorOf(nlohmann::json::array()), "(the report): expected an object, got an array");
   // Fields the schema does not name are allowed: a newer writer may add some.
   r = CommittedStudy();
@@ -73,7 +74,8 @@ TEST_F(ReportReaders, TableDiffAndTheScriptsRefuseABadReportWithItsPath) {
   const std::string bad = Write("bad.json", r.dump());
   const std::string good = std::string(PGVAR_SOURCE_DIR) + "/results/sweep-default.json";
   const std::string want = "cells[3].variance.total: expected a number, got a string";
-  for (const std::string& cmd : {"table " + bad, "diff " + good + " " + bad, "diff " + bad + " " + good}) {
+  for (const std::string& cmd :
+       {"table " + bad, "diff " + good + " " + bad, "diff " + bad + " " + good}) {
     const Outcome o = Run(cmd);
     EXPECT_EQ(o.status, 2) << cmd;
     EXPECT_NE(o.err.find(want), std::string::npos) << cmd << ": " << o.err;
@@ -81,8 +83,9 @@ TEST_F(ReportReaders, TableDiffAndTheScriptsRefuseABadReportWithItsPath) {
   }
   // The scripts read the same schema file.
   // Debian's python3, which has the scripts' packages (scripts/setup.sh), whatever is on PATH.
-  const std::string findings = "/usr/bin/python3 " + std::string(PGVAR_SOURCE_DIR) + "/scripts/findings.py " + bad +
-                               " > /dev/null 2> " + (dir_ / "err.txt").string();
+  const std::string findings = "/usr/bin/python3 " + std::string(PGVAR_SOURCE_DIR) +
+                               "/scripts/findings.py " + bad + " > /dev/null 2> " +
+                               (dir_ / "err.txt").string();
   EXPECT_EQ(WEXITSTATUS(std::system(findings.c_str())), 2);
   EXPECT_NE(Read((dir_ / "err.txt").string()).find(want), std::string::npos);
 }

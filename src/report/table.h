@@ -2,16 +2,15 @@
 // rows = batch size, columns = baseline x reward-to-go.
 #pragma once
 
+#include <nlohmann/json.hpp>
 #include <optional>
 #include <string>
-
-#include <nlohmann/json.hpp>
 
 namespace pgvar {
 
 struct TableOptions {
   std::string metric = "total_variance";
-  std::string format = "md";  // md, csv or json
+  std::string format = "md";         // md, csv or json
   std::optional<std::string> env{};  // only this label
   std::optional<double> offset{};    // only this reward offset
   std::string against = "none";      // variance_ratio: the reference variant (only "none" is kept)

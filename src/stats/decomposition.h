@@ -27,7 +27,7 @@ enum class Conditioning { kState, kHistory };
 struct VarianceDecomposition {
   double state = 0, action = 0, trajectory = 0, cross_time = 0;
   double state_se = 0, action_se = 0, trajectory_se = 0, cross_time_se = 0;
-  double sum_se = 0;  // of Sum(), the terms' correlation included
+  double sum_se = 0;   // of Sum(), the terms' correlation included
   std::string method;  // "exact" or "nested_mc"
   Conditioning conditioning = Conditioning::kState;
   // Nested Monte Carlo only: tr Cov(g) of the outer episodes (an independent estimate of the
@@ -48,9 +48,9 @@ struct DecomposeSpec {
   // "exact" where the oracle has a closed form, else "nested_mc"; a config may ask for
   // "nested_mc" on an exact env to compare the two.
   bool force_nested = false;
-  int64_t outer = 1000;    // outer episodes
-  int actions = 4;         // M action draws per visited state, >= 2
-  int continuations = 4;   // L continuations per (state, action), >= 2
+  int64_t outer = 1000;   // outer episodes
+  int actions = 4;        // M action draws per visited state, >= 2
+  int continuations = 4;  // L continuations per (state, action), >= 2
   // Outer episodes without branches, for cross_time and the total (cheap: no branches), in all;
   // 0 means 10 x outer. Never fewer than `outer` (the branched ones are among them).
   int64_t total_episodes = 0;

@@ -1,6 +1,6 @@
-// The variance decomposition (src/stats/decomposition.h) by nested Monte Carlo, for any env whose state
-// can be saved and restored (the Restorable concept below). The estimators, their unbiasedness
-// and their cost: src/stats/DECOMPOSITION_NOTES.md.
+// The variance decomposition (src/stats/decomposition.h) by nested Monte Carlo, for any env whose
+// state can be saved and restored (the Restorable concept below). The estimators, their
+// unbiasedness and their cost: src/stats/DECOMPOSITION_NOTES.md.
 //
 // Outer episode i runs on stream (key, kDecompose, i, 0). At each visited step t (state s_t, the
 // past fixed) it draws M actions a_m ~ pi(.|s_t), action m on stream (i, BranchIndex(t, m, 0)),
@@ -19,6 +19,9 @@
 // Everything is reduced in the order of i, so that the result is the same for any thread count.
 #pragma once
 
+#include <omp.h>
+
+#include <Eigen/Core>
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -29,14 +32,11 @@
 #include <type_traits>
 #include <vector>
 
-#include <Eigen/Core>
-#include <omp.h>
-
 #include "core/batch_sums.h"
 #include "core/concepts.h"
-#include "stats/decomposition.h"
 #include "core/episode.h"
 #include "core/rng.h"
+#include "stats/decomposition.h"
 
 namespace pgvar {
 
@@ -79,7 +79,7 @@ double TableValue(const ValueTable& v, int t, const Obs& obs, double c) {
 struct NestedEpisode {
   int steps = 0;
   double env_steps = 0;
-  std::vector<Eigen::MatrixXd> mu, outer;  // [v]: P x steps, mu and the outer g_t
+  std::vector<Eigen::MatrixXd> mu, outer;               // [v]: P x steps, mu and the outer g_t
   std::vector<Eigen::VectorXd> v_over_m, action, traj;  // [v]: per step, V / M, A and T
 };
 
@@ -99,17 +99,18 @@ inline std::pair<double, double> MeanAndSe(const std::vector<double>& z) {
 // The decomposition of each of `variants` (one episode's terms), `value` the env's value table
 // for variants with .value. REQUIRES: spec.outer >= 2, spec.actions >= 2, spec.continuations >= 2.
 template <Restorable E, class P>
-std::vector<VarianceDecomposition> NestedDecompose(const P& policy, const std::function<E()>& make_env,
-                                                   const std::vector<NestedVariant>& variants,
-                                                   const ValueTable* value, const DecomposeSpec& spec,
-                                                   StreamKey key, int threads) {
+std::vector<VarianceDecomposition> NestedDecompose(
+    const P& policy, const std::function<E()>& make_env, const std::vector<NestedVariant>& variants,
+    const ValueTable* value, const DecomposeSpec& spec, StreamKey key, int threads) {
   using Obs = typename E::Observation;
   using Action = typename E::Action;
   using Saved = typename E::Saved;
   if (spec.outer < 2 || spec.actions < 2 || spec.continuations < 2)
-    throw std::invalid_argument("NestedDecompose: needs at least 2 outer episodes, actions and continuations");
+    throw std::invalid_argument(
+        "NestedDecompose: needs at least 2 outer episodes, actions and continuations");
   for (const NestedVariant& v : variants)
-    if (v.value && value == nullptr) throw std::invalid_argument("NestedDecompose: a value variant needs a table");
+    if (v.value && value == nullptr)
+      throw std::invalid_argument("NestedDecompose: a value variant needs a table");
   const auto start = std::chrono::steady_clock::now();
   const int dim = policy.NumParams();
   const int nv = static_cast<int>(variants.size());
@@ -142,11 +143,13 @@ std::vector<VarianceDecomposition> NestedDecompose(const P& policy, const std::f
     recs.clear();
     const double gamma = env.Discount();
     double disc = 1.0;  // gamma^t, by the same products as RunEpisode's
-    const EpisodeEnd end = RunEpisode(env, policy, rng, env.MaxSteps(),
-                                      [&](int, const Obs& obs, const Action& a, double rb, double db) {
-      recs.push_back({.obs = obs, .saved = env.Snapshot(), .action = a, .rb = rb, .db = db, .disc = disc});
-      disc *= gamma;
-    });
+    const EpisodeEnd end = RunEpisode(
+        env, policy, rng, env.MaxSteps(),
+        [&](int, const Obs& obs, const Action& a, double rb, double db) {
+          recs.push_back(
+              {.obs = obs, .saved = env.Snapshot(), .action = a, .rb = rb, .db = db, .disc = disc});
+          disc *= gamma;
+        });
     R = end.r;
     D = end.d;
   };
@@ -213,7 +216,8 @@ std::vector<VarianceDecomposition> NestedDecompose(const P& policy, const std::f
           // The branches: M actions, L continuations each; F0 = sum_{k>=s} gamma^k r_k, Fd the
           // same for a reward of 1 (how the offset enters).
           for (int m = 0; m < M; ++m) {
-            Stream ra(key, Purpose::kDecompose, static_cast<uint64_t>(i), detail::BranchIndex(s, m, 0, M, L));
+            Stream ra(key, Purpose::kDecompose, static_cast<uint64_t>(i),
+                      detail::BranchIndex(s, m, 0, M, L));
             const Action a = policy.Sample(r.obs, ra);
             psi.setZero();
             policy.AddScore(r.obs, a, 1.0, psi);
@@ -276,7 +280,8 @@ std::vector<VarianceDecomposition> NestedDecompose(const P& policy, const std::f
     {
       mean_g.setZero(dim, static_cast<Eigen::Index>(horizon) * nv);
       for (const auto& sums : block_sums)
-        for (int v = 0; v < nv; ++v) mean_g.middleCols(static_cast<Eigen::Index>(v) * horizon, horizon) += sums[v];
+        for (int v = 0; v < nv; ++v)
+          mean_g.middleCols(static_cast<Eigen::Index>(v) * horizon, horizon) += sums[v];
       mean_g /= static_cast<double>(n_all);
     }
     // Pass 2: the plain episodes again (the same streams, so the same episodes), centred.
@@ -313,7 +318,8 @@ std::vector<VarianceDecomposition> NestedDecompose(const P& policy, const std::f
   }
   const double nd = static_cast<double>(n);
   const double unbias = nd / (nd - 1);
-  const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  const double seconds =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   std::vector<VarianceDecomposition> result;
   for (int v = 0; v < nv; ++v) {
     Eigen::MatrixXd mean_mu = Eigen::MatrixXd::Zero(dim, tmax);
@@ -325,7 +331,8 @@ std::vector<VarianceDecomposition> NestedDecompose(const P& policy, const std::f
     std::vector<double> zs, za, zt, zc, zo, zsum;
     for (const auto& e : eps) {
       const int T = e.steps;
-      const double dev_mu = (e.mu[v] - mean_mu.leftCols(T)).colwise().squaredNorm().sum() + tail_mu[T];
+      const double dev_mu =
+          (e.mu[v] - mean_mu.leftCols(T)).colwise().squaredNorm().sum() + tail_mu[T];
       zs.push_back(unbias * dev_mu - e.v_over_m[v].sum());
       za.push_back(e.action[v].sum());
       zt.push_back(e.traj[v].sum());
@@ -347,7 +354,8 @@ std::vector<VarianceDecomposition> NestedDecompose(const P& policy, const std::f
     d.method = "nested_mc";
     // The past is fixed in every branch: for the full return, whose g_t holds the past rewards,
     // that is conditioning on the history (decomposition.h); reward-to-go only sees the future.
-    d.conditioning = variants[v].reward_to_go || tmax <= 1 ? Conditioning::kState : Conditioning::kHistory;
+    d.conditioning =
+        variants[v].reward_to_go || tmax <= 1 ? Conditioning::kState : Conditioning::kHistory;
     d.outer_episodes = n;
     d.total_episodes = n_all;
     d.actions = M;

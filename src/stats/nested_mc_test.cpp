@@ -2,19 +2,20 @@
 // decomposition on the envs with no exact decomposition: on the cart-pole the four terms must add
 // up to an independently measured total, on the lqr to the oracle's exact total, within 4
 // standard errors; the result does not depend on the thread count. Fixed seeds.
+#include "stats/nested_mc.h"
+
+#include <gtest/gtest.h>
+
 #include <cmath>
 #include <cstring>
 #include <functional>
 #include <vector>
 
-#include <gtest/gtest.h>
-
 #include "envs/cartpole/cartpole.h"
 #include "envs/cartpole/cartpole_analytic.h"
-#include "model/env_model.h"
 #include "envs/cartpole/linear_policy.h"
 #include "envs/lqr/lqr_groups.h"
-#include "stats/nested_mc.h"
+#include "model/env_model.h"
 #include "stats/stats.h"
 
 namespace pgvar {
@@ -28,7 +29,9 @@ LinearSoftmaxPolicy Balancing() {
 }
 
 template <class Obs>
-bool SameBits(const Obs& a, const Obs& b) { return std::memcmp(&a, &b, sizeof(Obs)) == 0; }
+bool SameBits(const Obs& a, const Obs& b) {
+  return std::memcmp(&a, &b, sizeof(Obs)) == 0;
+}
 
 // Runs `steps` steps from a snapshot taken after `before` steps, twice: once straight on, once
 // after Restore into an env that has meanwhile run other episodes. Same bits both times.
@@ -53,7 +56,8 @@ void ExpectRestoreReplays(E env, E other, const P& policy, int before, int steps
   auto o = start;
   for (int t = 0; t < steps; ++t) second.push_back(o = other.Step(policy.Sample(o, s), s).obs);
   ASSERT_EQ(first.size(), second.size());
-  for (size_t t = 0; t < first.size(); ++t) EXPECT_TRUE(SameBits(first[t], second[t])) << "step " << t;
+  for (size_t t = 0; t < first.size(); ++t)
+    EXPECT_TRUE(SameBits(first[t], second[t])) << "step " << t;
 }
 
 TEST(Snapshot, Box2DCartpoleReplaysBitForBit) {
@@ -84,7 +88,9 @@ TEST(Snapshot, AnalyticCartpoleAndLqrReplayBitForBit) {
   ExpectRestoreReplays(Lqr21Env(d), Lqr21Env(d), policy, 5, 20);
 }
 
-std::unique_ptr<EnvModel> Model(const char* json) { return MakeEnv(nlohmann::json::parse(json), "envs[0]"); }
+std::unique_ptr<EnvModel> Model(const char* json) {
+  return MakeEnv(nlohmann::json::parse(json), "envs[0]");
+}
 
 // tr Cov(g) of one episode from `episodes` plain episodes (the sweep's own rollout, on streams of
 // its own), with its standard error.
@@ -105,19 +111,25 @@ std::pair<double, double> PlainTotal(const EnvModel& env, const Variant& v, int6
 
 TEST(NestedDecomposition, CartpoleTermsAddUpToTheMeasuredTotal) {
   const auto env = Model(R"({"name": "cartpole", "label": "cp", "policy": "softmax"})");
-  const std::vector<NestedVariant> vs = {{.reward_to_go = false, .offset = 0, .constant = 0, .value = false},
-                                         {.reward_to_go = true, .offset = 0, .constant = 0, .value = false},
-                                         {.reward_to_go = true, .offset = 10, .constant = 0, .value = false}};
-  const DecomposeSpec spec{.on = true, .force_nested = true, .outer = 300, .actions = 3, .continuations = 3};
+  const std::vector<NestedVariant> vs = {
+      {.reward_to_go = false, .offset = 0, .constant = 0, .value = false},
+      {.reward_to_go = true, .offset = 0, .constant = 0, .value = false},
+      {.reward_to_go = true, .offset = 10, .constant = 0, .value = false}};
+  const DecomposeSpec spec{
+      .on = true, .force_nested = true, .outer = 300, .actions = 3, .continuations = 3};
   const auto ds = env->NestedDecomposition(vs, spec, {7, 8}, 2);
   const auto one_thread = env->NestedDecomposition(vs, spec, {7, 8}, 1);
   for (size_t k = 0; k < vs.size(); ++k) {
     const auto& d = ds[k];
     SCOPED_TRACE(k);
     EXPECT_EQ(d.conditioning, Conditioning::kState);
-    const auto [total, se] = PlainTotal(*env, {.baseline = {BaselineKind::kNone}, .reward_to_go = vs[k].reward_to_go,
-                                               .offset = vs[k].offset}, 4000);
-    EXPECT_LE(std::abs(d.Sum() - total), 4 * std::hypot(d.sum_se, se)) << d.Sum() << " vs " << total;
+    const auto [total, se] = PlainTotal(*env,
+                                        {.baseline = {BaselineKind::kNone},
+                                         .reward_to_go = vs[k].reward_to_go,
+                                         .offset = vs[k].offset},
+                                        4000);
+    EXPECT_LE(std::abs(d.Sum() - total), 4 * std::hypot(d.sum_se, se))
+        << d.Sum() << " vs " << total;
     EXPECT_LE(std::abs(d.outer_total - total), 4 * std::hypot(d.outer_total_se, se));
     EXPECT_GT(d.trajectory, 0);  // the continuations differ (the reset is random, the physics not)
     EXPECT_GT(d.env_steps, 100 * spec.outer);
@@ -141,10 +153,13 @@ TEST(NestedDecomposition, LqrTermsAddUpToTheExactTotalAndAgreeWithALargerRun) {
   for (const bool rtg : {false, true})
     for (const bool value : {false, true}) {
       vs.push_back({.reward_to_go = rtg, .offset = 10, .constant = 0, .value = value});
-      es.push_back({.reward_to_go = rtg, .baseline = value ? ExactBaseline::kValue : ExactBaseline::kNone,
-                    .constant = 0, .offset = 10});
+      es.push_back({.reward_to_go = rtg,
+                    .baseline = value ? ExactBaseline::kValue : ExactBaseline::kNone,
+                    .constant = 0,
+                    .offset = 10});
     }
-  const DecomposeSpec small{.on = true, .force_nested = true, .outer = 500, .actions = 3, .continuations = 3};
+  const DecomposeSpec small{
+      .on = true, .force_nested = true, .outer = 500, .actions = 3, .continuations = 3};
   DecomposeSpec large = small;
   large.outer = 2000;
   const auto a = env->NestedDecomposition(vs, small, {7, 8}, 2);
@@ -156,9 +171,12 @@ TEST(NestedDecomposition, LqrTermsAddUpToTheExactTotalAndAgreeWithALargerRun) {
     EXPECT_LE(std::abs(b[k].Sum() - exact), 4 * b[k].sum_se) << b[k].Sum() << " vs " << exact;
     EXPECT_LE(std::abs(a[k].state - b[k].state), 4 * std::hypot(a[k].state_se, b[k].state_se));
     EXPECT_LE(std::abs(a[k].action - b[k].action), 4 * std::hypot(a[k].action_se, b[k].action_se));
-    EXPECT_LE(std::abs(a[k].trajectory - b[k].trajectory), 4 * std::hypot(a[k].trajectory_se, b[k].trajectory_se));
-    EXPECT_LE(std::abs(a[k].cross_time - b[k].cross_time), 4 * std::hypot(a[k].cross_time_se, b[k].cross_time_se));
-    EXPECT_EQ(a[k].conditioning, vs[k].reward_to_go ? Conditioning::kState : Conditioning::kHistory);
+    EXPECT_LE(std::abs(a[k].trajectory - b[k].trajectory),
+              4 * std::hypot(a[k].trajectory_se, b[k].trajectory_se));
+    EXPECT_LE(std::abs(a[k].cross_time - b[k].cross_time),
+              4 * std::hypot(a[k].cross_time_se, b[k].cross_time_se));
+    EXPECT_EQ(a[k].conditioning,
+              vs[k].reward_to_go ? Conditioning::kState : Conditioning::kHistory);
   }
 }
 

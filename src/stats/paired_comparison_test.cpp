@@ -3,16 +3,16 @@
 // for the ratio of total variances against the oracle's exact ratio, over 200 independent sweeps,
 // beside the width of what two unpaired intervals would say. Tolerances are 4 binomial standard
 // errors.
+#include <fmt/format.h>
+#include <gtest/gtest.h>
+
 #include <cmath>
 #include <cstdio>
 #include <map>
+#include <nlohmann/json.hpp>
 #include <string>
 #include <tuple>
 #include <vector>
-
-#include <fmt/format.h>
-#include <gtest/gtest.h>
-#include <nlohmann/json.hpp>
 
 #include "config/config.h"
 #include "stats/stats.h"
@@ -33,7 +33,8 @@ TEST(ComparePaired, RatioAndDifferenceOfBlocksThatMoveTogether) {
   EXPECT_NEAR(p->ratio_ci.hi, 2.0, 1e-12);
   EXPECT_DOUBLE_EQ(p->difference, -0.5);  // every block's MSE difference is -0.5
   EXPECT_NEAR(p->difference_ci.se, 0.0, 1e-15);
-  // Blocks that do not move together: se(log ratio) = sd(d) / sqrt(B), d_k = a_k/mean(a) - b_k/mean(b).
+  // Blocks that do not move together: se(log ratio) = sd(d) / sqrt(B), d_k = a_k/mean(a) -
+  // b_k/mean(b).
   const std::vector<double> a2 = {2.0, 1.0, 3.0, 2.0};
   const auto q = ComparePaired(2.0, a2, 2.125, b, 0, ma, 0, ma);
   ASSERT_TRUE(q.has_value());
@@ -85,12 +86,16 @@ TEST(PairedComparisonAudit, RatioIntervalCoversTheExactRatio) {
         none[{c["label"], c["batch_size"], c["reward_offset"], c["reward_to_go"]}] = &c;
     for (const nlohmann::json& c : report["cells"]) {
       if (c["baseline"] == "none") continue;
-      const nlohmann::json& ref = *none.at({c["label"], c["batch_size"], c["reward_offset"], c["reward_to_go"]});
+      const nlohmann::json& ref =
+          *none.at({c["label"], c["batch_size"], c["reward_offset"], c["reward_to_go"]});
       const nlohmann::json& p = c["variance"]["vs_reference"];
-      const CellKey key{c["label"], c["batch_size"], c["reward_offset"], c["baseline"], c["reward_to_go"]};
+      const CellKey key{c["label"], c["batch_size"], c["reward_offset"], c["baseline"],
+                        c["reward_to_go"]};
       ASSERT_TRUE(p.is_object()) << Name(key) << ": " << c["variance"].dump();
-      ASSERT_TRUE(c["variance"]["exact_total"].is_number() && ref["variance"]["exact_total"].is_number());
-      const double exact = c["variance"]["exact_total"].get<double>() / ref["variance"]["exact_total"].get<double>();
+      ASSERT_TRUE(c["variance"]["exact_total"].is_number() &&
+                  ref["variance"]["exact_total"].is_number());
+      const double exact =
+          c["variance"]["exact_total"].get<double>() / ref["variance"]["exact_total"].get<double>();
       const double lo = p["ratio_ci95"][0], hi = p["ratio_ci95"][1];
       covered[key] += lo <= exact && exact <= hi;
       seen[key] += 1;
@@ -102,8 +107,9 @@ TEST(PairedComparisonAudit, RatioIntervalCoversTheExactRatio) {
     }
   }
   int all_covered = 0, all_seen = 0;
-  std::printf("| cell against none (R = 400) | coverage of the paired 95%% CI | its width / exact | "
-              "unpaired (two CIs) width / exact |\n|---|---:|---:|---:|\n");
+  std::printf(
+      "| cell against none (R = 400) | coverage of the paired 95%% CI | its width / exact | "
+      "unpaired (two CIs) width / exact |\n|---|---:|---:|---:|\n");
   for (const auto& [key, n] : seen) {
     const double coverage = covered[key] / double(n);
     all_covered += covered[key];

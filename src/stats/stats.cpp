@@ -97,9 +97,11 @@ std::optional<Interval> TotalVarianceCI(double total, const std::vector<double>&
 std::optional<PairedComparison> ComparePaired(double total_a, const std::vector<double>& blocks_a,
                                               double total_b, const std::vector<double>& blocks_b,
                                               double mse_a, const std::vector<double>& mse_blocks_a,
-                                              double mse_b, const std::vector<double>& mse_blocks_b) {
+                                              double mse_b,
+                                              const std::vector<double>& mse_blocks_b) {
   const size_t b = blocks_a.size();
-  if (b < 2 || blocks_b.size() != b || mse_blocks_a.size() != b || mse_blocks_b.size() != b) return std::nullopt;
+  if (b < 2 || blocks_b.size() != b || mse_blocks_a.size() != b || mse_blocks_b.size() != b)
+    return std::nullopt;
   if (!(total_b > 0) || !(total_a >= 0)) return std::nullopt;
   auto mean = [](const std::vector<double>& x) {
     double m = 0;

@@ -1,11 +1,10 @@
 // Streaming statistics of replicate gradient estimates.
 #pragma once
 
+#include <Eigen/Core>
 #include <cstdint>
 #include <optional>
 #include <vector>
-
-#include <Eigen/Core>
 
 namespace pgvar {
 
@@ -39,7 +38,7 @@ class GradientAccumulator {
   Eigen::VectorXd truth_;
   double truth_norm_;
   Eigen::VectorXd mean_;
-  Eigen::MatrixXd m2_;  // sum of (g - mean)(g - mean)^T
+  Eigen::MatrixXd m2_;              // sum of (g - mean)(g - mean)^T
   Eigen::VectorXd delta_, delta2_;  // scratch for Add()
   double cos_sum_ = 0.0;
   int64_t wrong_ = 0;
@@ -76,7 +75,8 @@ struct PairedComparison {
 std::optional<PairedComparison> ComparePaired(double total_a, const std::vector<double>& blocks_a,
                                               double total_b, const std::vector<double>& blocks_b,
                                               double mse_a, const std::vector<double>& mse_blocks_a,
-                                              double mse_b, const std::vector<double>& mse_blocks_b);
+                                              double mse_b,
+                                              const std::vector<double>& mse_blocks_b);
 
 // Least-squares slope of log y against log x, with its standard error from the residuals
 // (n - 2 degrees of freedom). REQUIRES: x, y > 0 and the same length. nullopt for fewer than 3

@@ -1,9 +1,9 @@
 #include "stats/stats.h"
 
+#include <gtest/gtest.h>
+
 #include <cmath>
 #include <vector>
-
-#include <gtest/gtest.h>
 
 #include "core/rng.h"
 

@@ -1,15 +1,14 @@
 #include "stats/verdict.h"
 
+#include <Eigen/Eigenvalues>
 #include <algorithm>
+#include <boost/math/distributions/fisher_f.hpp>
+#include <boost/math/distributions/non_central_f.hpp>
 #include <cmath>
 #include <limits>
 #include <numeric>
 #include <stdexcept>
 #include <vector>
-
-#include <Eigen/Eigenvalues>
-#include <boost/math/distributions/fisher_f.hpp>
-#include <boost/math/distributions/non_central_f.hpp>
 
 namespace pgvar {
 namespace {
@@ -66,8 +65,10 @@ BiasTest TestBias(const BiasTestInput& in) {
   }
   const double r = static_cast<double>(in.replicates);
   Eigen::MatrixXd c = in.covariance / r;
-  if (in.truth_covariance) c += *in.truth_covariance;
-  else if (in.truth_stderr) c.diagonal() += in.truth_stderr->cwiseAbs2();
+  if (in.truth_covariance)
+    c += *in.truth_covariance;
+  else if (in.truth_stderr)
+    c.diagonal() += in.truth_stderr->cwiseAbs2();
   Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> es(c);
   const Eigen::VectorXd& lambda = es.eigenvalues();
   const Eigen::MatrixXd& v = es.eigenvectors();
@@ -75,8 +76,8 @@ BiasTest TestBias(const BiasTestInput& in) {
 
   const Eigen::VectorXd coords = v.transpose() * in.bias;  // bias in the eigenbasis
   const double truth_norm = in.truth.norm();
-  const Eigen::VectorXd u = truth_norm > 0 ? Eigen::VectorXd(in.truth / truth_norm)
-                                           : Eigen::VectorXd::Zero(p);
+  const Eigen::VectorXd u =
+      truth_norm > 0 ? Eigen::VectorXd(in.truth / truth_norm) : Eigen::VectorXd::Zero(p);
   const Eigen::VectorXd u_coords = v.transpose() * u;
   double t2 = 0.0, info = 0.0, null_bias2 = 0.0;
   std::vector<int> null_dirs;
@@ -144,7 +145,8 @@ nlohmann::json BiasTestJson(const BiasTest& t) {
   };
   return {{"statistic", opt(t.statistic)},
           {"df", t.df},
-          {"df_denominator", t.df_denominator > 0 ? nlohmann::json(t.df_denominator) : nlohmann::json()},
+          {"df_denominator",
+           t.df_denominator > 0 ? nlohmann::json(t.df_denominator) : nlohmann::json()},
           {"p_value", opt(t.p_value)},
           {"method", t.method},
           {"untested_directions", t.untested},
@@ -173,8 +175,8 @@ std::optional<double> DetectableBias(int df, int df2, double information, double
       const double mid = 0.5 * (lo + hi);
       (power_at(mid) < power ? lo : hi) = mid;
     }
-  // Under a bias b, (R - d) / (d (R - 1)) T^2 is noncentral F(d, R - d) with noncentrality
-  // R b^T Sigma^-1 b = b^T C^-1 b, which for b = delta u is delta^2 * information.
+    // Under a bias b, (R - d) / (d (R - 1)) T^2 is noncentral F(d, R - d) with noncentrality
+    // R b^T Sigma^-1 b = b^T C^-1 b, which for b = delta u is delta^2 * information.
     return std::sqrt(hi / information) / truth_norm;
   } catch (const std::exception&) {  // Boost's evaluation_error or overflow_error
     return std::nullopt;
@@ -231,9 +233,10 @@ void ApplyFamilyVerdicts(nlohmann::json& report, double alpha) {
       {"flagged", flagged},
       {"detectable_level", level},
       {"detectable_power", 0.8},
-      {"note", "bias.significant: Holm's step-down over every cell with a p-value, family-wise "
-               "error <= alpha; bias.detectable: the bias along grad J, as a fraction of |grad J|, "
-               "detected with power 0.8 at level alpha / tests"}};
+      {"note",
+       "bias.significant: Holm's step-down over every cell with a p-value, family-wise "
+       "error <= alpha; bias.detectable: the bias along grad J, as a fraction of |grad J|, "
+       "detected with power 0.8 at level alpha / tests"}};
 }
 
 }  // namespace pgvar

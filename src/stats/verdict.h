@@ -1,27 +1,27 @@
 // Verdicts on a cell's bias: a joint test of the mean bias vector per cell, multiplicity control
 // over every cell of a report, and the smallest bias a cell could have detected.
 //
-// src/stats/VERDICT_NOTES.md explains the choices and quotes the audit (src/stats/verdict_audit_test.cpp).
+// src/stats/VERDICT_NOTES.md explains the choices and quotes the audit
+// (src/stats/verdict_audit_test.cpp).
 #pragma once
 
+#include <Eigen/Core>
 #include <cstdint>
+#include <nlohmann/json.hpp>
 #include <optional>
 #include <string>
-
-#include <Eigen/Core>
-#include <nlohmann/json.hpp>
 
 namespace pgvar {
 
 // Everything one cell's bias test needs.
 struct BiasTestInput {
-  Eigen::VectorXd bias;         // mean estimate - truth
-  Eigen::MatrixXd covariance;   // sample covariance of one batch estimate
-  int64_t replicates = 0;       // R, the number of batch estimates behind the mean
-  std::optional<Eigen::VectorXd> truth_stderr;      // a reference truth's own error
+  Eigen::VectorXd bias;                         // mean estimate - truth
+  Eigen::MatrixXd covariance;                   // sample covariance of one batch estimate
+  int64_t replicates = 0;                       // R, the number of batch estimates behind the mean
+  std::optional<Eigen::VectorXd> truth_stderr;  // a reference truth's own error
   std::optional<Eigen::MatrixXd> truth_covariance;  // all of it, when known (else diag(stderr^2))
   std::optional<Eigen::MatrixXd> exact_covariance;  // the oracle's covariance of one batch estimate
-  Eigen::VectorXd truth;        // the gradient; its direction is the one `detectable` is along
+  Eigen::VectorXd truth;  // the gradient; its direction is the one `detectable` is along
   // The rounding level of one estimate (RoundingTolerance): spread or bias below it is noise.
   double rounding = 0.0;
   // The estimator is a fixed function of nothing random (batch_mean at N = 1, say): every
@@ -64,7 +64,8 @@ double RoundingTolerance(int batch_size, int horizon, int params, double scale, 
 //   - the covariance of the mean, C = Cov / R (plus diag(stderr^2) of a reference truth), is
 //     split by an eigen-decomposition into its support and its null space, with the cutoff
 //     max(delta^2 / R, 64 p eps lambda_max);
-//   - on the support, Hotelling's T^2 = b^T C^+ b, with F = T^2 (R - d) / (d (R - 1)) ~ F(d, R - d);
+//   - on the support, Hotelling's T^2 = b^T C^+ b, with F = T^2 (R - d) / (d (R - 1)) ~ F(d, R -
+//   d);
 //   - a bias in the null space above delta is a structural zero (p = 0) when the estimator is
 //     deterministic, or when the oracle's exact covariance, diagonalised within the null space,
 //     cannot explain it (|w.b| > delta + 6 sqrt(w^T Sigma w / R)); otherwise it is a sampling

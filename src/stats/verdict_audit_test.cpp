@@ -7,17 +7,17 @@
 //   - power: how often the known-biased cells are flagged, at R = 400 and 4000, and whether the
 //     reported detectable bias predicts it.
 // Each figure is printed as a Markdown table row; every tolerance is 4 binomial standard errors.
+#include <fmt/format.h>
+#include <gtest/gtest.h>
+
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <map>
+#include <nlohmann/json.hpp>
 #include <string>
 #include <tuple>
 #include <vector>
-
-#include <fmt/format.h>
-#include <gtest/gtest.h>
-#include <nlohmann/json.hpp>
 
 #include "config/config.h"
 #include "sweep/sweep.h"
@@ -32,8 +32,9 @@ constexpr double kAlpha = 0.01;
 using CellKey = std::tuple<std::string, int, double, std::string, bool>;  // label N c baseline rtg
 
 CellKey KeyOf(const nlohmann::json& c) {
-  return {c["label"].get<std::string>(), c["batch_size"].get<int>(), c["reward_offset"].get<double>(),
-          c["baseline"].get<std::string>(), c["reward_to_go"].get<bool>()};
+  return {c["label"].get<std::string>(), c["batch_size"].get<int>(),
+          c["reward_offset"].get<double>(), c["baseline"].get<std::string>(),
+          c["reward_to_go"].get<bool>()};
 }
 
 std::string Name(const CellKey& k) {
@@ -60,7 +61,8 @@ const char* kBandit = R"({"name": "bandit", "label": "bandit10",
 TEST(VerdictAudit, VarianceIntervalCoversTheExactTotal) {
   const std::string config = fmt::format(R"({{"replicates": 400, "batch_sizes": [1, 4, 16],
     "reward_offsets": [0, 100], "reward_to_go": [false, true], "baselines": ["none"],
-    "envs": [{}, {}]}})", kChain, kBandit);
+    "envs": [{}, {}]}})",
+                                         kChain, kBandit);
   std::map<CellKey, int> covered, seen;
   std::map<CellKey, double> width;
   for (int s = 0; s < kRuns; ++s) {
@@ -74,7 +76,8 @@ TEST(VerdictAudit, VarianceIntervalCoversTheExactTotal) {
       width[KeyOf(c)] += (hi - lo) / exact / kRuns;
     }
   }
-  std::printf("| cell (R = 400) | coverage of the 95%% CI | mean width / exact |\n|---|---:|---:|\n");
+  std::printf(
+      "| cell (R = 400) | coverage of the 95%% CI | mean width / exact |\n|---|---:|---:|\n");
   for (const auto& [key, n] : seen) {
     const double coverage = covered[key] / double(n);
     std::printf("| %s | %.3f | %.3f |\n", Name(key).c_str(), coverage, width[key]);
@@ -83,11 +86,11 @@ TEST(VerdictAudit, VarianceIntervalCoversTheExactTotal) {
 }
 
 // Heavy tails: the chain cell of the issue that found the shortfall (4 states, horizon 8, slip 0.3,
-// rewards 6 and 1, offset 50, N = 1, R = 400), 300 runs, every exact baseline. Where the batch-means
-// interval holds it is asserted; where it does not (src/stats/VERDICT_NOTES.md lists the cells and their
-// coverage, as this test prints them) it is only reported: one episode's return at offset 50 is
-// a sum of large rewards, the blocks of 12-13 replicates are skewed, and a t-interval on their mean
-// falls short when a baseline leaves only the rare large deviations.
+// rewards 6 and 1, offset 50, N = 1, R = 400), 300 runs, every exact baseline. Where the
+// batch-means interval holds it is asserted; where it does not (src/stats/VERDICT_NOTES.md lists
+// the cells and their coverage, as this test prints them) it is only reported: one episode's return
+// at offset 50 is a sum of large rewards, the blocks of 12-13 replicates are skewed, and a
+// t-interval on their mean falls short when a baseline leaves only the rare large deviations.
 TEST(VerdictAudit, VarianceIntervalOnHeavyTails) {
   const char* config = R"({"replicates": 400, "batch_sizes": [1], "reward_offsets": [50],
     "baselines": ["none", "optimal", "value", {"name": "constant", "value": 3}], "reward_to_go": [false, true],
@@ -105,7 +108,8 @@ TEST(VerdictAudit, VarianceIntervalOnHeavyTails) {
   }
   // The cells whose interval falls short of 95% by more than 4 standard errors (VERDICT_NOTES.md).
   const std::vector<std::string> short_of_95 = {"chain4 N=1 offset 50 optimal"};
-  std::printf("| heavy-tailed cell (R = 400, %d runs) | coverage of the 95%% CI |\n|---|---:|\n", kHeavyRuns);
+  std::printf("| heavy-tailed cell (R = 400, %d runs) | coverage of the 95%% CI |\n|---|---:|\n",
+              kHeavyRuns);
   for (const auto& [key, n] : seen) {
     const double coverage = covered[key] / double(n);
     std::printf("| %s | %.3f |\n", Name(key).c_str(), coverage);
@@ -121,7 +125,8 @@ std::string AuditConfig(int replicates) {
     "reward_to_go": [false, true],
     "baselines": ["none", "loo", "optimal", "time", "value", "fitted_value", "batch_mean",
                   "fitted_value_same_batch"],
-    "envs": [{}, {}]}})", replicates, kChain,
+    "envs": [{}, {}]}})",
+                     replicates, kChain,
                      R"({"name": "bandit", "label": "bandit10",
       "means": [0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9], "stddev": 1.0,
       "reward_to_go": [false], "baselines": ["none", "loo", "optimal", "batch_mean", {"name": "constant", "value": 5}]})");
@@ -178,10 +183,11 @@ TEST(VerdictAudit, FalseFlagsCalibrationAndPower) {
   const FamilyAudit large = RunFamilyAudit(4000, kRuns);
   for (const FamilyAudit* a : {&small, &large}) {
     const double rate = a->reports_with_false_flag / double(a->runs);
-    std::printf("| R = %d | %d unbiased cells a report | reports with a false flag: %d of %d = %.3f "
-                "(alpha %.2f, bound %.3f) |\n",
-                a == &small ? 400 : 4000, a->unbiased_cells, a->reports_with_false_flag, a->runs,
-                rate, kAlpha, kAlpha + kZ * BinomialSe(kAlpha, a->runs));
+    std::printf(
+        "| R = %d | %d unbiased cells a report | reports with a false flag: %d of %d = %.3f "
+        "(alpha %.2f, bound %.3f) |\n",
+        a == &small ? 400 : 4000, a->unbiased_cells, a->reports_with_false_flag, a->runs, rate,
+        kAlpha, kAlpha + kZ * BinomialSe(kAlpha, a->runs));
     // Asserted at R = 4000 only. At R = 400 the single-episode cells below are anti-conservative,
     // so Holm's family-wise bound need not hold there: the rate is printed, and VERDICT_NOTES.md
     // gives it.
@@ -219,14 +225,18 @@ TEST(VerdictAudit, FalseFlagsCalibrationAndPower) {
   }
 
   // Power.
-  std::printf("\n| biased cell | R | detection rate | mean bias along ∇J / |∇J| | detectable (power 0.8) |\n"
-              "|---|---:|---:|---:|---:|\n");
-  const std::vector<CellKey> biased = {
-      {"bandit10", 2, 0.0, "batch_mean", false}, {"bandit10", 4, 0.0, "batch_mean", false},
-      {"chain5", 2, 0.0, "batch_mean", false},   {"chain5", 4, 0.0, "batch_mean", false},
-      {"chain5", 2, 0.0, "batch_mean", true},    {"chain5", 4, 0.0, "batch_mean", true},
-      {"chain5", 2, 0.0, "fitted_value_same_batch", false},
-      {"chain5", 2, 0.0, "fitted_value_same_batch", true}};
+  std::printf(
+      "\n| biased cell | R | detection rate | mean bias along ∇J / |∇J| | detectable (power 0.8) "
+      "|\n"
+      "|---|---:|---:|---:|---:|\n");
+  const std::vector<CellKey> biased = {{"bandit10", 2, 0.0, "batch_mean", false},
+                                       {"bandit10", 4, 0.0, "batch_mean", false},
+                                       {"chain5", 2, 0.0, "batch_mean", false},
+                                       {"chain5", 4, 0.0, "batch_mean", false},
+                                       {"chain5", 2, 0.0, "batch_mean", true},
+                                       {"chain5", 4, 0.0, "batch_mean", true},
+                                       {"chain5", 2, 0.0, "fitted_value_same_batch", false},
+                                       {"chain5", 2, 0.0, "fitted_value_same_batch", true}};
   for (const FamilyAudit* a : {&small, &large})
     for (const CellKey& key : biased) {
       const double rate = a->flagged.at(key) / double(a->runs);

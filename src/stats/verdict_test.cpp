@@ -1,10 +1,10 @@
 // The bias verdicts on constructed cases whose answer is known, and on real cells.
 #include "stats/verdict.h"
 
+#include <gtest/gtest.h>
+
 #include <cmath>
 #include <random>
-
-#include <gtest/gtest.h>
 
 #include "config/config.h"
 #include "sweep/sweep.h"
@@ -47,7 +47,8 @@ BiasTestInput Input(const Sample& s, const Eigen::VectorXd& truth, int r) {
   in.covariance = s.cov;
   in.replicates = r;
   in.truth = truth;
-  in.rounding = RoundingTolerance(1, 1, static_cast<int>(truth.size()), std::sqrt(s.cov.trace() + s.mean.squaredNorm()), truth.norm());
+  in.rounding = RoundingTolerance(1, 1, static_cast<int>(truth.size()),
+                                  std::sqrt(s.cov.trace() + s.mean.squaredNorm()), truth.norm());
   return in;
 }
 
@@ -178,8 +179,9 @@ TEST(Verdicts, UnbiasedCellsAtTheEdgesAreNotFlagged) {
   o.threads = 2;
   const nlohmann::json report = RunSweep(config, o);
   for (const nlohmann::json& c : report["cells"]) {
-    EXPECT_FALSE(c["bias"]["significant"].get<bool>()) << c["label"] << " " << c["baseline"] << " "
-                                                       << c["batch_size"] << " " << c["bias"]["test"].dump();
+    EXPECT_FALSE(c["bias"]["significant"].get<bool>())
+        << c["label"] << " " << c["baseline"] << " " << c["batch_size"] << " "
+        << c["bias"]["test"].dump();
     EXPECT_NE(c["bias"]["test"]["method"], kStructuralBias);
   }
 }
@@ -195,7 +197,8 @@ TEST(Verdicts, DegenerateCellsThroughTheSweep) {
   SweepConfig config = ParseConfig(ParseJsonText(R"({"seed": 2, "replicates": 200,
     "batch_sizes": [1, 2, 4, 8], "reward_offsets": [0, 100],
     "baselines": ["none", "batch_mean", "optimal_batch"],
-    "envs": [{"name": "bandit", "means": [0, 0.5, 1], "stddev": 1}]})", "test"));
+    "envs": [{"name": "bandit", "means": [0, 0.5, 1], "stddev": 1}]})",
+                                                 "test"));
   SweepOptions o;
   o.threads = 2;
   const nlohmann::json report = RunSweep(config, o);

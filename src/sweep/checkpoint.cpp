@@ -1,19 +1,18 @@
 #include "sweep/checkpoint.h"
 
+#include <fcntl.h>
+#include <fmt/format.h>
+#include <unistd.h>
+
 #include <cerrno>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
 
-#include <fcntl.h>
-#include <unistd.h>
-
-#include <fmt/format.h>
-
 #include "config/json_check.h"
-#include "report/report_io.h"
 #include "core/rng.h"
+#include "report/report_io.h"
 
 namespace pgvar {
 namespace {
@@ -61,7 +60,8 @@ std::string FingerprintMismatch(const nlohmann::json& there_any, const nlohmann:
   if (there.value("seed", nlohmann::json()) != here.value("seed", nlohmann::json()))
     return fmt::format("the seed: {} there, {} here", Short(there.value("seed", nlohmann::json())),
                        Short(here.value("seed", nlohmann::json())));
-  const nlohmann::json a = there.value("config", nlohmann::json()), b = here.value("config", nlohmann::json());
+  const nlohmann::json a = there.value("config", nlohmann::json()),
+                       b = here.value("config", nlohmann::json());
   if (a != b) {
     const nlohmann::json patch = nlohmann::json::diff(a, b);
     const std::string at = patch.empty() ? "" : patch[0].value("path", "");
@@ -73,7 +73,8 @@ std::string FingerprintMismatch(const nlohmann::json& there_any, const nlohmann:
   if (!bb.is_object()) bb = nlohmann::json::object();
   for (const char* k : {"stream_version", "version", "git_commit", "compiler", "flags", "binary"})
     if (ba.value(k, nlohmann::json()) != bb.value(k, nlohmann::json()))
-      return fmt::format("the build's {}: {} there, {} here", k, Short(ba.value(k, nlohmann::json())),
+      return fmt::format("the build's {}: {} there, {} here", k,
+                         Short(ba.value(k, nlohmann::json())),
                          Short(bb.value(k, nlohmann::json())));
   return there == here ? "" : "the fingerprint";
 }
@@ -86,11 +87,12 @@ bool Checkpoint::Check(const std::string& dir, const nlohmann::json& fingerprint
   const std::optional<std::string> text = ReadWhole(manifest);
   if (!text) return false;
   if (!resume)
-    throw ConfigError(dir, "--checkpoint: this directory holds a checkpoint already; add --resume "
-                           "to continue it, or name an empty directory");
+    throw ConfigError(dir,
+                      "--checkpoint: this directory holds a checkpoint already; add --resume "
+                      "to continue it, or name an empty directory");
   const nlohmann::json m = nlohmann::json::parse(*text, nullptr, false);
-  if (m.is_discarded() || StringAt(m, "schema") != kCheckpointSchema || !m.contains("fingerprint") ||
-      !m["fingerprint"].is_object())
+  if (m.is_discarded() || StringAt(m, "schema") != kCheckpointSchema ||
+      !m.contains("fingerprint") || !m["fingerprint"].is_object())
     throw ConfigError(manifest, fmt::format("not a {} manifest", kCheckpointSchema));
   const std::string why = FingerprintMismatch(m["fingerprint"], fingerprint);
   if (!why.empty())
@@ -106,19 +108,23 @@ Checkpoint::Checkpoint(std::string dir, const nlohmann::json& fingerprint, bool 
     // The temporary files of writes that a kill cut short: never renamed, so never entries.
     std::error_code ec;
     for (const fs::directory_entry& e : fs::directory_iterator(dir_, ec))
-      if (e.path().filename().string().find(".json.tmp.") != std::string::npos) fs::remove(e.path(), ec);
+      if (e.path().filename().string().find(".json.tmp.") != std::string::npos)
+        fs::remove(e.path(), ec);
     return;
   }
   std::error_code ec;
   fs::create_directories(dir_, ec);
   if (ec) throw ConfigError(dir_, "--checkpoint: cannot create the directory: " + ec.message());
   CheckWritable(manifest);
-  WriteFileAtomically(manifest, nlohmann::json{{"schema", kCheckpointSchema},
-                                               {"fingerprint", fingerprint}}.dump(1) + "\n");
+  WriteFileAtomically(
+      manifest,
+      nlohmann::json{{"schema", kCheckpointSchema}, {"fingerprint", fingerprint}}.dump(1) + "\n");
   SyncDirectory(dir_);
 }
 
-std::string Checkpoint::GroupPath(size_t index) const { return fmt::format("{}/group-{}.json", dir_, index); }
+std::string Checkpoint::GroupPath(size_t index) const {
+  return fmt::format("{}/group-{}.json", dir_, index);
+}
 
 std::optional<nlohmann::json> Checkpoint::Load(size_t index, const std::string& id) {
   if (!resume_) return std::nullopt;
@@ -132,17 +138,21 @@ std::optional<nlohmann::json> Checkpoint::Load(size_t index, const std::string& 
   nlohmann::json j = nlohmann::json::parse(*text, nullptr, false);
   if (j.is_discarded() || !j.is_object()) return corrupt("not whole JSON (truncated?)");
   if (StringAt(j, "schema") != kCheckpointSchema) return corrupt("not a checkpoint entry");
-  if (StringAt(j, "id") != id) return corrupt("holds another group (" + Short(j.value("id", nlohmann::json())) + ")");
+  if (StringAt(j, "id") != id)
+    return corrupt("holds another group (" + Short(j.value("id", nlohmann::json())) + ")");
   if (StringAt(j, "fingerprint") != fingerprint_hash_) return corrupt("written by another run");
   if (!j.contains("cells") || !j["cells"].is_array()) return corrupt("has no cells");
-  if (StringAt(j, "checksum") != CellsChecksum(j["cells"])) return corrupt("its checksum does not match its cells");
+  if (StringAt(j, "checksum") != CellsChecksum(j["cells"]))
+    return corrupt("its checksum does not match its cells");
   ++loaded_;
   return std::move(j["cells"]);
 }
 
 void Checkpoint::Save(size_t index, const std::string& id, const nlohmann::json& cells) const {
-  const nlohmann::json entry = {{"schema", kCheckpointSchema}, {"id", id},
-                                {"fingerprint", fingerprint_hash_}, {"checksum", CellsChecksum(cells)},
+  const nlohmann::json entry = {{"schema", kCheckpointSchema},
+                                {"id", id},
+                                {"fingerprint", fingerprint_hash_},
+                                {"checksum", CellsChecksum(cells)},
                                 {"cells", cells}};
   WriteFileAtomically(GroupPath(index), entry.dump() + "\n");
   SyncDirectory(dir_);

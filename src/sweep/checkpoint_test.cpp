@@ -2,13 +2,13 @@
 // never used; a checkpoint of another run is refused, naming how it differs.
 #include "sweep/checkpoint.h"
 
-#include <filesystem>
-#include <fstream>
-#include <sstream>
-
 #include <fmt/format.h>
 #include <gtest/gtest.h>
 #include <unistd.h>
+
+#include <filesystem>
+#include <fstream>
+#include <sstream>
 
 #include "config/json_check.h"
 
@@ -24,15 +24,21 @@ std::string GroupId(size_t k) { return fmt::format("g{}", k); }
 nlohmann::json Fingerprint(int seed) {
   return {{"config", {{"seed", seed}, {"envs", {{{"name", "bandit"}}}}}},
           {"seed", seed},
-          {"build", {{"version", "1"}, {"git_commit", "abc"}, {"compiler", "gcc"}, {"flags", "-O3"},
-                     {"stream_version", "philox"}, {"binary", "00ff"}}}};
+          {"build",
+           {{"version", "1"},
+            {"git_commit", "abc"},
+            {"compiler", "gcc"},
+            {"flags", "-O3"},
+            {"stream_version", "philox"},
+            {"binary", "00ff"}}}};
 }
 
 class CheckpointTest : public ::testing::Test {
  protected:
   void SetUp() override {
-    dir_ = (fs::temp_directory_path() / ("pgvar_ckpt_" + std::to_string(::getpid()) + "_" +
-                                         ::testing::UnitTest::GetInstance()->current_test_info()->name()))
+    dir_ = (fs::temp_directory_path() /
+            ("pgvar_ckpt_" + std::to_string(::getpid()) + "_" +
+             ::testing::UnitTest::GetInstance()->current_test_info()->name()))
                .string();
     fs::remove_all(dir_);
   }
@@ -85,9 +91,9 @@ TEST_F(CheckpointTest, CorruptEntriesAreRunAgain) {
   const std::string whole = ReadGroup(0);
   WriteGroup(0, whole.substr(0, whole.size() / 2));  // truncated
   std::string altered = ReadGroup(1);
-  altered[altered.find("2.5") + 2] = '6';             // a cell changed (2.5 -> 2.6), the checksum not
+  altered[altered.find("2.5") + 2] = '6';  // a cell changed (2.5 -> 2.6), the checksum not
   WriteGroup(1, altered);
-  WriteGroup(2, "");                                  // empty
+  WriteGroup(2, "");  // empty
   {
     Checkpoint other(dir_ + "-other", Fingerprint(8), false);
     other.Save(3, "g3", kCells);
@@ -120,7 +126,8 @@ TEST_F(CheckpointTest, AnotherRunIsRefusedNamingTheDifference) {
   EXPECT_NE(refusal(Fingerprint(8)).find("the seed: 7 there, 8 here"), std::string::npos);
   nlohmann::json config = Fingerprint(7);
   config["config"]["envs"][0]["name"] = "chain";
-  EXPECT_NE(refusal(config).find("the config (first difference at \"/envs/0/name\")"), std::string::npos)
+  EXPECT_NE(refusal(config).find("the config (first difference at \"/envs/0/name\")"),
+            std::string::npos)
       << refusal(config);
   nlohmann::json build = Fingerprint(7);
   build["build"]["binary"] = "0100";

@@ -1,16 +1,16 @@
 // The sweep's second stage (sweep.h, EnvTruths): each env's truths, asked once per sweep, and the
 // decompositions of a group's cells.
+#include <fmt/format.h>
+
 #include <algorithm>
 #include <chrono>
 
-#include <fmt/format.h>
-
-#include "model/baseline_spec.h"
 #include "core/eigen_threads.h"
-#include "model/estimator_axes.h"
 #include "core/rng.h"
-#include "sweep/sweep.h"
+#include "model/baseline_spec.h"
+#include "model/estimator_axes.h"
 #include "model/stream_key.h"
+#include "sweep/sweep.h"
 
 namespace pgvar {
 
@@ -25,15 +25,18 @@ double EnvTruths::OptimalBaseline(bool reward_to_go, double offset) {
   const auto key = std::make_pair(reward_to_go, offset);
   auto it = optimal_b_.find(key);
   if (it == optimal_b_.end())
-    it = optimal_b_.emplace(key, OnOneEigenThread([&] {
-                       return env_.Oracle()->OptimalBaseline(reward_to_go, offset);
-                     })).first;
+    it = optimal_b_
+             .emplace(key, OnOneEigenThread([&] {
+                        return env_.Oracle()->OptimalBaseline(reward_to_go, offset);
+                      }))
+             .first;
   return it->second;
 }
 
 const std::optional<Eigen::MatrixXd>& EnvTruths::EpisodeCovariance(const EpisodeEstimator& e,
-                                                                    std::string* why) {
-  auto it = std::find_if(covariances_.begin(), covariances_.end(), [&](const Cov& c) { return c.e == e; });
+                                                                   std::string* why) {
+  auto it = std::find_if(covariances_.begin(), covariances_.end(),
+                         [&](const Cov& c) { return c.e == e; });
   if (it == covariances_.end()) {
     Cov c{.e = e, .cov = std::nullopt, .why = {}};
     c.cov = OnOneEigenThread([&] { return env_.Oracle()->EpisodeCovariance(e, &c.why); });
@@ -60,7 +63,9 @@ std::vector<std::optional<VarianceDecomposition>> EnvTruths::Decompositions(
     if (!spec.force_nested && env_.Oracle() != nullptr) {
       const auto start = std::chrono::steady_clock::now();
       d.d = OnOneEigenThread([&] { return env_.Oracle()->EpisodeDecomposition(e, &d.why); });
-      if (d.d) d.d->seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+      if (d.d)
+        d.d->seconds =
+            std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     }
     if (!d.d && env_.SupportsNestedDecomposition()) {
       nested.push_back(e);
@@ -71,10 +76,12 @@ std::vector<std::optional<VarianceDecomposition>> EnvTruths::Decompositions(
   if (!nested.empty()) {
     std::vector<NestedVariant> variants;
     for (const EpisodeEstimator& e : nested)
-      variants.push_back({.reward_to_go = e.reward_to_go, .offset = e.offset,
-                          .constant = e.baseline == ExactBaseline::kConstant  ? e.constant
-                                      : e.baseline == ExactBaseline::kOptimal ? OptimalBaseline(e.reward_to_go, e.offset)
-                                                                              : 0.0,
+      variants.push_back({.reward_to_go = e.reward_to_go,
+                          .offset = e.offset,
+                          .constant = e.baseline == ExactBaseline::kConstant ? e.constant
+                                      : e.baseline == ExactBaseline::kOptimal
+                                          ? OptimalBaseline(e.reward_to_go, e.offset)
+                                          : 0.0,
                           .value = e.baseline == ExactBaseline::kValue});
     // Keyed by the env alone: every batch size's groups, wherever they run, get the same numbers.
     const StreamKey key{seed, EnvStreamHash("decompose", env_.Name(), env_.Params())};
@@ -93,33 +100,40 @@ std::vector<std::optional<VarianceDecomposition>> EnvTruths::Decompositions(
   return out;
 }
 
-void AddDecompositions(const EnvModel& /*env*/, EnvTruths& truths, const DecomposeSpec& spec, uint64_t seed,
-                       int threads, std::vector<CellMeasurement>& cells) {
+void AddDecompositions(const EnvModel& /*env*/, EnvTruths& truths, const DecomposeSpec& spec,
+                       uint64_t seed, int threads, std::vector<CellMeasurement>& cells) {
   std::vector<EpisodeEstimator> es;
   std::vector<size_t> which;
   for (size_t i = 0; i < cells.size(); ++i) {
     CellMeasurement& m = cells[i];
     m.decompose = true;
-    if (!m.variant.OnSumsPath()) {  // GAE, gamma', normalised, all-action: not the oracle's estimator
+    if (!m.variant
+             .OnSumsPath()) {  // GAE, gamma', normalised, all-action: not the oracle's estimator
       m.decomposition_note =
           "the decomposition covers the score-function estimators with every estimator axis at its "
-          "default (no " + AxesOffDefault() + ")";
+          "default (no " +
+          AxesOffDefault() + ")";
       continue;
     }
     const std::optional<ExactBaseline> ek = SpecOf(m.variant.baseline.kind).exact;
     if (!ek) {
       m.decomposition_note = fmt::format(
-          "the {} baseline is not a fixed function of the state: it is made from the batch or a fit, "
-          "so the batch is not N independent episodes of one estimator", BaselineName(m.variant.baseline.kind));
+          "the {} baseline is not a fixed function of the state: it is made from the batch or a "
+          "fit, "
+          "so the batch is not N independent episodes of one estimator",
+          BaselineName(m.variant.baseline.kind));
       continue;
     }
-    es.push_back({.reward_to_go = m.variant.reward_to_go, .baseline = *ek,
-                  .constant = m.variant.baseline.value, .offset = m.variant.offset});
+    es.push_back({.reward_to_go = m.variant.reward_to_go,
+                  .baseline = *ek,
+                  .constant = m.variant.baseline.value,
+                  .offset = m.variant.offset});
     which.push_back(i);
   }
   if (es.empty()) return;
   std::vector<std::string> why;
-  const std::vector<std::optional<VarianceDecomposition>> ds = truths.Decompositions(es, spec, seed, threads, &why);
+  const std::vector<std::optional<VarianceDecomposition>> ds =
+      truths.Decompositions(es, spec, seed, threads, &why);
   for (size_t k = 0; k < which.size(); ++k) {
     cells[which[k]].decomposition = ds[k];
     if (!ds[k]) cells[which[k]].decomposition_note = why[k];

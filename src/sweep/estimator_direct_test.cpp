@@ -3,14 +3,14 @@
 // chain and the bandit: GAE at lambda = 1 against the existing reward-to-go-minus-baseline cell
 // on the same trajectories, the Monte Carlo mean against the exact truth_of_estimator, thread
 // counts, and the config and plan rules of estimator_axes.h.
+#include <gtest/gtest.h>
+
 #include <algorithm>
 #include <cmath>
 
-#include <gtest/gtest.h>
-
 #include "config/config.h"
-#include "model/estimator_axes.h"
 #include "config/json_check.h"
+#include "model/estimator_axes.h"
 #include "sweep/sweep.h"
 #include "sweep/sweep_plan.h"
 
@@ -18,7 +18,10 @@ namespace pgvar {
 namespace {
 
 std::unique_ptr<EnvModel> Chain() {
-  return MakeEnv({{"name", "chain"}, {"label", "c"}, {"states", 4}, {"horizon", 8},
+  return MakeEnv({{"name", "chain"},
+                  {"label", "c"},
+                  {"states", 4},
+                  {"horizon", 8},
                   {"logits", {{0.2, -0.1}, {0.0, 0.3}, {-0.4, 0.1}, {0.5, 0.0}}}},
                  "envs[0]");
 }
@@ -155,8 +158,8 @@ TEST(EstimatorAxes, BadValuesNameTheirJsonPath) {
   j["estimator_discount"] = {nullptr, 1.0};
   EXPECT_NE(ErrorOf(j).find("estimator_discount[1]"), std::string::npos) << ErrorOf(j);
   j = BanditConfig();
-  j["envs"][0] = {{"name", "lqr"}, {"horizon", 3}, {"A", {{1.0}}}, {"B", {{1.0}}}, {"Q", {{1.0}}},
-                  {"R", {{1.0}}}, {"K", {{0.5}}}, {"estimators", {"all_action"}}};
+  j["envs"][0] = {{"name", "lqr"}, {"horizon", 3}, {"A", {{1.0}}}, {"B", {{1.0}}},
+                  {"Q", {{1.0}}},  {"R", {{1.0}}}, {"K", {{0.5}}}, {"estimators", {"all_action"}}};
   EXPECT_NE(ErrorOf(j).find("envs[0].estimators[0]"), std::string::npos) << ErrorOf(j);
   j = BanditConfig();
   j["estimators"] = {"score_function", "score_function"};
@@ -167,19 +170,24 @@ TEST(EstimatorAxes, BadValuesNameTheirJsonPath) {
 // sums), not the direct path's gamma^t (G_t - b), which for a constant or loo baseline is another
 // estimator that would be reported under the same label.
 TEST(EstimatorAxes, TheEnvsOwnDiscountIsTheNullCell) {
-  const nlohmann::json chain = {{"name", "chain"}, {"states", 3}, {"horizon", 4}, {"discount", 0.9}};
-  nlohmann::json j = {{"replicates", 40},         {"batch_sizes", {4}},
-                      {"reward_to_go", {true}},   {"reward_offsets", {10.0}},
+  const nlohmann::json chain = {
+      {"name", "chain"}, {"states", 3}, {"horizon", 4}, {"discount", 0.9}};
+  nlohmann::json j = {{"replicates", 40},
+                      {"batch_sizes", {4}},
+                      {"reward_to_go", {true}},
+                      {"reward_offsets", {10.0}},
                       {"baselines", {"loo", {{"name", "constant"}, {"value", 3.5}}}},
-                      {"estimator_discount", {0.9}}, {"envs", {chain}}};
+                      {"estimator_discount", {0.9}},
+                      {"envs", {chain}}};
   const SweepConfig explicit_own = ParseConfig(j);
   j.erase("estimator_discount");
   const SweepConfig null_own = ParseConfig(j);
   size_t disc = 0;
   while (EstimatorAxes()[disc].key != std::string_view("estimator_discount")) ++disc;
   EXPECT_EQ(explicit_own.AxesOf(0)[disc], null_own.AxesOf(0)[disc]);
-  const auto variants = ExpandAxes({.baseline = {BaselineKind::kLoo}, .reward_to_go = true, .offset = 10.0},
-                                   explicit_own.AxesOf(0));
+  const auto variants =
+      ExpandAxes({.baseline = {BaselineKind::kLoo}, .reward_to_go = true, .offset = 10.0},
+                 explicit_own.AxesOf(0));
   ASSERT_EQ(variants.size(), 1u);
   EXPECT_TRUE(variants[0].OnSumsPath());
   const nlohmann::json a = RunSweep(explicit_own, {}), b = RunSweep(null_own, {});
@@ -192,7 +200,8 @@ TEST(EstimatorAxes, TheEnvsOwnDiscountIsTheNullCell) {
 }
 
 TEST(EstimatorAxes, ReportFieldsAndColumnsCarryTheAxes) {
-  nlohmann::json cell = {{"baseline", "value"}, {"reward_to_go", true}, {"env_params", {{"discount", 1.0}}}};
+  nlohmann::json cell = {
+      {"baseline", "value"}, {"reward_to_go", true}, {"env_params", {{"discount", 1.0}}}};
   Variant v = Rtg(BaselineKind::kValue);
   WriteAxisFields(v, 1.0, cell);
   EXPECT_EQ(cell["gae_lambda"], nullptr);

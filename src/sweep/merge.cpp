@@ -1,14 +1,14 @@
 #include "sweep/merge.h"
 
+#include <fmt/format.h>
+
 #include <fstream>
 #include <map>
 #include <sstream>
 
-#include <fmt/format.h>
-
-#include "sweep/checkpoint.h"
 #include "config/config.h"
 #include "config/json_check.h"
+#include "sweep/checkpoint.h"
 #include "sweep/sweep.h"
 
 namespace pgvar {
@@ -22,7 +22,8 @@ nlohmann::json ReadPart(const std::string& path) {
   nlohmann::json j = ParseJsonText(ss.str(), path);
   if (!j.is_object() || j.value("schema", nlohmann::json()) != kPartSchema)
     throw ConfigError(path + ": schema", fmt::format("not a shard of a sweep (expected \"{}\"; a "
-                                                     "whole report needs no merge)", kPartSchema));
+                                                     "whole report needs no merge)",
+                                                     kPartSchema));
   for (const char* k : {"shard", "fingerprint", "alpha", "plan", "meta", "skipped", "groups"})
     if (!j.contains(k)) throw ConfigError(path + ": " + k, "missing");
   const nlohmann::json& shard = j["shard"];
@@ -49,9 +50,10 @@ nlohmann::json ReadPart(const std::string& path) {
       throw ConfigError(at, "expected {\"id\": ..., \"checksum\": ..., \"cells\": [...]}");
     // Cells edited after the shard wrote them would enter the report as if measured.
     if (g["checksum"].get<std::string>() != CellsChecksum(g["cells"]))
-      throw ConfigError(at, fmt::format("the cells of group {} do not match their checksum: the part was "
-                                        "changed after pgvar wrote it; run shard {} again",
-                                        g["id"].get<std::string>(), j["shard"]["index"].dump()));
+      throw ConfigError(
+          at, fmt::format("the cells of group {} do not match their checksum: the part was "
+                          "changed after pgvar wrote it; run shard {} again",
+                          g["id"].get<std::string>(), j["shard"]["index"].dump()));
   }
   return j;
 }
@@ -63,7 +65,8 @@ std::pair<int, int> ParseShard(const std::string& text) {
   char slash = 0, rest = 0;
   std::istringstream in(text);
   if (!(in >> i >> slash >> n) || slash != '/' || (in >> rest) || n < 1 || i < 0 || i >= n)
-    throw ConfigError("--shard", fmt::format("expected I/N with 0 <= I < N (as 0/4), got \"{}\"", text));
+    throw ConfigError("--shard",
+                      fmt::format("expected I/N with 0 <= I < N (as 0/4), got \"{}\"", text));
   return {i, n};
 }
 
@@ -78,21 +81,27 @@ nlohmann::json MergeParts(const std::vector<std::string>& paths) {
     const nlohmann::json& p = parts[k];
     const std::string why = FingerprintMismatch(first["fingerprint"], p["fingerprint"]);
     if (!why.empty())
-      throw ConfigError(paths[k], fmt::format("is a shard of another run than {}: they differ in {}",
-                                              paths[0], why));
+      throw ConfigError(
+          paths[k],
+          fmt::format("is a shard of another run than {}: they differ in {}", paths[0], why));
     if (p["shard"]["count"] != count)
-      throw ConfigError(paths[k] + ": shard.count",
-                        fmt::format("{} shards, {} has {}", p["shard"]["count"].dump(), paths[0], count));
+      throw ConfigError(
+          paths[k] + ": shard.count",
+          fmt::format("{} shards, {} has {}", p["shard"]["count"].dump(), paths[0], count));
     if (p["alpha"] != first["alpha"] || p["plan"] != first["plan"])
-      throw ConfigError(paths[k], fmt::format("was run with another --alpha or plan than {}", paths[0]));
+      throw ConfigError(paths[k],
+                        fmt::format("was run with another --alpha or plan than {}", paths[0]));
     const int index = p["shard"]["index"].get<int>();
     if (index < 0 || index >= count)
-      throw ConfigError(paths[k] + ": shard.index", fmt::format("{} is not a shard of {}", index, count));
+      throw ConfigError(paths[k] + ": shard.index",
+                        fmt::format("{} is not a shard of {}", index, count));
     if (const auto [it, fresh] = shard_file.emplace(index, paths[k]); !fresh)
-      throw ConfigError(paths[k], fmt::format("shard {}/{} is given twice (also {})", index, count, it->second));
+      throw ConfigError(
+          paths[k], fmt::format("shard {}/{} is given twice (also {})", index, count, it->second));
   }
   for (int i = 0; i < count; ++i)
-    if (!shard_file.count(i)) throw ConfigError("merge", fmt::format("shard {}/{} is missing", i, count));
+    if (!shard_file.count(i))
+      throw ConfigError("merge", fmt::format("shard {}/{} is missing", i, count));
 
   const nlohmann::json& ids = first["plan"]["groups"];
   std::map<std::string, size_t> index_of;
@@ -105,23 +114,30 @@ nlohmann::json MergeParts(const std::vector<std::string>& paths) {
     for (nlohmann::json& g : parts[k]["groups"]) {
       const std::string id = g["id"].get<std::string>();
       const auto it = index_of.find(id);
-      if (it == index_of.end()) throw ConfigError(paths[k], "holds group " + id + ", which is not in the plan");
+      if (it == index_of.end())
+        throw ConfigError(paths[k], "holds group " + id + ", which is not in the plan");
       if (!from[it->second].empty())
-        throw ConfigError(paths[k], fmt::format("holds group {}, which {} holds too", id, from[it->second]));
+        throw ConfigError(paths[k],
+                          fmt::format("holds group {}, which {} holds too", id, from[it->second]));
       from[it->second] = paths[k];
       cells[it->second] = std::move(g["cells"]);
     }
     const nlohmann::json& m = parts[k]["meta"];
     auto field = [&](const char* key) { return m.contains(key) ? m[key] : nlohmann::json(); };
     if (field("seconds").is_number()) seconds += field("seconds").get<double>();
-    sources.push_back({{"file", paths[k]}, {"shard", parts[k]["shard"]}, {"seconds", field("seconds")},
-                       {"threads", field("threads")}, {"cpu", field("cpu")},
-                       {"start_time", field("start_time")}, {"executor", field("executor")}});
+    sources.push_back({{"file", paths[k]},
+                       {"shard", parts[k]["shard"]},
+                       {"seconds", field("seconds")},
+                       {"threads", field("threads")},
+                       {"cpu", field("cpu")},
+                       {"start_time", field("start_time")},
+                       {"executor", field("executor")}});
   }
   for (size_t g = 0; g < ids.size(); ++g)
     if (from[g].empty())
-      throw ConfigError("merge", fmt::format("group {} is in no part (a shard that did not finish?)",
-                                             ids[g].get<std::string>()));
+      throw ConfigError("merge",
+                        fmt::format("group {} is in no part (a shard that did not finish?)",
+                                    ids[g].get<std::string>()));
   SweepPlan plan;
   plan.skipped = first["skipped"];
   nlohmann::json meta = first["meta"];

@@ -3,10 +3,9 @@
 // into the report one process would have written, its cells bit for bit.
 #pragma once
 
+#include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
-
-#include <nlohmann/json.hpp>
 
 namespace pgvar {
 

@@ -1,12 +1,12 @@
 // What a report records of the run and the build (RunFingerprint, RunMeta; sweep.h). The only
 // file of the sweep that sees the version and commit definitions (CMakeLists.txt), so a new commit
 // recompiles it alone.
+#include <fmt/format.h>
+
 #include <ctime>
 #include <fstream>
 #include <sstream>
 #include <string>
-
-#include <fmt/format.h>
 
 #include "core/rng.h"
 #include "sweep/sweep.h"
@@ -49,13 +49,17 @@ const std::string& BinaryFingerprint() {
 nlohmann::json RunFingerprint(const SweepConfig& config) {
   return {{"config", config.given},
           {"seed", config.seed},
-          {"build", {{"version", PGVAR_VERSION}, {"git_commit", PGVAR_GIT_COMMIT},
-                     {"compiler", PGVAR_COMPILER}, {"flags", PGVAR_FLAGS},
-                     {"stream_version", kStreamVersion}, {"binary", BinaryFingerprint()}}}};
+          {"build",
+           {{"version", PGVAR_VERSION},
+            {"git_commit", PGVAR_GIT_COMMIT},
+            {"compiler", PGVAR_COMPILER},
+            {"flags", PGVAR_FLAGS},
+            {"stream_version", kStreamVersion},
+            {"binary", BinaryFingerprint()}}}};
 }
 
 nlohmann::json RunMeta(const SweepConfig& config, int threads) {
-  return {{"version", PGVAR_VERSION}, {"git_commit", PGVAR_GIT_COMMIT},
+  return {{"version", PGVAR_VERSION},   {"git_commit", PGVAR_GIT_COMMIT},
           {"compiler", PGVAR_COMPILER}, {"flags", PGVAR_FLAGS},
           {"cpu", CpuModel()},          {"threads", threads},
           {"start_time", NowIso()},     {"seed", config.seed},
@@ -65,8 +69,8 @@ nlohmann::json RunMeta(const SweepConfig& config, int threads) {
 std::string BuildInfoLine() {
   std::string flags = PGVAR_FLAGS;
   flags.erase(0, flags.find_first_not_of(' '));  // CMAKE_CXX_FLAGS, often empty, comes first
-  return fmt::format("pgvar {} (commit {}; {}; flags \"{}\"; streams {})", PGVAR_VERSION, PGVAR_GIT_COMMIT,
-                     PGVAR_COMPILER, flags, kStreamVersion);
+  return fmt::format("pgvar {} (commit {}; {}; flags \"{}\"; streams {})", PGVAR_VERSION,
+                     PGVAR_GIT_COMMIT, PGVAR_COMPILER, flags, kStreamVersion);
 }
 
 }  // namespace pgvar

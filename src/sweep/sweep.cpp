@@ -1,5 +1,7 @@
 #include "sweep/sweep.h"
 
+#include <fmt/format.h>
+
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -8,17 +10,15 @@
 #include <map>
 #include <sstream>
 
-#include <fmt/format.h>
-
-#include "model/baseline_spec.h"
-#include "sweep/checkpoint.h"
-#include "report/decomposition_report.h"
 #include "core/eigen_threads.h"
+#include "model/baseline_spec.h"
 #include "model/estimator_axes.h"
 #include "model/stream_key.h"
-#include "sweep/merge.h"
+#include "report/decomposition_report.h"
 #include "report/json_num.h"
 #include "report/report_io.h"
+#include "sweep/checkpoint.h"
+#include "sweep/merge.h"
 
 namespace pgvar {
 
@@ -61,8 +61,8 @@ std::vector<CellMeasurement> MeasureGroup(const EnvModel& env, EnvTruths& truths
   }
   // The variants off the sums path, computed from the stored steps (rollout.h).
   std::optional<ActionValueTable> action_values;
-  const bool any_direct =
-      std::any_of(variants.begin(), variants.end(), [](const Variant& v) { return !v.OnSumsPath(); });
+  const bool any_direct = std::any_of(variants.begin(), variants.end(),
+                                      [](const Variant& v) { return !v.OnSumsPath(); });
   for (const Variant& v : variants) {
     if (!any_direct) break;  // direct_index empty: every variant on the sums path
     if (v.OnSumsPath()) {
@@ -72,11 +72,15 @@ std::vector<CellMeasurement> MeasureGroup(const EnvModel& env, EnvTruths& truths
     plan.direct_index.push_back(static_cast<int>(plan.direct.size()));
     const bool all_action = v.estimator == EstimatorKind::kAllAction;
     if (all_action && !action_values) action_values = env.ActionValues();
-    plan.direct.push_back({.offset = v.offset, .gamma = v.estimator_discount.value_or(env.Discount()),
+    plan.direct.push_back({.offset = v.offset,
+                           .gamma = v.estimator_discount.value_or(env.Discount()),
                            .textbook = v.discount_weighting == DiscountWeighting::kTextbook,
-                           .gae = v.gae_lambda.has_value(), .lambda = v.gae_lambda.value_or(1.0),
-                           .normalize = v.normalize_advantages, .baseline = v.baseline.kind,
-                           .constant = v.baseline.value, .all_action = all_action});
+                           .gae = v.gae_lambda.has_value(),
+                           .lambda = v.gae_lambda.value_or(1.0),
+                           .normalize = v.normalize_advantages,
+                           .baseline = v.baseline.kind,
+                           .constant = v.baseline.value,
+                           .all_action = all_action});
   }
   if (action_values) plan.action_values = &*action_values;
   GroupResult run = env.Run(plan);
@@ -101,8 +105,10 @@ std::vector<CellMeasurement> MeasureGroup(const EnvModel& env, EnvTruths& truths
       m.exact_note = fmt::format("no closed form is implemented for the {} baseline",
                                  BaselineName(v.baseline.kind));
     } else {
-      const EpisodeEstimator e{.reward_to_go = v.reward_to_go, .baseline = *ek,
-                               .constant = v.baseline.value, .offset = v.offset};
+      const EpisodeEstimator e{.reward_to_go = v.reward_to_go,
+                               .baseline = *ek,
+                               .constant = v.baseline.value,
+                               .offset = v.offset};
       std::string why;
       const std::optional<Eigen::MatrixXd>& cov = truths.EpisodeCovariance(e, &why);
       if (cov) {
@@ -117,13 +123,15 @@ std::vector<CellMeasurement> MeasureGroup(const EnvModel& env, EnvTruths& truths
     const double raw_scale = std::sqrt(std::max(0.0, raw.uu + 2 * c * raw.uv + c * c * raw.vv)) / n;
     const double r = static_cast<double>(m.stats.Count());
     const double estimate_scale =  // sqrt(E |g|^2): a large constant baseline shows here
-        std::sqrt(m.stats.Mean().squaredNorm() + (r > 1 ? m.stats.TotalVariance() * (r - 1) / r : 0.0));
+        std::sqrt(m.stats.Mean().squaredNorm() +
+                  (r > 1 ? m.stats.TotalVariance() * (r - 1) / r : 0.0));
     m.rounding = RoundingTolerance(n, env.Horizon(), env.NumParams(), raw_scale + estimate_scale,
                                    m.truth.gradient.norm());
-    m.deterministic = v.OnSumsPath() &&
-                      IdenticallyZero(v.baseline.kind, n, !v.reward_to_go || env.Horizon() == 1,
-                                      v.reward_to_go, env.TabularStates() > 0);
-    m.estimator_mean = OnOneEigenThread([&] { return env.EstimatorMean(v, n, &m.estimator_mean_note); });
+    m.deterministic =
+        v.OnSumsPath() && IdenticallyZero(v.baseline.kind, n, !v.reward_to_go || env.Horizon() == 1,
+                                          v.reward_to_go, env.TabularStates() > 0);
+    m.estimator_mean =
+        OnOneEigenThread([&] { return env.EstimatorMean(v, n, &m.estimator_mean_note); });
     m.seconds = run.seconds;
     m.episodes = run.episodes;
     m.steps = run.steps;
@@ -154,17 +162,20 @@ void AddPairedComparisons(std::vector<CellMeasurement>& cells) {
              v.offset == wanted.offset && v.gae_lambda == wanted.gae_lambda &&
              v.estimator_discount == wanted.estimator_discount &&
              v.discount_weighting == wanted.discount_weighting &&
-             v.normalize_advantages == wanted.normalize_advantages && v.estimator == wanted.estimator;
+             v.normalize_advantages == wanted.normalize_advantages &&
+             v.estimator == wanted.estimator;
     });
     if (ref == cells.end()) {
-      m.vs_reference_note = "the group has no variant without a baseline and otherwise the same estimator";
+      m.vs_reference_note =
+          "the group has no variant without a baseline and otherwise the same estimator";
       continue;
     }
     const double total_a = m.Degenerate() ? 0.0 : m.stats.TotalVariance();
-    m.vs_reference = ComparePaired(total_a, m.block_totals, ref->stats.TotalVariance(), ref->block_totals,
-                                   m.stats.MeanSquaredError(), m.block_mse, ref->stats.MeanSquaredError(),
-                                   ref->block_mse);
-    if (!m.vs_reference) m.vs_reference_note = "fewer than 2 replicate blocks, or no variance in the reference";
+    m.vs_reference = ComparePaired(total_a, m.block_totals, ref->stats.TotalVariance(),
+                                   ref->block_totals, m.stats.MeanSquaredError(), m.block_mse,
+                                   ref->stats.MeanSquaredError(), ref->block_mse);
+    if (!m.vs_reference)
+      m.vs_reference_note = "fewer than 2 replicate blocks, or no variance in the reference";
   }
 }
 
@@ -172,9 +183,9 @@ nlohmann::json RunPlannedGroup(const SweepConfig& config, const GroupSpec& group
                                int threads) {
   const EnvModel& env = *config.envs[group.env];
   nlohmann::json cells = nlohmann::json::array();
-  for (const CellMeasurement& m : MeasureGroup(env, truths, group.batch_size, group.replicates,
-                                               config.seed, threads, group.variants,
-                                               group.sample_count, config.DecomposeOf(group.env)))
+  for (const CellMeasurement& m :
+       MeasureGroup(env, truths, group.batch_size, group.replicates, config.seed, threads,
+                    group.variants, group.sample_count, config.DecomposeOf(group.env)))
     cells.push_back(CellJson(env, m));
   // Through text, as a checkpoint, a part or an MPI message carries it: every path then
   // assembles the same numbers (a NaN, which JSON writes as null, included).
@@ -205,7 +216,8 @@ nlohmann::json SweepGroups::Run(size_t g) {
   return RunPlannedGroup(config_, group, truths_[group.env], threads_);
 }
 
-bool SerialExecutor::RunAll(const std::vector<size_t>& todo, const std::function<nlohmann::json(size_t)>& run,
+bool SerialExecutor::RunAll(const std::vector<size_t>& todo,
+                            const std::function<nlohmann::json(size_t)>& run,
                             const std::function<void(size_t, nlohmann::json)>& done,
                             const std::atomic<int>* stop) {
   for (size_t g : todo) {
@@ -215,7 +227,8 @@ bool SerialExecutor::RunAll(const std::vector<size_t>& todo, const std::function
   return true;
 }
 
-std::optional<nlohmann::json> RunSweepStages(const SweepConfig& config, const SweepOptions& options) {
+std::optional<nlohmann::json> RunSweepStages(const SweepConfig& config,
+                                             const SweepOptions& options) {
   CheckSomeCellRuns(config);  // a report of skipped cells only would be no report
   const auto start = std::chrono::steady_clock::now();
   SweepGroups groups(config, options.threads);
@@ -226,11 +239,15 @@ std::optional<nlohmann::json> RunSweepStages(const SweepConfig& config, const Sw
   const nlohmann::json fingerprint =
       (part || !options.checkpoint.empty()) ? RunFingerprint(config) : nlohmann::json();
   std::optional<Checkpoint> checkpoint;
-  if (!options.checkpoint.empty()) checkpoint.emplace(options.checkpoint, fingerprint, options.resume);
+  if (!options.checkpoint.empty())
+    checkpoint.emplace(options.checkpoint, fingerprint, options.resume);
 
   std::vector<nlohmann::json> cells(plan.groups.size());
-  SweepProgress progress{.groups_done = 0, .groups_total = mine.size(), .cost_done = 0,
-                         .cost_total = 0, .cost_resumed = 0};
+  SweepProgress progress{.groups_done = 0,
+                         .groups_total = mine.size(),
+                         .cost_done = 0,
+                         .cost_total = 0,
+                         .cost_resumed = 0};
   std::vector<size_t> todo;  // dearest first: a dynamic queue then ends with the cheap ones
   for (size_t g : mine) {
     const GroupSpec& group = plan.groups[g];
@@ -258,10 +275,12 @@ std::optional<nlohmann::json> RunSweepStages(const SweepConfig& config, const Sw
   for (size_t g : todo) cost_left[plan.groups[g].env] += plan.groups[g].cost;
   auto eta = [&]() -> std::optional<double> {
     double all_cost = 0, all_seconds = 0, left = 0;
-    for (size_t e = 0; e < cost_run.size(); ++e) all_cost += cost_run[e], all_seconds += seconds_run[e];
+    for (size_t e = 0; e < cost_run.size(); ++e)
+      all_cost += cost_run[e], all_seconds += seconds_run[e];
     if (all_cost <= 0) return std::nullopt;
     for (size_t e = 0; e < cost_left.size(); ++e)
-      left += cost_left[e] * (cost_run[e] > 0 ? seconds_run[e] / cost_run[e] : all_seconds / all_cost);
+      left +=
+          cost_left[e] * (cost_run[e] > 0 ? seconds_run[e] / cost_run[e] : all_seconds / all_cost);
     return left / executor.Parallelism();
   };
   const bool finished = executor.RunAll(
@@ -282,13 +301,15 @@ std::optional<nlohmann::json> RunSweepStages(const SweepConfig& config, const Sw
   if (!finished) return std::nullopt;
   nlohmann::json meta = RunMeta(config, options.threads);
   meta["seconds"] = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-  if (checkpoint) meta["checkpoint"] = {{"dir", options.checkpoint}, {"resumed_groups", checkpoint->Loaded()}};
+  if (checkpoint)
+    meta["checkpoint"] = {{"dir", options.checkpoint}, {"resumed_groups", checkpoint->Loaded()}};
   const nlohmann::json how = executor.Describe();
   if (!how.is_null()) meta["executor"] = how;
   if (!part) return AssembleReport(plan, cells, std::move(meta), options.alpha);
   nlohmann::json part_groups = nlohmann::json::array();
   for (size_t g : mine)
-    part_groups.push_back({{"id", plan.groups[g].id}, {"checksum", CellsChecksum(cells[g])},
+    part_groups.push_back({{"id", plan.groups[g].id},
+                           {"checksum", CellsChecksum(cells[g])},
                            {"cells", std::move(cells[g])}});
   nlohmann::json ids = nlohmann::json::array();
   for (const GroupSpec& g : plan.groups) ids.push_back(g.id);

@@ -5,17 +5,16 @@
 #include <atomic>
 #include <functional>
 #include <map>
+#include <nlohmann/json.hpp>
 #include <optional>
 #include <string>
 #include <vector>
 
-#include <nlohmann/json.hpp>
-
 #include "config/config.h"
 #include "model/env_model.h"
 #include "stats/stats.h"
-#include "sweep/sweep_plan.h"
 #include "stats/verdict.h"
+#include "sweep/sweep_plan.h"
 
 namespace pgvar {
 
@@ -27,21 +26,21 @@ struct CellMeasurement {
   Truth truth;
   GradientAccumulator stats{0, Eigen::VectorXd()};
   std::optional<Interval> ci95;
-  std::optional<double> exact_total;  // tr(Cov) of the batch estimate from the oracle
+  std::optional<double> exact_total;                // tr(Cov) of the batch estimate from the oracle
   std::optional<Eigen::MatrixXd> exact_covariance;  // the oracle's Cov of one batch estimate
-  std::string exact_note;             // why exact_total is null
-  bool decompose = false;             // the env asks for the variance decomposition
+  std::string exact_note;                           // why exact_total is null
+  bool decompose = false;                           // the env asks for the variance decomposition
   std::optional<VarianceDecomposition> decomposition;  // of one episode (decomposition.h)
-  std::string decomposition_note;     // why decomposition is null
-  double rounding = 0;                // RoundingTolerance of one batch estimate
-  bool deterministic = false;         // IdenticallyZero: the estimate is 0 whatever the batch
-  double seconds = 0, episodes = 0, steps = 0;  // of the group's shared rollouts
-  int shared_by = 1;                            // cells that share those rollouts
-  Eigen::MatrixXd samples;                      // kept replicate estimates, one per column
+  std::string decomposition_note;                      // why decomposition is null
+  double rounding = 0;                                 // RoundingTolerance of one batch estimate
+  bool deterministic = false;  // IdenticallyZero: the estimate is 0 whatever the batch
+  double seconds = 0, episodes = 0, steps = 0;    // of the group's shared rollouts
+  int shared_by = 1;                              // cells that share those rollouts
+  Eigen::MatrixXd samples;                        // kept replicate estimates, one per column
   std::optional<Eigen::VectorXd> estimator_mean;  // the env's exact E[g] (truth_of_estimator)
   std::string estimator_mean_note;                // why estimator_mean is null
   std::optional<double> all_action_total;         // tr Cov of the group's all_action cell
-  std::vector<double> block_totals, block_mse;     // per replicate block (group.h VariantResult)
+  std::vector<double> block_totals, block_mse;    // per replicate block (group.h VariantResult)
   // Against the group's variant with no baseline and otherwise the same estimator (reward-to-go,
   // offset, axes), on the same trajectories; nullopt for that variant itself, or where the group
   // has none (vs_reference_note says why).
@@ -71,14 +70,15 @@ class EnvTruths {
   const Truth& At(double offset);
   double OptimalBaseline(bool reward_to_go, double offset);
   // The oracle's Cov of one episode's estimate, or nullopt with the reason in `why`.
-  const std::optional<Eigen::MatrixXd>& EpisodeCovariance(const EpisodeEstimator& e, std::string* why);
+  const std::optional<Eigen::MatrixXd>& EpisodeCovariance(const EpisodeEstimator& e,
+                                                          std::string* why);
   // One episode's variance decomposition of each estimator (decomposition.h): the oracle's closed
   // form, or else (or with spec.force_nested) the nested Monte Carlo, run once for every estimator
   // not yet known, on streams keyed by the seed and the env alone: not by N, since a batch's
   // terms are one episode's over N. nullopt, with the reason in (*why)[k], where neither exists.
-  std::vector<std::optional<VarianceDecomposition>> Decompositions(const std::vector<EpisodeEstimator>& es,
-                                                                   const DecomposeSpec& spec, uint64_t seed,
-                                                                   int threads, std::vector<std::string>* why);
+  std::vector<std::optional<VarianceDecomposition>> Decompositions(
+      const std::vector<EpisodeEstimator>& es, const DecomposeSpec& spec, uint64_t seed,
+      int threads, std::vector<std::string>* why);
 
  private:
   struct Cov {
@@ -99,8 +99,8 @@ class EnvTruths {
 };
 
 // Sets the decomposition of every cell of a group (or the reason it has none), from `truths`.
-void AddDecompositions(const EnvModel& env, EnvTruths& truths, const DecomposeSpec& spec, uint64_t seed,
-                       int threads, std::vector<CellMeasurement>& cells);
+void AddDecompositions(const EnvModel& env, EnvTruths& truths, const DecomposeSpec& spec,
+                       uint64_t seed, int threads, std::vector<CellMeasurement>& cells);
 
 // The key of a group's trajectories: they depend on the env's parameters and the batch size, and on
 // nothing else (model/stream_key.h).
@@ -114,12 +114,14 @@ void AddPairedComparisons(std::vector<CellMeasurement>& cells);
 std::vector<CellMeasurement> MeasureGroup(const EnvModel& env, EnvTruths& truths, int n,
                                           int64_t replicates, uint64_t seed, int threads,
                                           const std::vector<Variant>& variants,
-                                          int64_t sample_count = 0, const DecomposeSpec& decompose = {});
+                                          int64_t sample_count = 0,
+                                          const DecomposeSpec& decompose = {});
 // The same with truths of its own.
 std::vector<CellMeasurement> MeasureGroup(const EnvModel& env, int n, int64_t replicates,
                                           uint64_t seed, int threads,
                                           const std::vector<Variant>& variants,
-                                          int64_t sample_count = 0, const DecomposeSpec& decompose = {});
+                                          int64_t sample_count = 0,
+                                          const DecomposeSpec& decompose = {});
 
 // One cell of the report (schema pgvar-report/2).
 nlohmann::json CellJson(const EnvModel& env, const CellMeasurement& m);
@@ -151,7 +153,8 @@ class SweepGroups {
 class GroupExecutor {
  public:
   virtual ~GroupExecutor() = default;
-  virtual bool RunAll(const std::vector<size_t>& todo, const std::function<nlohmann::json(size_t)>& run,
+  virtual bool RunAll(const std::vector<size_t>& todo,
+                      const std::function<nlohmann::json(size_t)>& run,
                       const std::function<void(size_t, nlohmann::json)>& done,
                       const std::atomic<int>* stop) = 0;
   // For the report's meta: how the groups were spread (null for one process).
@@ -185,7 +188,7 @@ struct SweepOptions {
   int shard_index = 0, shard_count = 1;
   bool part = false;  // write a part even for one shard (--shard 0/1), so that merge takes it
   std::string checkpoint{};  // directory where each finished group is kept (checkpoint.h)
-  bool resume = false;     // take the groups already kept there
+  bool resume = false;       // take the groups already kept there
   // Polled between groups: once nonzero, no further group starts (SIGINT, SIGTERM).
   const std::atomic<int>* stop = nullptr;
   // Where the groups run; nullptr: here, one after the other. Given one, the groups are handed
@@ -210,7 +213,8 @@ std::string BuildInfoLine();
 
 // Runs the sweep, or the shard of it, and returns the report (or part); nullopt when options.stop
 // ended it early, every group finished by then kept in the checkpoint.
-std::optional<nlohmann::json> RunSweepStages(const SweepConfig& config, const SweepOptions& options);
+std::optional<nlohmann::json> RunSweepStages(const SweepConfig& config,
+                                             const SweepOptions& options);
 // Runs the whole grid and returns the report.
 nlohmann::json RunSweep(const SweepConfig& config, const SweepOptions& options);
 

@@ -1,12 +1,12 @@
 #include "sweep/sweep_plan.h"
 
+#include <fmt/format.h>
+
 #include <algorithm>
 #include <numeric>
 
-#include <fmt/format.h>
-
-#include "model/estimator_axes.h"
 #include "core/group.h"
+#include "model/estimator_axes.h"
 
 namespace pgvar {
 
@@ -26,19 +26,27 @@ SweepPlan PlanSweep(const SweepConfig& config) {
                          config.RewardToGoOf(e).size() * combinations;
     for (int n : config.batch_sizes) {
       plan.cells += per_n;
-      GroupSpec g{.id = fmt::format("{}:{}/N={}", e, env.Label(), n), .env = e, .batch_size = n,
-                  .replicates = config.ReplicatesOf(e), .sample_count = config.SampleEstimatesOf(e),
-                  .variants = {}, .cost = 0};
+      GroupSpec g{.id = fmt::format("{}:{}/N={}", e, env.Label(), n),
+                  .env = e,
+                  .batch_size = n,
+                  .replicates = config.ReplicatesOf(e),
+                  .sample_count = config.SampleEstimatesOf(e),
+                  .variants = {},
+                  .cost = 0};
       for (double c : config.reward_offsets)
         for (const Baseline& b : config.BaselinesOf(e))
           for (bool rtg : config.RewardToGoOf(e))
-            for (const Variant& v : ExpandAxes({.baseline = b, .reward_to_go = rtg, .offset = c},
-                                               config.AxesOf(e))) {
+            for (const Variant& v :
+                 ExpandAxes({.baseline = b, .reward_to_go = rtg, .offset = c}, config.AxesOf(e))) {
               const std::string why = WhyImpossible(v, env, n);
               if (!why.empty()) {
-                nlohmann::json skip = {{"env", env.Name()}, {"label", env.Label()}, {"batch_size", n},
-                                       {"reward_offset", c}, {"baseline", BaselineName(b.kind)},
-                                       {"reward_to_go", rtg}, {"reason", why}};
+                nlohmann::json skip = {{"env", env.Name()},
+                                       {"label", env.Label()},
+                                       {"batch_size", n},
+                                       {"reward_offset", c},
+                                       {"baseline", BaselineName(b.kind)},
+                                       {"reward_to_go", rtg},
+                                       {"reason", why}};
                 if (!v.OnSumsPath()) WriteAxisFields(v, env.Discount(), skip);
                 plan.skipped.push_back(std::move(skip));
                 continue;

@@ -5,30 +5,29 @@
 #pragma once
 
 #include <cstdint>
+#include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
 
-#include <nlohmann/json.hpp>
-
-#include "core/baseline.h"
 #include "config/config.h"
+#include "core/baseline.h"
 
 namespace pgvar {
 
 struct GroupSpec {
-  std::string id;          // "<env index>:<label>/N=<n>": unique in the plan, stable across runs
-  size_t env = 0;          // index into SweepConfig::envs
+  std::string id;  // "<env index>:<label>/N=<n>": unique in the plan, stable across runs
+  size_t env = 0;  // index into SweepConfig::envs
   int batch_size = 1;
   int64_t replicates = 1;
   int64_t sample_count = 0;
   std::vector<Variant> variants;
-  double cost = 0;         // estimated env steps (scored and fitted), for balancing and the ETA
+  double cost = 0;  // estimated env steps (scored and fitted), for balancing and the ETA
 };
 
 struct SweepPlan {
-  std::vector<GroupSpec> groups;  // in report order
+  std::vector<GroupSpec> groups;                     // in report order
   nlohmann::json skipped = nlohmann::json::array();  // cells no group runs, with the reason
-  size_t cells = 0;              // cells of the grid, skipped ones included
+  size_t cells = 0;                                  // cells of the grid, skipped ones included
   double TotalCost() const;
 };
 

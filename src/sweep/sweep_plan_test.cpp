@@ -2,10 +2,10 @@
 // exactly once each and near-evenly by estimated cost.
 #include "sweep/sweep_plan.h"
 
+#include <gtest/gtest.h>
+
 #include <algorithm>
 #include <set>
-
-#include <gtest/gtest.h>
 
 #include "config/config.h"
 
@@ -61,7 +61,8 @@ TEST(SweepPlan, ShardsCoverEveryGroupOnceAndBalanceCost) {
         load[s] += plan.groups[g].cost;
       }
     }
-    for (size_t g = 0; g < owner.size(); ++g) EXPECT_NE(owner[g], -1) << "group " << g << " in no shard";
+    for (size_t g = 0; g < owner.size(); ++g)
+      EXPECT_NE(owner[g], -1) << "group " << g << " in no shard";
     // Greedy by cost (longest first): no shard is more than one group's cost above another.
     const auto [lo, hi] = std::minmax_element(load.begin(), load.end());
     if (count <= static_cast<int>(plan.groups.size())) {

@@ -1,18 +1,18 @@
 // The staged sweep through the real binary: shards merged, a run killed at random points and
 // resumed, and a run stopped by a signal all give the cells of one uninterrupted process, bit for
 // bit; parts and checkpoints of another run are refused with exit status 2.
+#include <fcntl.h>
+#include <gtest/gtest.h>
+#include <spawn.h>
+#include <sys/wait.h>
+
 #include <chrono>
 #include <csignal>
 #include <filesystem>
+#include <nlohmann/json.hpp>
 #include <random>
 #include <string>
 #include <thread>
-
-#include <gtest/gtest.h>
-#include <nlohmann/json.hpp>
-#include <fcntl.h>
-#include <spawn.h>
-#include <sys/wait.h>
 
 #include "testing/binary_test_fixture.h"
 
@@ -64,7 +64,8 @@ class SweepStages : public pgvar::BinaryTest {
     posix_spawn_file_actions_t fa;
     posix_spawn_file_actions_init(&fa);
     posix_spawn_file_actions_addopen(&fa, 1, "/dev/null", O_WRONLY, 0);
-    posix_spawn_file_actions_addopen(&fa, 2, Path("spawn.err").c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+    posix_spawn_file_actions_addopen(&fa, 2, Path("spawn.err").c_str(),
+                                     O_WRONLY | O_CREAT | O_TRUNC, 0644);
     pid_t pid = -1;
     EXPECT_EQ(posix_spawn(&pid, PGVAR_BINARY, &fa, nullptr, argv.data(), environ), 0);
     posix_spawn_file_actions_destroy(&fa);
@@ -111,7 +112,8 @@ TEST_F(SweepStages, ShardsMergeIntoTheWholeReport) {
 TEST_F(SweepStages, AnEnvsCellsDoNotDependOnTheRestOfTheSweep) {
   nlohmann::json alone = nlohmann::json::parse(kConfig);
   alone["envs"] = nlohmann::json::array({alone["envs"][2]});
-  const Outcome o = Run("sweep " + Write("alone.json", alone.dump()) + " --quiet --out " + Path("alone-report.json"));
+  const Outcome o = Run("sweep " + Write("alone.json", alone.dump()) + " --quiet --out " +
+                        Path("alone-report.json"));
   ASSERT_EQ(o.status, 0) << o.err;
   auto own_numbers = [](const std::string& report_text, const std::string& label) {
     const nlohmann::json report = nlohmann::json::parse(report_text);
@@ -135,7 +137,9 @@ TEST_F(SweepStages, MergeRefusesMissingRepeatedAndForeignShards) {
   std::string parts;
   for (int i = 0; i < 3; ++i) {
     const std::string part = Path("part-" + std::to_string(i) + ".json");
-    ASSERT_EQ(Run("sweep " + config_ + " --quiet --shard " + std::to_string(i) + "/3 --out " + part).status, 0);
+    ASSERT_EQ(Run("sweep " + config_ + " --quiet --shard " + std::to_string(i) + "/3 --out " + part)
+                  .status,
+              0);
   }
   const std::string out = Write("out.json", "KEEP");
   auto refused = [&](const std::string& args, const std::string& message) {
@@ -148,7 +152,9 @@ TEST_F(SweepStages, MergeRefusesMissingRepeatedAndForeignShards) {
   refused(Path("part-0.json") + " " + Path("part-1.json") + " " + Path("part-1.json"),
           "shard 1/3 is given twice");
   // A shard of the same grid with another seed: another run.
-  ASSERT_EQ(Run("sweep " + config_ + " --quiet --seed 12 --shard 2/3 --out " + Path("p2.json")).status, 0);
+  ASSERT_EQ(
+      Run("sweep " + config_ + " --quiet --seed 12 --shard 2/3 --out " + Path("p2.json")).status,
+      0);
   refused(Path("part-0.json") + " " + Path("part-1.json") + " " + Path("p2.json"),
           "they differ in the seed: 11 there, 12 here");
   // A part whose cells were changed after it was written (still valid JSON, the same
@@ -160,7 +166,8 @@ TEST_F(SweepStages, MergeRefusesMissingRepeatedAndForeignShards) {
   Write("part-1t.json", tampered.dump());
   refused(Path("part-0.json") + " " + Path("part-1t.json") + " " + Path("part-2.json"),
           "groups[0]: the cells of group " + tampered["groups"][0]["id"].get<std::string>() +
-              " do not match their checksum: the part was changed after pgvar wrote it; run shard 1 again");
+              " do not match their checksum: the part was changed after pgvar wrote it; run shard "
+              "1 again");
 }
 
 TEST_F(SweepStages, KilledAtRandomPointsThenResumedGivesTheSameCells) {
@@ -173,7 +180,8 @@ TEST_F(SweepStages, KilledAtRandomPointsThenResumedGivesTheSameCells) {
     // Kill it 1, 2 or 3 times at random moments, resuming each time, then let it finish.
     const int kills = 1 + round % 3;
     for (int k = 0; k < kills; ++k) {
-      std::vector<std::string> args = {"sweep", config_, "--quiet", "--checkpoint", ckpt, "--out", out};
+      std::vector<std::string> args = {"sweep", config_, "--quiet", "--checkpoint",
+                                       ckpt,    "--out", out};
       if (k > 0) args.push_back("--resume");
       // A random point in the work, not in time (a sanitizer build starts ten times slower): once
       // `target` groups are kept, then a random few milliseconds more, mid-group or mid-write.
@@ -186,11 +194,13 @@ TEST_F(SweepStages, KilledAtRandomPointsThenResumedGivesTheSameCells) {
         if (!finished) std::this_thread::sleep_for(std::chrono::milliseconds(5));
       }
       if (finished) continue;
-      std::this_thread::sleep_for(std::chrono::milliseconds(std::uniform_int_distribution<int>(0, 30)(rng)));
+      std::this_thread::sleep_for(
+          std::chrono::milliseconds(std::uniform_int_distribution<int>(0, 30)(rng)));
       ::kill(pid, SIGKILL);
       WaitFor(pid);
     }
-    const Outcome o = Run("sweep " + config_ + " --quiet --checkpoint " + ckpt + " --resume --out " + out);
+    const Outcome o =
+        Run("sweep " + config_ + " --quiet --checkpoint " + ckpt + " --resume --out " + out);
     ASSERT_EQ(o.status, 0) << o.err;
     EXPECT_EQ(CellsOf(Read(out)), whole) << "round " << round;
     resumed += nlohmann::json::parse(Read(out))["meta"]["checkpoint"]["resumed_groups"].get<int>();
@@ -200,14 +210,18 @@ TEST_F(SweepStages, KilledAtRandomPointsThenResumedGivesTheSameCells) {
 
 TEST_F(SweepStages, ATruncatedEntryIsRunAgain) {
   const std::string ckpt = Path("ckpt");
-  ASSERT_EQ(Run("sweep " + config_ + " --quiet --checkpoint " + ckpt + " --out " + Path("a.json")).status, 0);
+  ASSERT_EQ(
+      Run("sweep " + config_ + " --quiet --checkpoint " + ckpt + " --out " + Path("a.json")).status,
+      0);
   const std::string entry = ckpt + "/group-5.json";
   const std::string text = Read(entry);
   { std::ofstream(entry) << text.substr(0, text.size() / 3); }
-  const Outcome o = Run("sweep " + config_ + " --quiet --checkpoint " + ckpt + " --resume --out " + Path("b.json"));
+  const Outcome o = Run("sweep " + config_ + " --quiet --checkpoint " + ckpt + " --resume --out " +
+                        Path("b.json"));
   ASSERT_EQ(o.status, 0) << o.err;
   EXPECT_NE(o.err.find("group-5.json: not whole JSON (truncated?); running group 0:b/N=32 again"),
-            std::string::npos) << o.err;
+            std::string::npos)
+      << o.err;
   EXPECT_EQ(CellsOf(Read(Path("b.json"))), Whole());
   // Written again, whole.
   EXPECT_EQ(nlohmann::json::parse(Read(entry), nullptr, false).value("id", ""), "0:b/N=32");
@@ -215,14 +229,19 @@ TEST_F(SweepStages, ATruncatedEntryIsRunAgain) {
 
 TEST_F(SweepStages, AResumeWithAnotherConfigIsRefused) {
   const std::string ckpt = Path("ckpt");
-  ASSERT_EQ(Run("sweep " + config_ + " --quiet --checkpoint " + ckpt + " --out " + Path("a.json")).status, 0);
+  ASSERT_EQ(
+      Run("sweep " + config_ + " --quiet --checkpoint " + ckpt + " --out " + Path("a.json")).status,
+      0);
   std::string other = kConfig;
   other.replace(other.find("\"replicates\": 600"), 17, "\"replicates\": 601");
   const std::string out = Write("out.json", "KEEP");
-  const Outcome o = Run("sweep " + Write("other.json", other) + " --checkpoint " + ckpt + " --resume --out " + out);
+  const Outcome o = Run("sweep " + Write("other.json", other) + " --checkpoint " + ckpt +
+                        " --resume --out " + out);
   EXPECT_EQ(o.status, 2) << o.err;
   EXPECT_NE(o.err.find("--resume: this checkpoint is from another run; it differs in the config "
-                       "(first difference at \"/replicates\")"), std::string::npos) << o.err;
+                       "(first difference at \"/replicates\")"),
+            std::string::npos)
+      << o.err;
   EXPECT_EQ(Read(out), "KEEP");
   // And a checkpoint is not overwritten by a run that does not say --resume.
   const Outcome again = Run("sweep " + config_ + " --checkpoint " + ckpt + " --out " + out);
@@ -244,8 +263,8 @@ TEST_F(SweepStages, SigtermStopsBetweenGroupsAndSaysHowToResume) {
     GTEST_SKIP() << "the sweep finished before the signal arrived";
   EXPECT_EQ(status, 143) << err;
   EXPECT_FALSE(fs::exists(out));
-  const std::string resume = std::string(PGVAR_BINARY) + " sweep " + config_ + " --quiet --checkpoint " +
-                             ckpt + " --out " + out + " --resume";
+  const std::string resume = std::string(PGVAR_BINARY) + " sweep " + config_ +
+                             " --quiet --checkpoint " + ckpt + " --out " + out + " --resume";
   EXPECT_NE(err.find("To resume:\n  " + resume + "\n"), std::string::npos) << err;
   const Outcome o = Run(resume.substr(std::string(PGVAR_BINARY).size() + 1));
   ASSERT_EQ(o.status, 0) << o.err;

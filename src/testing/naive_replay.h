@@ -3,11 +3,10 @@
 // rollout gives them, with every step's state, action, reward and score stored.
 #pragma once
 
+#include <Eigen/Core>
 #include <cstdint>
 #include <utility>
 #include <vector>
-
-#include <Eigen/Core>
 
 #include "core/concepts.h"
 #include "core/rng.h"

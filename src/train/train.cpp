@@ -1,16 +1,16 @@
 #include "train/train.h"
 
+#include <fmt/format.h>
+#include <omp.h>
+
 #include <cmath>
 #include <exception>
 #include <memory>
 
-#include <fmt/format.h>
-#include <omp.h>
-
-#include "model/baseline_spec.h"
 #include "core/group.h"
-#include "sweep/sweep_plan.h"
+#include "model/baseline_spec.h"
 #include "model/stream_key.h"
+#include "sweep/sweep_plan.h"
 
 namespace pgvar {
 namespace {
@@ -22,7 +22,10 @@ constexpr double kAdamBeta1 = 0.9, kAdamBeta2 = 0.999, kAdamEpsilon = 1e-8;
 class Stepper {
  public:
   Stepper(Optimizer o, double learning_rate, int dim)
-      : optimizer_(o), lr_(learning_rate), m_(Eigen::VectorXd::Zero(dim)), v_(Eigen::VectorXd::Zero(dim)) {}
+      : optimizer_(o),
+        lr_(learning_rate),
+        m_(Eigen::VectorXd::Zero(dim)),
+        v_(Eigen::VectorXd::Zero(dim)) {}
   Eigen::VectorXd Step(const Eigen::VectorXd& g) {
     if (optimizer_ == Optimizer::kSgd) return lr_ * g;
     ++t_;
@@ -60,8 +63,10 @@ double ExactNoiseScale(const EnvModel& env, const Variant& v) {
   const std::optional<ExactBaseline> exact = SpecOf(v.baseline.kind).exact;
   if (!oracle || !exact) return NAN;
   std::string why;
-  const EpisodeEstimator e{.reward_to_go = v.reward_to_go, .baseline = *exact,
-                           .constant = v.baseline.value, .offset = v.offset};
+  const EpisodeEstimator e{.reward_to_go = v.reward_to_go,
+                           .baseline = *exact,
+                           .constant = v.baseline.value,
+                           .offset = v.offset};
   const std::optional<Eigen::MatrixXd> cov = oracle->EpisodeCovariance(e, &why);
   if (!cov) return NAN;
   return cov->trace() / oracle->Gradient(v.offset).squaredNorm();
@@ -123,7 +128,10 @@ std::vector<TrainRun> PlanTraining(const TrainConfig& config) {
   for (const GroupSpec& g : plan.groups)
     for (const Variant& v : g.variants)
       for (double lr : config.train.LearningRatesOf(g.env))
-        runs.push_back({.env = g.env, .batch_size = g.batch_size, .variant = v, .learning_rate = lr,
+        runs.push_back({.env = g.env,
+                        .batch_size = g.batch_size,
+                        .variant = v,
+                        .learning_rate = lr,
                         .iterations = config.train.IterationsAt(g.batch_size),
                         .eval_every = config.train.EvalEveryAt(g.batch_size, largest_n)});
   return runs;
@@ -137,7 +145,8 @@ TrainCurve TrainOnce(const TrainConfig& config, const TrainRun& run, int seed_in
   Stepper stepper(settings.optimizer, run.learning_rate, env0.NumParams());
   std::unique_ptr<EnvModel> current;
   const EnvModel* model = &env0;
-  const bool fits = NeedsOf({run.variant}).fitted;  // fitted_value trains its fit on N more episodes
+  const bool fits =
+      NeedsOf({run.variant}).fitted;  // fitted_value trains its fit on N more episodes
   double last_step = NAN;
   TrainCurve c;
   for (int k = 0;; ++k) {
@@ -150,12 +159,13 @@ TrainCurve TrainOnce(const TrainConfig& config, const TrainRun& run, int seed_in
       c.step_norm.push_back(last_step);
       // Along the curve only where it is asked for (the budget mode's critical batch size): the
       // lqr's closed-form covariance takes up to a second.
-      c.noise_scale.push_back(settings.budget_episodes || k == 0 ? ExactNoiseScale(*model, run.variant) : NAN);
+      c.noise_scale.push_back(
+          settings.budget_episodes || k == 0 ? ExactNoiseScale(*model, run.variant) : NAN);
     }
     if (k == run.iterations) break;
     if (c.diverged) continue;  // theta stays where it last was finite
-    const Eigen::VectorXd g =
-        EstimateOnce(*model, run.variant, run.batch_size, TrainKey(seed, env_hash, run.batch_size, seed_index, k));
+    const Eigen::VectorXd g = EstimateOnce(*model, run.variant, run.batch_size,
+                                           TrainKey(seed, env_hash, run.batch_size, seed_index, k));
     if (k == 0) c.first_estimate = g;
     c.train_episodes += static_cast<int64_t>(run.batch_size) * (fits ? 2 : 1);
     const Eigen::VectorXd step = stepper.Step(g);
@@ -171,8 +181,8 @@ TrainCurve TrainOnce(const TrainConfig& config, const TrainRun& run, int seed_in
   return c;
 }
 
-std::vector<std::vector<TrainCurve>> TrainAll(const TrainConfig& config, const std::vector<TrainRun>& runs,
-                                              int threads) {
+std::vector<std::vector<TrainCurve>> TrainAll(const TrainConfig& config,
+                                              const std::vector<TrainRun>& runs, int threads) {
   const int seeds = config.train.seeds;
   std::vector<std::vector<TrainCurve>> out(runs.size(), std::vector<TrainCurve>(seeds));
   const int64_t tasks = static_cast<int64_t>(runs.size()) * seeds;

@@ -8,12 +8,11 @@
 // streams keyed by (env, s, k)) never count as training samples. src/train/TRAIN_NOTES.md.
 #pragma once
 
+#include <Eigen/Core>
 #include <cmath>
 #include <optional>
 #include <string>
 #include <vector>
-
-#include <Eigen/Core>
 
 #include "core/baseline.h"
 #include "model/env_model.h"
@@ -37,10 +36,11 @@ struct TrainCurve {
   std::vector<double> objective_se;  // the Monte Carlo standard error (0 where exact)
   std::vector<double> entropy;       // NaN where unknown
   std::vector<double> step_norm;     // |theta_k - theta_{k-1}| (NaN at k = 0)
-  std::vector<double> noise_scale;   // exact B(theta_k) of the run's estimator, NaN without a closed form
-  Eigen::VectorXd first_estimate;    // the estimate at theta_0 (for B where there is no oracle)
-  int64_t train_episodes = 0;        // episodes scored (and fitted on, for fitted_value)
-  bool diverged = false;             // theta or the estimate left the finite numbers; updates stopped
+  std::vector<double>
+      noise_scale;  // exact B(theta_k) of the run's estimator, NaN without a closed form
+  Eigen::VectorXd first_estimate;  // the estimate at theta_0 (for B where there is no oracle)
+  int64_t train_episodes = 0;      // episodes scored (and fitted on, for fitted_value)
+  bool diverged = false;           // theta or the estimate left the finite numbers; updates stopped
 };
 
 // The runs of a config, in report order: env, N, offset, baseline, reward-to-go (the sweep's
@@ -58,7 +58,7 @@ TrainCurve TrainOnce(const TrainConfig& config, const TrainRun& run, int seed_in
 
 // Every training of every run, spread over `threads` OpenMP threads by (run, seed) pair; the same
 // curves for any thread count. curves[r][s] is training s of runs[r].
-std::vector<std::vector<TrainCurve>> TrainAll(const TrainConfig& config, const std::vector<TrainRun>& runs,
-                                              int threads);
+std::vector<std::vector<TrainCurve>> TrainAll(const TrainConfig& config,
+                                              const std::vector<TrainRun>& runs, int threads);
 
 }  // namespace pgvar

@@ -1,12 +1,12 @@
 #include "train/train_config.h"
 
+#include <fmt/format.h>
+
 #include <algorithm>
 #include <cmath>
 
-#include <fmt/format.h>
-
-#include "model/estimator_axes.h"
 #include "config/json_check.h"
+#include "model/estimator_axes.h"
 
 namespace pgvar {
 namespace {
@@ -31,35 +31,44 @@ std::vector<double> ParseLearningRates(const nlohmann::json& a, const std::strin
 TrainSettings ParseSettings(const nlohmann::json& t, int largest_n) {
   const std::string path = "train";
   if (!t.is_object()) throw ConfigError(path, "expected an object, got " + Describe(t));
-  CheckObject(t, path, {"iterations", "learning_rates", "optimizer", "seeds", "target", "eval_every",
-                        "eval_episodes", "budget_episodes"});
+  CheckObject(t, path,
+              {"iterations", "learning_rates", "optimizer", "seeds", "target", "eval_every",
+               "eval_episodes", "budget_episodes"});
   TrainSettings s;
   if (t.contains("budget_episodes")) {
     if (t.contains("iterations"))
-      throw ConfigError("train.iterations",
-                        "not with budget_episodes, which sets the iterations at each N (budget / N)");
+      throw ConfigError(
+          "train.iterations",
+          "not with budget_episodes, which sets the iterations at each N (budget / N)");
     s.budget_episodes = Integer(t["budget_episodes"], "train.budget_episodes", largest_n,
                                 kMaxIterations * largest_n);
   }
   if (t.contains("iterations"))
-    s.iterations = static_cast<int>(Integer(t["iterations"], "train.iterations", 1, kMaxIterations));
-  if (t.contains("learning_rates")) s.learning_rates = ParseLearningRates(t["learning_rates"], "train.learning_rates");
+    s.iterations =
+        static_cast<int>(Integer(t["iterations"], "train.iterations", 1, kMaxIterations));
+  if (t.contains("learning_rates"))
+    s.learning_rates = ParseLearningRates(t["learning_rates"], "train.learning_rates");
   if (t.contains("optimizer")) {
     const std::string o = String(t["optimizer"], "train.optimizer");
-    if (o == "adam") s.optimizer = Optimizer::kAdam;
-    else if (o != "sgd") throw ConfigError("train.optimizer", "expected \"sgd\" or \"adam\", got \"" + o + "\"");
+    if (o == "adam")
+      s.optimizer = Optimizer::kAdam;
+    else if (o != "sgd")
+      throw ConfigError("train.optimizer", "expected \"sgd\" or \"adam\", got \"" + o + "\"");
   }
   if (t.contains("seeds"))  // two at least: the curves carry a confidence interval over seeds
     s.seeds = static_cast<int>(Integer(t["seeds"], "train.seeds", 2, kMaxSeeds));
   if (t.contains("target")) {
     s.target = Number(t["target"], "train.target");
     if (!(s.target > 0 && s.target <= 1))
-      throw ConfigError("train.target", fmt::format("expected a fraction in (0, 1], got {}", s.target));
+      throw ConfigError("train.target",
+                        fmt::format("expected a fraction in (0, 1], got {}", s.target));
   }
   const int longest = s.budget_episodes ? s.IterationsAt(1) : s.iterations;
   if (t.contains("eval_every"))
-    s.eval_every = static_cast<int>(Integer(t["eval_every"], "train.eval_every", 1, std::max(1, longest)));
-  s.eval_every = std::min(s.eval_every, std::max(1, s.budget_episodes ? s.IterationsAt(largest_n) : s.iterations));
+    s.eval_every =
+        static_cast<int>(Integer(t["eval_every"], "train.eval_every", 1, std::max(1, longest)));
+  s.eval_every = std::min(
+      s.eval_every, std::max(1, s.budget_episodes ? s.IterationsAt(largest_n) : s.iterations));
   if (t.contains("eval_episodes"))
     s.eval_episodes = Integer(t["eval_episodes"], "train.eval_episodes", 2, kMaxEvalEpisodes);
   return s;
@@ -71,7 +80,8 @@ const char* OptimizerName(Optimizer o) { return o == Optimizer::kAdam ? "adam" :
 
 int TrainSettings::EvalEveryAt(int n, int largest_n) const {
   if (!budget_episodes) return eval_every;
-  return std::max(1, static_cast<int>(std::lround(static_cast<double>(eval_every) * largest_n / n)));
+  return std::max(1,
+                  static_cast<int>(std::lround(static_cast<double>(eval_every) * largest_n / n)));
 }
 
 namespace {
@@ -93,9 +103,11 @@ void RefuseWhatTrainingDoesNotFollow(const nlohmann::json& sweep, const SweepCon
       const std::string key(axes[a].key);
       std::string keys;
       for (const EstimatorAxis& x : axes) keys += (keys.empty() ? "" : ", ") + std::string(x.key);
-      throw ConfigError(spec.contains(key) ? Join(Index("envs", e), key) : key,
-                        "pgvar train follows the score-function estimator with every estimator axis at "
-                        "its default (" + keys + ": src/train/TRAIN_NOTES.md); sweep it instead");
+      throw ConfigError(
+          spec.contains(key) ? Join(Index("envs", e), key) : key,
+          "pgvar train follows the score-function estimator with every estimator axis at "
+          "its default (" +
+              keys + ": src/train/TRAIN_NOTES.md); sweep it instead");
     }
   }
 }
@@ -105,7 +117,9 @@ void RefuseWhatTrainingDoesNotFollow(const nlohmann::json& sweep, const SweepCon
 TrainConfig ParseTrainConfig(const nlohmann::json& j) {
   if (!j.is_object()) throw ConfigError("", "expected a config object, got " + Describe(j));
   if (!j.contains("train"))
-    throw ConfigError("train", "required: {\"iterations\": ..., \"learning_rates\": [...], ...} (src/train/TRAIN_NOTES.md)");
+    throw ConfigError("train",
+                      "required: {\"iterations\": ..., \"learning_rates\": [...], ...} "
+                      "(src/train/TRAIN_NOTES.md)");
   nlohmann::json sweep = j;
   sweep.erase("train");
   // An env's own learning rates are the training's: taken out before the sweep's parser sees it.
@@ -115,7 +129,8 @@ TrainConfig ParseTrainConfig(const nlohmann::json& j) {
       nlohmann::json& spec = sweep["envs"][e];
       env_rates.emplace_back();
       if (!spec.is_object() || !spec.contains("learning_rates")) continue;
-      env_rates.back() = ParseLearningRates(spec["learning_rates"], Join(Index("envs", e), "learning_rates"));
+      env_rates.back() =
+          ParseLearningRates(spec["learning_rates"], Join(Index("envs", e), "learning_rates"));
       spec.erase("learning_rates");
     }
   TrainConfig c{ParseConfig(sweep), {}};
@@ -129,11 +144,15 @@ TrainConfig ParseTrainConfig(const nlohmann::json& j) {
     const EnvModel& env = *c.sweep.envs[e];
     const std::string at = Index("envs", e);
     if (!env.WithPolicyParams(env.PolicyParams()))
-      throw ConfigError(at, fmt::format("env \"{}\" ({}) cannot be trained: it cannot change its policy "
-                                        "parameters", env.Label(), env.Name()));
+      throw ConfigError(
+          at, fmt::format("env \"{}\" ({}) cannot be trained: it cannot change its policy "
+                          "parameters",
+                          env.Label(), env.Name()));
     if (!env.Oracle() && !env.SupportsEvaluate())
-      throw ConfigError(at, fmt::format("env \"{}\" ({}) has neither an exact oracle nor a Monte Carlo "
-                                        "evaluation of J", env.Label(), env.Name()));
+      throw ConfigError(at,
+                        fmt::format("env \"{}\" ({}) has neither an exact oracle nor a Monte Carlo "
+                                    "evaluation of J",
+                                    env.Label(), env.Name()));
   }
   return c;
 }

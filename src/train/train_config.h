@@ -3,10 +3,9 @@
 #pragma once
 
 #include <cstdint>
+#include <nlohmann/json.hpp>
 #include <optional>
 #include <vector>
-
-#include <nlohmann/json.hpp>
 
 #include "config/config.h"
 
@@ -16,19 +15,20 @@ enum class Optimizer { kSgd, kAdam };
 const char* OptimizerName(Optimizer o);
 
 struct TrainSettings {
-  int iterations = 200;                     // gradient steps per training (not in budget mode)
+  int iterations = 200;  // gradient steps per training (not in budget mode)
   std::vector<double> learning_rates = {0.1};
   Optimizer optimizer = Optimizer::kSgd;
-  int seeds = 16;                           // independent trainings per run
-  double target = 0.9;                      // fraction of the way from J(theta_0) to J*
-  int eval_every = 5;                       // iterations between evaluations (at the largest N in budget mode)
-  int64_t eval_episodes = 256;              // Monte Carlo episodes per evaluation, envs with no oracle
-  std::optional<int64_t> budget_episodes;   // N x iterations fixed: iterations = budget / N
+  int seeds = 16;               // independent trainings per run
+  double target = 0.9;          // fraction of the way from J(theta_0) to J*
+  int eval_every = 5;           // iterations between evaluations (at the largest N in budget mode)
+  int64_t eval_episodes = 256;  // Monte Carlo episodes per evaluation, envs with no oracle
+  std::optional<int64_t> budget_episodes;  // N x iterations fixed: iterations = budget / N
   // An env object's own "learning_rates" replace the train object's for that env (a cart-pole
   // and a bandit have gradients of other scales); empty: the train object's.
   std::vector<std::vector<double>> env_learning_rates;
   const std::vector<double>& LearningRatesOf(size_t e) const {
-    return e < env_learning_rates.size() && !env_learning_rates[e].empty() ? env_learning_rates[e] : learning_rates;
+    return e < env_learning_rates.size() && !env_learning_rates[e].empty() ? env_learning_rates[e]
+                                                                           : learning_rates;
   }
 
   // The iterations a run at batch size n takes, and how often it is evaluated.

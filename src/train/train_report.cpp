@@ -1,11 +1,11 @@
 #include "train/train_report.h"
 
+#include <fmt/format.h>
+
 #include <algorithm>
 #include <cmath>
 #include <limits>
 #include <map>
-
-#include <fmt/format.h>
 
 #include "config/json_check.h"
 #include "stats/stats.h"
@@ -74,7 +74,8 @@ double SignTestP(int k, int n) {
   const int lo = std::min(k, n - k);
   double tail = 0;
   for (int i = 0; i <= lo; ++i)
-    tail += std::exp(std::lgamma(n + 1.0) - std::lgamma(i + 1.0) - std::lgamma(n - i + 1.0) - n * std::log(2.0));
+    tail += std::exp(std::lgamma(n + 1.0) - std::lgamma(i + 1.0) - std::lgamma(n - i + 1.0) -
+                     n * std::log(2.0));
   return std::min(1.0, 2 * tail);
 }
 
@@ -94,15 +95,17 @@ void CompareWithNone(nlohmann::json& runs) {
   for (nlohmann::json& r : runs) {
     if (r["baseline"] == "none") continue;
     for (const nlohmann::json& o : runs) {
-      if (o["baseline"] != "none" || o["label"] != r["label"] || o["batch_size"] != r["batch_size"] ||
-          o["reward_offset"] != r["reward_offset"] || o["reward_to_go"] != r["reward_to_go"] ||
-          o["learning_rate"] != r["learning_rate"])
+      if (o["baseline"] != "none" || o["label"] != r["label"] ||
+          o["batch_size"] != r["batch_size"] || o["reward_offset"] != r["reward_offset"] ||
+          o["reward_to_go"] != r["reward_to_go"] || o["learning_rate"] != r["learning_rate"])
         continue;
       const std::vector<double> a = Censored(r["iterations_to_target"]["per_seed"]),
                                 b = Censored(o["iterations_to_target"]["per_seed"]);
       int sooner = 0, later = 0;
-      for (size_t s = 0; s < a.size() && s < b.size(); ++s) sooner += a[s] < b[s], later += a[s] > b[s];
-      r["vs_none"] = {{"sooner", sooner}, {"later", later},
+      for (size_t s = 0; s < a.size() && s < b.size(); ++s)
+        sooner += a[s]<b[s], later += a[s]> b[s];
+      r["vs_none"] = {{"sooner", sooner},
+                      {"later", later},
                       {"ties", static_cast<int>(a.size()) - sooner - later},
                       {"sign_test_p", SignTestP(sooner, sooner + later)}};
     }
@@ -112,14 +115,15 @@ void CompareWithNone(nlohmann::json& runs) {
 // The budget mode's answer, per env, offset and variant: at each N the learning rate whose median
 // training reaches the target in the fewest episodes; the N with the fewest of all; and
 // McCandlish et al.'s (2018) empirical critical batch from those points, E(N) = S_min (N + B_crit)
-// fitted by least squares (E episodes and S = E / N iterations to target: S = S_min (1 + B_crit / N)),
-// next to the noise scale B at theta_0 and along the curve before the target.
+// fitted by least squares (E episodes and S = E / N iterations to target: S = S_min (1 + B_crit /
+// N)), next to the noise scale B at theta_0 and along the curve before the target.
 nlohmann::json CriticalBatch(const std::vector<TrainRun>& runs, const nlohmann::json& jruns) {
   using Key = std::tuple<std::string, double, std::string>;
   std::map<Key, std::vector<size_t>> by;
   std::vector<Key> order;
   for (size_t r = 0; r < runs.size(); ++r) {
-    const Key key{jruns[r]["label"].get<std::string>(), runs[r].variant.offset, VariantColumn(runs[r].variant)};
+    const Key key{jruns[r]["label"].get<std::string>(), runs[r].variant.offset,
+                  VariantColumn(runs[r].variant)};
     if (!by.count(key)) order.push_back(key);
     by[key].push_back(r);
   }
@@ -133,7 +137,8 @@ nlohmann::json CriticalBatch(const std::vector<TrainRun>& runs, const nlohmann::
     };
     for (size_t r : by[key]) {
       const auto it = best_at.find(runs[r].batch_size);
-      if (it == best_at.end() || episodes(r) < episodes(it->second)) best_at[runs[r].batch_size] = r;
+      if (it == best_at.end() || episodes(r) < episodes(it->second))
+        best_at[runs[r].batch_size] = r;
     }
     nlohmann::json per_n = nlohmann::json::array();
     std::vector<double> ns, es;
@@ -142,42 +147,56 @@ nlohmann::json CriticalBatch(const std::vector<TrainRun>& runs, const nlohmann::
     for (const auto& [n, r] : best_at) {
       const nlohmann::json& j = jruns[r];
       const double target = j["iterations_to_target"]["target_value"].is_number()
-                                ? j["iterations_to_target"]["target_value"].get<double>() : inf;
-      std::vector<double> before;  // B at the curve's points below the target (it grows without bound at the optimum)
+                                ? j["iterations_to_target"]["target_value"].get<double>()
+                                : inf;
+      std::vector<double> before;  // B at the curve's points below the target (it grows without
+                                   // bound at the optimum)
       for (size_t p = 0; p < j["curve"]["iteration"].size(); ++p) {
-        const nlohmann::json &b = j["curve"]["noise_scale_median"][p], &o = j["curve"]["objective_mean"][p];
-        if (b.is_number() && o.is_number() && o.get<double>() < target) before.push_back(b.get<double>());
+        const nlohmann::json &b = j["curve"]["noise_scale_median"][p],
+                             &o = j["curve"]["objective_mean"][p];
+        if (b.is_number() && o.is_number() && o.get<double>() < target)
+          before.push_back(b.get<double>());
       }
       const double e = episodes(r);
-      per_n.push_back({{"batch_size", n}, {"learning_rate", runs[r].learning_rate},
-                       {"iterations", runs[r].iterations}, {"episodes_to_target_median", Num(e)},
+      per_n.push_back({{"batch_size", n},
+                       {"learning_rate", runs[r].learning_rate},
+                       {"iterations", runs[r].iterations},
+                       {"episodes_to_target_median", Num(e)},
                        {"reached_fraction", j["iterations_to_target"]["reached_fraction"]},
                        {"noise_scale_start", j["noise_scale_start"]["value"]},
                        {"noise_scale_before_target_median", Num(Median(before))}});
       if (std::isfinite(e)) ns.push_back(n), es.push_back(e);
       if (e < best) best = e, best_n = n;
     }
-    nlohmann::json fit;  // null with fewer than 3 points or a fit that is not S_min (N + B), both > 0
+    nlohmann::json
+        fit;  // null with fewer than 3 points or a fit that is not S_min (N + B), both > 0
     if (ns.size() >= 3) {
       double mn = 0, me = 0, sxx = 0, sxy = 0;
       for (size_t i = 0; i < ns.size(); ++i) mn += ns[i] / ns.size(), me += es[i] / ns.size();
-      for (size_t i = 0; i < ns.size(); ++i) sxx += (ns[i] - mn) * (ns[i] - mn), sxy += (ns[i] - mn) * (es[i] - me);
+      for (size_t i = 0; i < ns.size(); ++i)
+        sxx += (ns[i] - mn) * (ns[i] - mn), sxy += (ns[i] - mn) * (es[i] - me);
       const double slope = sxx > 0 ? sxy / sxx : NAN, intercept = me - slope * mn;
       if (slope > 0 && intercept > 0)
         fit = {{"steps_min", slope}, {"critical_batch", intercept / slope}, {"points", ns.size()}};
     }
     const nlohmann::json& first = jruns[best_at.begin()->second];
-    out.push_back({{"label", std::get<0>(key)}, {"reward_offset", std::get<1>(key)}, {"variant", std::get<2>(key)},
-                   {"fewest_episodes_batch_size", best_n > 0 ? nlohmann::json(best_n) : nlohmann::json()},
-                   {"fewest_episodes_median", Num(best)}, {"critical_batch_fit", fit},
-                   {"noise_scale_start", first["noise_scale_start"]}, {"per_batch_size", per_n}});
+    out.push_back(
+        {{"label", std::get<0>(key)},
+         {"reward_offset", std::get<1>(key)},
+         {"variant", std::get<2>(key)},
+         {"fewest_episodes_batch_size", best_n > 0 ? nlohmann::json(best_n) : nlohmann::json()},
+         {"fewest_episodes_median", Num(best)},
+         {"critical_batch_fit", fit},
+         {"noise_scale_start", first["noise_scale_start"]},
+         {"per_batch_size", per_n}});
   }
   return out;
 }
 
 }  // namespace
 
-int FirstReaching(const std::vector<int>& iteration, const std::vector<double>& objective, double target) {
+int FirstReaching(const std::vector<int>& iteration, const std::vector<double>& objective,
+                  double target) {
   for (size_t i = 0; i < iteration.size(); ++i)
     if (objective[i] >= target) return iteration[i];
   return -1;
@@ -190,7 +209,8 @@ std::string TrainReportText(const nlohmann::json& report) {
   text.pop_back();  // the closing brace: the runs follow
   text += std::string(head.empty() ? "" : ",") + "\n\"runs\": [\n";
   const nlohmann::json& runs = report.at("runs");
-  for (size_t r = 0; r < runs.size(); ++r) text += runs[r].dump() + (r + 1 < runs.size() ? ",\n" : "\n");
+  for (size_t r = 0; r < runs.size(); ++r)
+    text += runs[r].dump() + (r + 1 < runs.size() ? ",\n" : "\n");
   return text + "]}\n";
 }
 
@@ -199,7 +219,8 @@ bool IsTrainReport(const nlohmann::json& report) {
 }
 
 nlohmann::json TrainReport(const TrainConfig& config, const std::vector<TrainRun>& runs,
-                           const std::vector<std::vector<TrainCurve>>& curves, nlohmann::json meta) {
+                           const std::vector<std::vector<TrainCurve>>& curves,
+                           nlohmann::json meta) {
   const TrainSettings& ts = config.train;
   // The targets: J(theta_0) is the same in every run of an env (its evaluation streams do not
   // depend on the run), so the first run of each env gives it.
@@ -221,9 +242,12 @@ nlohmann::json TrainReport(const TrainConfig& config, const std::vector<TrainRun
   nlohmann::json envs = nlohmann::json::array();
   for (size_t e = 0; e < config.sweep.envs.size(); ++e) {
     const EnvModel& env = *config.sweep.envs[e];
-    nlohmann::json je = {{"env", env.Name()}, {"label", env.Label()}, {"env_params", env.Params()},
+    nlohmann::json je = {{"env", env.Name()},
+                         {"label", env.Label()},
+                         {"env_params", env.Params()},
                          {"evaluation", env.Oracle() ? "exact" : "monte_carlo"},
-                         {"objective_start", Num(targets[e].start)}, {"objective_best", Num(targets[e].best)},
+                         {"objective_start", Num(targets[e].start)},
+                         {"objective_best", Num(targets[e].best)},
                          {"target_value", Num(targets[e].value)}};
     if (!env.Oracle()) je["eval_episodes"] = ts.eval_episodes;
     if (!std::isfinite(targets[e].best)) je["objective_best_note"] = targets[e].why;
@@ -235,17 +259,26 @@ nlohmann::json TrainReport(const TrainConfig& config, const std::vector<TrainRun
     const TrainRun& run = runs[r];
     const EnvModel& env = *config.sweep.envs[run.env];
     const std::vector<TrainCurve>& seeds = curves[r];
-    nlohmann::json j = {{"env", env.Name()}, {"label", env.Label()}, {"batch_size", run.batch_size},
+    nlohmann::json j = {{"env", env.Name()},
+                        {"label", env.Label()},
+                        {"batch_size", run.batch_size},
                         {"reward_offset", run.variant.offset},
                         {"baseline", BaselineName(run.variant.baseline.kind)},
-                        {"reward_to_go", run.variant.reward_to_go}, {"learning_rate", run.learning_rate},
-                        {"optimizer", OptimizerName(ts.optimizer)}, {"iterations", run.iterations},
-                        {"eval_every", run.eval_every}, {"seeds", seeds.size()}};
-    if (run.variant.baseline.kind == BaselineKind::kConstant) j["baseline_value"] = run.variant.baseline.value;
+                        {"reward_to_go", run.variant.reward_to_go},
+                        {"learning_rate", run.learning_rate},
+                        {"optimizer", OptimizerName(ts.optimizer)},
+                        {"iterations", run.iterations},
+                        {"eval_every", run.eval_every},
+                        {"seeds", seeds.size()}};
+    if (run.variant.baseline.kind == BaselineKind::kConstant)
+      j["baseline_value"] = run.variant.baseline.value;
     // The curve, point by point over the seeds.
-    nlohmann::json curve = {{"iteration", seeds[0].iteration}, {"episodes", nlohmann::json::array()},
-                            {"objective_mean", nlohmann::json::array()}, {"objective_ci95", nlohmann::json::array()},
-                            {"entropy_mean", nlohmann::json::array()}, {"step_norm_mean", nlohmann::json::array()},
+    nlohmann::json curve = {{"iteration", seeds[0].iteration},
+                            {"episodes", nlohmann::json::array()},
+                            {"objective_mean", nlohmann::json::array()},
+                            {"objective_ci95", nlohmann::json::array()},
+                            {"entropy_mean", nlohmann::json::array()},
+                            {"step_norm_mean", nlohmann::json::array()},
                             {"noise_scale_mean", nlohmann::json::array()},
                             {"noise_scale_median", nlohmann::json::array()}};
     if (!env.Oracle()) curve["objective_eval_se_mean"] = nlohmann::json::array();
@@ -268,10 +301,12 @@ nlohmann::json TrainReport(const TrainConfig& config, const std::vector<TrainRun
       curve["entropy_mean"].push_back(Num(MeanAndCi(ent).mean));
       curve["step_norm_mean"].push_back(Num(MeanAndCi(step).mean));
       curve["noise_scale_mean"].push_back(Num(MeanAndCi(b).mean));
-      std::vector<double> finite_b;  // a seed stuck on a worse arm has grad J ~ 0 and B ~ inf: the median
+      std::vector<double>
+          finite_b;  // a seed stuck on a worse arm has grad J ~ 0 and B ~ inf: the median
       for (double x : b)
         if (std::isfinite(x)) finite_b.push_back(x);
-      curve["noise_scale_median"].push_back(Num(finite_b.size() == b.size() ? Median(finite_b) : NAN));
+      curve["noise_scale_median"].push_back(
+          Num(finite_b.size() == b.size() ? Median(finite_b) : NAN));
       if (!env.Oracle()) curve["objective_eval_se_mean"].push_back(Num(MeanAndCi(se).mean));
     }
     curve["objective_per_seed"] = per_seed_curves;
@@ -289,9 +324,12 @@ nlohmann::json TrainReport(const TrainConfig& config, const std::vector<TrainRun
     }
     const MeanCi it = MeanAndCi(reached);
     j["iterations_to_target"] = {
-        {"target_value", Num(target)}, {"mean", Num(it.mean)}, {"ci95", Num(it.ci95)},
+        {"target_value", Num(target)},
+        {"mean", Num(it.mean)},
+        {"ci95", Num(it.ci95)},
         {"reached_fraction", static_cast<double>(reached.size()) / seeds.size()},
-        {"per_seed", per_seed}, {"episodes_median", Num(Median(episodes_all))}};
+        {"per_seed", per_seed},
+        {"episodes_median", Num(Median(episodes_all))}};
     std::vector<double> final_obj;
     int diverged = 0;
     int64_t episodes = 0;
@@ -314,15 +352,18 @@ nlohmann::json TrainReport(const TrainConfig& config, const std::vector<TrainRun
   }
 
   CompareWithNone(jruns);
-  nlohmann::json report = {{"schema", kTrainSchema}, {"meta", std::move(meta)}, {"envs", envs}, {"runs", jruns}};
-  if (ts.budget_episodes) report["budget"] = {{"episodes", *ts.budget_episodes},
-                                                {"critical_batch", CriticalBatch(runs, jruns)}};
+  nlohmann::json report = {
+      {"schema", kTrainSchema}, {"meta", std::move(meta)}, {"envs", envs}, {"runs", jruns}};
+  if (ts.budget_episodes)
+    report["budget"] = {{"episodes", *ts.budget_episodes},
+                        {"critical_batch", CriticalBatch(runs, jruns)}};
   return report;
 }
 
 std::string RenderTrainTable(const nlohmann::json& report, const std::string& format) {
   if (format != "md" && format != "csv")
-    throw ConfigError("--format", "unknown format \"" + format + "\" for a train report (known: md, csv)");
+    throw ConfigError("--format",
+                      "unknown format \"" + format + "\" for a train report (known: md, csv)");
   if (!report.contains("runs") || !report["runs"].is_array())
     throw ConfigError("runs", "a train report needs its runs");
   struct Block {
@@ -333,20 +374,25 @@ std::string RenderTrainTable(const nlohmann::json& report, const std::string& fo
   };
   std::vector<Block> blocks;
   std::string csv =
-      "label,reward_offset,learning_rate,batch_size,variant,iterations_to_target_mean,ci95,reached_fraction,"
-      "seeds_reached,seeds,iterations_to_target_median,final_objective,final_objective_ci95,vs_none_sooner,"
+      "label,reward_offset,learning_rate,batch_size,variant,iterations_to_target_mean,ci95,reached_"
+      "fraction,"
+      "seeds_reached,seeds,iterations_to_target_median,final_objective,final_objective_ci95,vs_"
+      "none_sooner,"
       "vs_none_later,vs_none_sign_test_p\n";
   for (const nlohmann::json& r : report["runs"]) {
     const std::string label = r.at("label").get<std::string>();
-    const double offset = r.at("reward_offset").get<double>(), lr = r.at("learning_rate").get<double>();
+    const double offset = r.at("reward_offset").get<double>(),
+                 lr = r.at("learning_rate").get<double>();
     std::string col = r.at("baseline").get<std::string>();
-    if (r.contains("baseline_value")) col = fmt::format("constant({:g})", r["baseline_value"].get<double>());
+    if (r.contains("baseline_value"))
+      col = fmt::format("constant({:g})", r["baseline_value"].get<double>());
     if (r.at("reward_to_go").get<bool>()) col += "+rtg";
     auto it = std::find_if(blocks.begin(), blocks.end(), [&](const Block& b) {
       return b.label == label && b.offset == offset && b.lr == lr;
     });
     Block& b = it != blocks.end() ? *it : blocks.emplace_back(Block{label, offset, lr, {}, {}});
-    if (std::find(b.columns.begin(), b.columns.end(), col) == b.columns.end()) b.columns.push_back(col);
+    if (std::find(b.columns.begin(), b.columns.end(), col) == b.columns.end())
+      b.columns.push_back(col);
     const nlohmann::json& t = r.at("iterations_to_target");
     const double frac = t.at("reached_fraction").get<double>();
     // Seeds that never reached the target count as beyond the budget, so a variant that reached
@@ -360,7 +406,7 @@ std::string RenderTrainTable(const nlohmann::json& report, const std::string& fo
       }
     const int seeds = static_cast<int>(per_seed.size());
     std::sort(per_seed.begin(), per_seed.end());
-    const double median = seeds == 0 ? NAN
+    const double median = seeds == 0  ? NAN
                           : seeds % 2 ? per_seed[seeds / 2]
                                       : 0.5 * (per_seed[seeds / 2 - 1] + per_seed[seeds / 2]);
     const double budget = r.value("iterations", 0.0);
@@ -372,36 +418,43 @@ std::string RenderTrainTable(const nlohmann::json& report, const std::string& fo
       median_text = half ? fmt::format("> {:.4g}", 0.5 * (per_seed[seeds / 2 - 1] + budget))
                          : fmt::format("> {:g}", budget);
     }
-    const nlohmann::json& fin = r.contains("final_objective") ? r["final_objective"] : nlohmann::json();
+    const nlohmann::json& fin =
+        r.contains("final_objective") ? r["final_objective"] : nlohmann::json();
     const bool have_final = fin.is_object() && fin.value("mean", nlohmann::json()).is_number();
     std::string text = fmt::format("{}/{} · median {}", reached, seeds, median_text);
     if (have_final) {
       text += fmt::format(" · J {:.4g}", fin["mean"].get<double>());
-      if (fin.value("ci95", nlohmann::json()).is_number()) text += fmt::format(" ± {:.2g}", fin["ci95"].get<double>());
+      if (fin.value("ci95", nlohmann::json()).is_number())
+        text += fmt::format(" ± {:.2g}", fin["ci95"].get<double>());
     }
     const nlohmann::json& vs = r.contains("vs_none") ? r["vs_none"] : nlohmann::json();
     const bool have_vs = vs.is_object() && vs.value("sign_test_p", nlohmann::json()).is_number();
     if (have_vs)
-      text += fmt::format(" · vs none {}↑ {}↓ p {:.2g}", vs.value("sooner", 0), vs.value("later", 0),
-                          vs["sign_test_p"].get<double>());
+      text += fmt::format(" · vs none {}↑ {}↓ p {:.2g}", vs.value("sooner", 0),
+                          vs.value("later", 0), vs["sign_test_p"].get<double>());
     const int n = r.at("batch_size").get<int>();
     b.rows[n][col] = text;
-    auto number = [](const nlohmann::json& x) { return x.is_number() ? fmt::format("{:.17g}", x.get<double>()) : std::string(); };
-    csv += fmt::format("{},{:g},{:g},{},{},{},{},{},{},{},{},{},{},{},{},{}\n", label, offset, lr, n, col,
-                       number(t["mean"]), number(t["ci95"]), frac, reached, seeds,
+    auto number = [](const nlohmann::json& x) {
+      return x.is_number() ? fmt::format("{:.17g}", x.get<double>()) : std::string();
+    };
+    csv += fmt::format("{},{:g},{:g},{},{},{},{},{},{},{},{},{},{},{},{},{}\n", label, offset, lr,
+                       n, col, number(t["mean"]), number(t["ci95"]), frac, reached, seeds,
                        std::isfinite(median) ? fmt::format("{:.17g}", median) : std::string(),
-                       have_final ? number(fin["mean"]) : "", have_final ? number(fin.value("ci95", nlohmann::json())) : "",
-                       have_vs ? std::to_string(vs.value("sooner", 0)) : "", have_vs ? std::to_string(vs.value("later", 0)) : "",
+                       have_final ? number(fin["mean"]) : "",
+                       have_final ? number(fin.value("ci95", nlohmann::json())) : "",
+                       have_vs ? std::to_string(vs.value("sooner", 0)) : "",
+                       have_vs ? std::to_string(vs.value("later", 0)) : "",
                        have_vs ? number(vs["sign_test_p"]) : "");
   }
   if (format == "csv") return csv;
   std::string out;
   for (const Block& b : blocks) {
-    out += fmt::format("### {} · offset {:g} · learning rate {:g} · iterations to target\n\n", b.label,
-                       b.offset, b.lr);
+    out += fmt::format("### {} · offset {:g} · learning rate {:g} · iterations to target\n\n",
+                       b.label, b.offset, b.lr);
     if (report.contains("envs") && report["envs"].is_array())
       for (const nlohmann::json& e : report["envs"])
-        if (e.value("label", "") == b.label && e.value("objective_start", nlohmann::json()).is_number()) {
+        if (e.value("label", "") == b.label &&
+            e.value("objective_start", nlohmann::json()).is_number()) {
           out += fmt::format("J(θ₀) = {:.4g}", e["objective_start"].get<double>());
           if (e.value("objective_best", nlohmann::json()).is_number())
             out += fmt::format(" · J* = {:.4g}", e["objective_best"].get<double>());
@@ -424,12 +477,17 @@ std::string RenderTrainTable(const nlohmann::json& report, const std::string& fo
     }
     out += "\n";
   }
-  out += "k/S: seeds that reached the target of S; median: iterations to target over all S seeds, those "
-         "that never reached it counted as beyond the budget (> budget when half or more never did), so "
-         "that a variant that reached it in fewer seeds never looks faster; J: the final J (at offset 0) "
-         "± the half-width of its 95% interval over the seeds; vs none: seeds that reached it sooner ↑ "
-         "and later ↓ than with no baseline, paired by seed, and the sign test's p. The mean over the "
-         "seeds that reached it is in the csv and the report.\n";
+  out +=
+      "k/S: seeds that reached the target of S; median: iterations to target over all S seeds, "
+      "those "
+      "that never reached it counted as beyond the budget (> budget when half or more never did), "
+      "so "
+      "that a variant that reached it in fewer seeds never looks faster; J: the final J (at offset "
+      "0) "
+      "± the half-width of its 95% interval over the seeds; vs none: seeds that reached it sooner "
+      "↑ "
+      "and later ↓ than with no baseline, paired by seed, and the sign test's p. The mean over the "
+      "seeds that reached it is in the csv and the report.\n";
   return out;
 }
 

@@ -1,10 +1,9 @@
 // The report of `pgvar train` (schema pgvar-train/1) and its table. src/train/TRAIN_NOTES.md.
 #pragma once
 
+#include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
-
-#include <nlohmann/json.hpp>
 
 #include "train/train.h"
 #include "train/train_config.h"
@@ -23,7 +22,8 @@ nlohmann::json TrainReport(const TrainConfig& config, const std::vector<TrainRun
 std::string TrainReportText(const nlohmann::json& report);
 
 // The first evaluated iteration at which `objective` reaches `target`, or -1.
-int FirstReaching(const std::vector<int>& iteration, const std::vector<double>& objective, double target);
+int FirstReaching(const std::vector<int>& iteration, const std::vector<double>& objective,
+                  double target);
 
 // Whether a parsed report is a train report (by its schema).
 bool IsTrainReport(const nlohmann::json& report);

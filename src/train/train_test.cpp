@@ -1,29 +1,31 @@
 // pgvar train: its config, the envs' training hooks, the learning itself, and the report.
 #include "train/train.h"
 
+#include <gtest/gtest.h>
+
 #include <algorithm>
 #include <cmath>
 #include <fstream>
+#include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
 
-#include <gtest/gtest.h>
-#include <nlohmann/json.hpp>
-
-#include "testing/binary_test_fixture.h"
 #include "config/json_check.h"
 #include "stats/stats.h"
+#include "testing/binary_test_fixture.h"
 #include "train/train_config.h"
 #include "train/train_report.h"
 
 namespace pgvar {
 namespace {
 
-const char* kBanditEnv = R"({"name": "bandit", "label": "b", "means": [0, 0.2, 0.4, 0.6, 0.8, 1.0], "stddev": 1.0})";
+const char* kBanditEnv =
+    R"({"name": "bandit", "label": "b", "means": [0, 0.2, 0.4, 0.6, 0.8, 1.0], "stddev": 1.0})";
 
 nlohmann::json Config(const std::string& env, const std::string& extra, const std::string& train) {
-  return nlohmann::json::parse(R"({"seed": 3, "envs": [)" + env + "]" + (extra.empty() ? "" : ", " + extra) +
-                               R"(, "train": )" + train + "}");
+  return nlohmann::json::parse(R"({"seed": 3, "envs": [)" + env + "]" +
+                               (extra.empty() ? "" : ", " + extra) + R"(, "train": )" + train +
+                               "}");
 }
 
 std::string ConfigErrorOf(const nlohmann::json& j) {
@@ -36,21 +38,43 @@ std::string ConfigErrorOf(const nlohmann::json& j) {
 }
 
 TEST(TrainConfig, EveryBadFieldIsNamedByItsPath) {
-  EXPECT_EQ(ConfigErrorOf(nlohmann::json::parse(std::string(R"({"envs": [)") + kBanditEnv + "]}")).rfind("train: required", 0), 0u);
-  EXPECT_EQ(ConfigErrorOf(Config(kBanditEnv, "", R"({"optimizer": "rmsprop"})")).rfind("train.optimizer:", 0), 0u);
-  EXPECT_EQ(ConfigErrorOf(Config(kBanditEnv, "", R"({"learning_rates": [0.1, -1]})")).rfind("train.learning_rates[1]:", 0), 0u);
-  EXPECT_EQ(ConfigErrorOf(Config(kBanditEnv, "", R"({"learning_rates": [0.1, 0.1]})")).rfind("train.learning_rates[1]:", 0), 0u);
+  EXPECT_EQ(ConfigErrorOf(nlohmann::json::parse(std::string(R"({"envs": [)") + kBanditEnv + "]}"))
+                .rfind("train: required", 0),
+            0u);
+  EXPECT_EQ(ConfigErrorOf(Config(kBanditEnv, "", R"({"optimizer": "rmsprop"})"))
+                .rfind("train.optimizer:", 0),
+            0u);
+  EXPECT_EQ(ConfigErrorOf(Config(kBanditEnv, "", R"({"learning_rates": [0.1, -1]})"))
+                .rfind("train.learning_rates[1]:", 0),
+            0u);
+  EXPECT_EQ(ConfigErrorOf(Config(kBanditEnv, "", R"({"learning_rates": [0.1, 0.1]})"))
+                .rfind("train.learning_rates[1]:", 0),
+            0u);
   EXPECT_EQ(ConfigErrorOf(Config(kBanditEnv, "", R"({"seeds": 1})")).rfind("train.seeds:", 0), 0u);
-  EXPECT_EQ(ConfigErrorOf(Config(kBanditEnv, "", R"({"target": 1.5})")).rfind("train.target:", 0), 0u);
-  EXPECT_EQ(ConfigErrorOf(Config(kBanditEnv, "", R"({"iterations": 10, "eval_every": 11})")).rfind("train.eval_every:", 0), 0u);
-  EXPECT_EQ(ConfigErrorOf(Config(kBanditEnv, "", R"({"iterations": 10, "budget_episodes": 640})")).rfind("train.iterations:", 0), 0u);
-  EXPECT_EQ(ConfigErrorOf(Config(kBanditEnv, R"("batch_sizes": [4, 64])", R"({"budget_episodes": 32})")).rfind("train.budget_episodes:", 0), 0u);
+  EXPECT_EQ(ConfigErrorOf(Config(kBanditEnv, "", R"({"target": 1.5})")).rfind("train.target:", 0),
+            0u);
+  EXPECT_EQ(ConfigErrorOf(Config(kBanditEnv, "", R"({"iterations": 10, "eval_every": 11})"))
+                .rfind("train.eval_every:", 0),
+            0u);
+  EXPECT_EQ(ConfigErrorOf(Config(kBanditEnv, "", R"({"iterations": 10, "budget_episodes": 640})"))
+                .rfind("train.iterations:", 0),
+            0u);
+  EXPECT_EQ(
+      ConfigErrorOf(Config(kBanditEnv, R"("batch_sizes": [4, 64])", R"({"budget_episodes": 32})"))
+          .rfind("train.budget_episodes:", 0),
+      0u);
   EXPECT_EQ(ConfigErrorOf(Config(kBanditEnv, "", R"({"speed": 1})")).rfind("train", 0), 0u);
-  EXPECT_EQ(ConfigErrorOf(Config(R"({"name": "chain", "learning_rates": [0]})", "", "{}")).rfind("envs[0].learning_rates[0]:", 0), 0u);
-  const TrainConfig own = ParseTrainConfig(Config(R"({"name": "chain", "learning_rates": [0.3, 0.7]})", "", "{}"));
+  EXPECT_EQ(ConfigErrorOf(Config(R"({"name": "chain", "learning_rates": [0]})", "", "{}"))
+                .rfind("envs[0].learning_rates[0]:", 0),
+            0u);
+  const TrainConfig own =
+      ParseTrainConfig(Config(R"({"name": "chain", "learning_rates": [0.3, 0.7]})", "", "{}"));
   EXPECT_EQ(own.train.LearningRatesOf(0), (std::vector<double>{0.3, 0.7}));
   EXPECT_EQ(PlanTraining(own).size(), 14u);  // the 7 default batch sizes x 2 learning rates
-  EXPECT_EQ(ConfigErrorOf(Config(kBanditEnv, "", R"({"iterations": 10, "learning_rates": [0.5], "optimizer": "adam"})")), "");
+  EXPECT_EQ(
+      ConfigErrorOf(Config(kBanditEnv, "",
+                           R"({"iterations": 10, "learning_rates": [0.5], "optimizer": "adam"})")),
+      "");
 }
 
 // Training follows only the estimators of the batch-sums path, and does not decompose: a config
@@ -58,22 +82,37 @@ TEST(TrainConfig, EveryBadFieldIsNamedByItsPath) {
 // with the plain estimator.
 TEST(TrainConfig, EstimatorAxesAndTheDecompositionAreRefusedAtTheirPath) {
   const char* chain = R"({"name": "chain", "label": "c", "horizon": 5})";
-  EXPECT_EQ(ConfigErrorOf(Config(chain, R"("reward_to_go": [true], "baselines": ["value"], "gae_lambda": [0.9])", "{}"))
-                .rfind("gae_lambda: pgvar train follows", 0), 0u);
-  EXPECT_EQ(ConfigErrorOf(Config(R"({"name": "chain", "reward_to_go": [true], "estimator_discount": [0.9]})", "", "{}"))
-                .rfind("envs[0].estimator_discount:", 0), 0u);
-  EXPECT_EQ(ConfigErrorOf(Config(R"({"name": "chain", "decompose": true})", "", "{}")).rfind("envs[0].decompose:", 0), 0u);
+  EXPECT_EQ(
+      ConfigErrorOf(Config(chain,
+                           R"("reward_to_go": [true], "baselines": ["value"], "gae_lambda": [0.9])",
+                           "{}"))
+          .rfind("gae_lambda: pgvar train follows", 0),
+      0u);
+  EXPECT_EQ(ConfigErrorOf(
+                Config(R"({"name": "chain", "reward_to_go": [true], "estimator_discount": [0.9]})",
+                       "", "{}"))
+                .rfind("envs[0].estimator_discount:", 0),
+            0u);
+  EXPECT_EQ(ConfigErrorOf(Config(R"({"name": "chain", "decompose": true})", "", "{}"))
+                .rfind("envs[0].decompose:", 0),
+            0u);
   // The defaults, written out, are the default estimator: accepted. So is the env's own discount
   // as estimator_discount, which is the null cell (estimator_axes.h, CheckAxesFor).
-  EXPECT_EQ(ConfigErrorOf(Config(chain, R"("estimators": ["score_function"], "normalize_advantages": [false])", "{}")), "");
-  EXPECT_EQ(ConfigErrorOf(Config(R"({"name": "chain", "discount": 0.9, "estimator_discount": [0.9]})", "", "{}")), "");
+  EXPECT_EQ(
+      ConfigErrorOf(Config(
+          chain, R"("estimators": ["score_function"], "normalize_advantages": [false])", "{}")),
+      "");
+  EXPECT_EQ(ConfigErrorOf(Config(
+                R"({"name": "chain", "discount": 0.9, "estimator_discount": [0.9]})", "", "{}")),
+            "");
 }
 
 // The cart-pole's Monte Carlo evaluation (on the pool's threads, ForEachOnPool) gives the same
 // returns and entropies on one thread and on two.
 TEST(TrainHooks, EvaluationIsTheSameForAnyThreadCount) {
   const auto cart = MakeEnv(nlohmann::json::parse(R"({"name": "cartpole", "max_steps": 40})"), "e");
-  const EnvModel::EvaluationEpisodes one = cart->Evaluate({3, 4}, 48, 1), two = cart->Evaluate({3, 4}, 48, 2);
+  const EnvModel::EvaluationEpisodes one = cart->Evaluate({3, 4}, 48, 1),
+                                     two = cart->Evaluate({3, 4}, 48, 2);
   EXPECT_EQ(one.returns, two.returns);
   EXPECT_EQ(one.entropies, two.entropies);
   EXPECT_GT(*std::max_element(one.returns.begin(), one.returns.end()),
@@ -101,7 +140,8 @@ void ExpectLayoutMatchesGradient(const std::string& spec) {
     up[k] += h;
     down[k] -= h;
     const double fd = (env->WithPolicyParams(up)->Oracle()->Objective(0) -
-                       env->WithPolicyParams(down)->Oracle()->Objective(0)) / (2 * h);
+                       env->WithPolicyParams(down)->Oracle()->Objective(0)) /
+                      (2 * h);
     EXPECT_NEAR(fd, grad[k], 1e-6 * (1 + std::abs(grad[k]))) << spec << " component " << k;
   }
   EXPECT_EQ(env->WithPolicyParams(theta)->Params(), env->Params());
@@ -109,9 +149,12 @@ void ExpectLayoutMatchesGradient(const std::string& spec) {
 }
 
 TEST(TrainHooks, PolicyParamsAreTheGradientsLayout) {
-  ExpectLayoutMatchesGradient(R"({"name": "bandit", "means": [0, 0.5, 1], "logits": [0.3, -0.2, 0.1]})");
-  ExpectLayoutMatchesGradient(R"({"name": "chain", "states": 3, "horizon": 6, "logits": [[0.1, -0.4], [0.5, 0.2], [-0.3, 0.7]]})");
-  ExpectLayoutMatchesGradient(R"({"name": "lqr", "horizon": 5, "A": [[1, 0.1], [0, 1]], "B": [[0], [0.1]],
+  ExpectLayoutMatchesGradient(
+      R"({"name": "bandit", "means": [0, 0.5, 1], "logits": [0.3, -0.2, 0.1]})");
+  ExpectLayoutMatchesGradient(
+      R"({"name": "chain", "states": 3, "horizon": 6, "logits": [[0.1, -0.4], [0.5, 0.2], [-0.3, 0.7]]})");
+  ExpectLayoutMatchesGradient(
+      R"({"name": "lqr", "horizon": 5, "A": [[1, 0.1], [0, 1]], "B": [[0], [0.1]],
       "Q": [[1, 0], [0, 0.1]], "R": [[0.01]], "W": [[1e-3, 0], [0, 1e-3]], "x0_mean": [1, 0],
       "x0_cov": [[0.1, 0], [0, 0.1]], "K": [[0.8, 1.2]], "log_std": -1})");
 }
@@ -131,29 +174,36 @@ TEST(TrainHooks, BestObjectives) {
   const auto cart = MakeEnv(nlohmann::json::parse(R"({"name": "cartpole", "max_steps": 80})"), "e");
   EXPECT_EQ(*cart->BestObjective(&why), 80);
   // The Riccati optimum bounds every stationary linear Gaussian policy.
-  const auto lqr = MakeEnv(nlohmann::json::parse(R"({"name": "lqr", "horizon": 20, "A": [[1, 0.1], [0, 1]],
+  const auto lqr =
+      MakeEnv(nlohmann::json::parse(R"({"name": "lqr", "horizon": 20, "A": [[1, 0.1], [0, 1]],
       "B": [[0], [0.1]], "Q": [[1, 0], [0, 0.1]], "R": [[0.01]], "W": [[1e-3, 0], [0, 1e-3]],
-      "x0_mean": [1, 0], "x0_cov": [[0.1, 0], [0, 0.1]], "K": [[0.8, 1.2]], "log_std": -1})"), "e");
+      "x0_mean": [1, 0], "x0_cov": [[0.1, 0], [0, 0.1]], "K": [[0.8, 1.2]], "log_std": -1})"),
+              "e");
   const double lqr_best = *lqr->BestObjective(&why);
   for (const Eigen::Vector3d& theta : {Eigen::Vector3d(0.8, 1.2, -1), Eigen::Vector3d(5, 3, -6),
-                                      Eigen::Vector3d(10, 4.5, -8), Eigen::Vector3d(2, 2, -3)})
+                                       Eigen::Vector3d(10, 4.5, -8), Eigen::Vector3d(2, 2, -3)})
     EXPECT_LT(lqr->WithPolicyParams(theta)->Oracle()->Objective(0), lqr_best);
 }
 
 TEST(TrainHooks, EntropyOfUniformPolicies) {
-  EXPECT_NEAR(*MakeEnv(nlohmann::json::parse(kBanditEnv), "e")->PolicyEntropy(), std::log(6.0), 1e-12);
-  EXPECT_NEAR(*MakeEnv(nlohmann::json::parse(R"({"name": "chain"})"), "e")->PolicyEntropy(), std::log(2.0), 1e-12);
+  EXPECT_NEAR(*MakeEnv(nlohmann::json::parse(kBanditEnv), "e")->PolicyEntropy(), std::log(6.0),
+              1e-12);
+  EXPECT_NEAR(*MakeEnv(nlohmann::json::parse(R"({"name": "chain"})"), "e")->PolicyEntropy(),
+              std::log(2.0), 1e-12);
   const auto cart = MakeEnv(nlohmann::json::parse(R"({"name": "cartpole", "max_steps": 50})"), "e");
   const EnvModel::EvaluationEpisodes e = cart->Evaluate({1, 2}, 8, 1);
-  for (double h : e.entropies) EXPECT_NEAR(h, std::log(2.0), 1e-12);  // W = 0: a fair coin everywhere
+  for (double h : e.entropies)
+    EXPECT_NEAR(h, std::log(2.0), 1e-12);  // W = 0: a fair coin everywhere
 }
 
-const char* kBandit10 = R"({"name": "bandit", "label": "b10", "means": [0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9]})";
+const char* kBandit10 =
+    R"({"name": "bandit", "label": "b10", "means": [0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9]})";
 
 TrainConfig SmallBandit(int seeds, const std::string& optimizer = "sgd", int iterations = 60) {
-  return ParseTrainConfig(Config(kBandit10, R"("batch_sizes": [8], "reward_offsets": [0, 100], "baselines": ["none", "loo"])",
-                                 R"({"iterations": )" + std::to_string(iterations) + R"(, "learning_rates": [1], "seeds": )" + std::to_string(seeds) +
-                                     R"(, "eval_every": 5, "optimizer": ")" + optimizer + R"("})"));
+  return ParseTrainConfig(Config(
+      kBandit10, R"("batch_sizes": [8], "reward_offsets": [0, 100], "baselines": ["none", "loo"])",
+      R"({"iterations": )" + std::to_string(iterations) + R"(, "learning_rates": [1], "seeds": )" +
+          std::to_string(seeds) + R"(, "eval_every": 5, "optimizer": ")" + optimizer + R"("})"));
 }
 
 TEST(Train, SameCurvesForAnyThreadCount) {
@@ -170,7 +220,8 @@ TEST(Train, SameCurvesForAnyThreadCount) {
 
 TEST(Train, VariantsShareTheirFirstBatchAndThenPart) {
   const TrainConfig c = SmallBandit(2);
-  const std::vector<TrainRun> runs = PlanTraining(c);  // (offset 0: none, loo), (offset 100: none, loo)
+  const std::vector<TrainRun> runs =
+      PlanTraining(c);  // (offset 0: none, loo), (offset 100: none, loo)
   const auto curves = TrainAll(c, runs, 1);
   // The same episodes scored two ways: none at offset 100 minus none at offset 0 is 100 S.
   const Eigen::VectorXd& g0 = curves[0][0].first_estimate;
@@ -212,12 +263,15 @@ TEST(TrainReport, IterationsToTargetAgreeWithTheCurve) {
   const auto curves = TrainAll(c, runs, 1);
   const nlohmann::json report = TrainReport(c, runs, curves, nlohmann::json::object());
   const double target = report["envs"][0]["target_value"];
-  EXPECT_NEAR(target, report["envs"][0]["objective_start"].get<double>() +
-                          0.9 * (0.9 - report["envs"][0]["objective_start"].get<double>()), 1e-12);
+  EXPECT_NEAR(target,
+              report["envs"][0]["objective_start"].get<double>() +
+                  0.9 * (0.9 - report["envs"][0]["objective_start"].get<double>()),
+              1e-12);
   for (size_t r = 0; r < runs.size(); ++r)
     for (size_t s = 0; s < curves[r].size(); ++s) {
       const nlohmann::json& k = report["runs"][r]["iterations_to_target"]["per_seed"][s];
-      EXPECT_EQ(report["runs"][r]["curve"]["objective_per_seed"][s].get<std::vector<double>>(), curves[r][s].objective);
+      EXPECT_EQ(report["runs"][r]["curve"]["objective_per_seed"][s].get<std::vector<double>>(),
+                curves[r][s].objective);
       const TrainCurve& cv = curves[r][s];
       for (size_t p = 0; p < cv.iteration.size(); ++p) {
         if (k.is_number() && cv.iteration[p] == k.get<int>()) {
@@ -235,7 +289,8 @@ TEST(TrainReport, IterationsToTargetAgreeWithTheCurve) {
 class TrainBinary : public BinaryTest {};
 
 TEST_F(TrainBinary, BadConfigExits2AndWritesNothing) {
-  const std::string cfg = Write("c.json", Config(kBanditEnv, "", R"({"optimizer": "rmsprop"})").dump());
+  const std::string cfg =
+      Write("c.json", Config(kBanditEnv, "", R"({"optimizer": "rmsprop"})").dump());
   const Outcome o = Run("train " + cfg + " --out " + (dir_ / "r.json").string());
   EXPECT_EQ(o.status, 2);
   EXPECT_NE(o.err.find("train.optimizer"), std::string::npos) << o.err;
@@ -243,9 +298,12 @@ TEST_F(TrainBinary, BadConfigExits2AndWritesNothing) {
 }
 
 TEST_F(TrainBinary, ReportIsTheSameOnOneAndTwoThreadsAndTabulates) {
-  const std::string cfg = Write("c.json", Config(R"({"name": "chain", "label": "c", "horizon": 10})",
-                                                 R"("batch_sizes": [4, 8], "reward_to_go": [false, true])",
-                                                 R"({"budget_episodes": 320, "learning_rates": [0.05], "seeds": 4, "eval_every": 4})").dump());
+  const std::string cfg = Write(
+      "c.json",
+      Config(R"({"name": "chain", "label": "c", "horizon": 10})",
+             R"("batch_sizes": [4, 8], "reward_to_go": [false, true])",
+             R"({"budget_episodes": 320, "learning_rates": [0.05], "seeds": 4, "eval_every": 4})")
+          .dump());
   ASSERT_EQ(Run("train " + cfg + " --threads 1 --out " + (dir_ / "a.json").string()).status, 0);
   ASSERT_EQ(Run("train " + cfg + " --threads 2 --out " + (dir_ / "b.json").string()).status, 0);
   nlohmann::json a = nlohmann::json::parse(Read((dir_ / "a.json").string())),
@@ -256,7 +314,9 @@ TEST_F(TrainBinary, ReportIsTheSameOnOneAndTwoThreadsAndTabulates) {
   EXPECT_EQ(a["budget"]["critical_batch"].size(), 2u);
   const Outcome t = Run("table " + (dir_ / "a.json").string());
   EXPECT_EQ(t.status, 0);
-  EXPECT_NE(t.out.find("### c · offset 0 · learning rate 0.05 · iterations to target"), std::string::npos) << t.out;
+  EXPECT_NE(t.out.find("### c · offset 0 · learning rate 0.05 · iterations to target"),
+            std::string::npos)
+      << t.out;
 }
 
 // The table of a training comparison cannot mislead: a variant that reached the target in 4 of 24
@@ -268,10 +328,18 @@ TEST(TrainTable, AVariantThatReachedTheTargetInFewerSeedsIsNeverShownFaster) {
     double sum = 0;
     for (const nlohmann::json& x : per_seed)
       if (x.is_number()) ++reached, sum += x.get<double>();
-    nlohmann::json r = {{"label", "b"}, {"reward_offset", 20.0}, {"learning_rate", 1.0}, {"baseline", baseline},
-                        {"reward_to_go", false}, {"batch_size", 16}, {"iterations", 200},
-                        {"iterations_to_target", {{"per_seed", per_seed}, {"reached_fraction", reached / 24.0},
-                                                  {"mean", sum / reached}, {"ci95", 12.0}}},
+    nlohmann::json r = {{"label", "b"},
+                        {"reward_offset", 20.0},
+                        {"learning_rate", 1.0},
+                        {"baseline", baseline},
+                        {"reward_to_go", false},
+                        {"batch_size", 16},
+                        {"iterations", 200},
+                        {"iterations_to_target",
+                         {{"per_seed", per_seed},
+                          {"reached_fraction", reached / 24.0},
+                          {"mean", sum / reached},
+                          {"ci95", 12.0}}},
                         {"final_objective", {{"mean", final_j}, {"ci95", 0.01}}}};
     return r;
   };
@@ -280,19 +348,30 @@ TEST(TrainTable, AVariantThatReachedTheTargetInFewerSeedsIsNeverShownFaster) {
   nlohmann::json loo = run("loo", steady, 0.85);
   loo["vs_none"] = {{"sooner", 20}, {"later", 4}, {"ties", 0}, {"sign_test_p", 0.0015}};
   const nlohmann::json report = {{"runs", {run("none", lucky, 0.32), loo}},
-                                 {"envs", {{{"label", "b"}, {"objective_start", 0.38}, {"objective_best", 0.9},
-                                            {"target_value", 0.8}, {"evaluation", "exact"}}}}};
+                                 {"envs",
+                                  {{{"label", "b"},
+                                    {"objective_start", 0.38},
+                                    {"objective_best", 0.9},
+                                    {"target_value", 0.8},
+                                    {"evaluation", "exact"}}}}};
   const std::string md = RenderTrainTable(report, "md");
-  EXPECT_NE(md.find("| 16 | 4/24 · median > 200 · J 0.32 ± 0.01 | 24/24 · median 30 · J 0.85 ± 0.01 · vs none 20↑ 4↓ p 0.0015 |"),
-            std::string::npos) << md;
-  EXPECT_NE(md.find("J(θ₀) = 0.38 · J* = 0.9 · target 0.8 (exact J, at offset 0)"), std::string::npos) << md;
+  EXPECT_NE(md.find("| 16 | 4/24 · median > 200 · J 0.32 ± 0.01 | 24/24 · median 30 · J 0.85 ± "
+                    "0.01 · vs none 20↑ 4↓ p 0.0015 |"),
+            std::string::npos)
+      << md;
+  EXPECT_NE(md.find("J(θ₀) = 0.38 · J* = 0.9 · target 0.8 (exact J, at offset 0)"),
+            std::string::npos)
+      << md;
   // Exactly half reached it: the median is above the mean of the last to reach it and the budget.
   std::vector<nlohmann::json> half(24, nullptr);
   for (int k = 0; k < 12; ++k) half[k] = 10 + 5 * k;  // the 12th at 65
-  const std::string md_half = RenderTrainTable(nlohmann::json{{"runs", {run("none", half, 0.5)}}}, "md");
+  const std::string md_half =
+      RenderTrainTable(nlohmann::json{{"runs", {run("none", half, 0.5)}}}, "md");
   EXPECT_NE(md_half.find("12/24 · median > 132.5 ·"), std::string::npos) << md_half;
   const std::string csv = RenderTrainTable(report, "csv");
-  EXPECT_NE(csv.find("b,20,1,16,none,9,12,0.16666666666666666,4,24,,0.32000000000000001,0.01,,,"), std::string::npos) << csv;
+  EXPECT_NE(csv.find("b,20,1,16,none,9,12,0.16666666666666666,4,24,,0.32000000000000001,0.01,,,"),
+            std::string::npos)
+      << csv;
 }
 
 }  // namespace

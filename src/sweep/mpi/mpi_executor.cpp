@@ -1,5 +1,9 @@
 #include "mpi_executor.h"
 
+#include <fmt/format.h>
+#include <mpi.h>
+#include <omp.h>
+
 #include <chrono>
 #include <cstdlib>
 #include <deque>
@@ -9,17 +13,13 @@
 #include <string>
 #include <thread>
 
-#include <fmt/format.h>
-#include <mpi.h>
-#include <omp.h>
-
 #include "config/json_check.h"
 
 namespace pgvar {
 namespace {
 
-// A worker sends kTagResult ("ready <fingerprint hash>" first, then "<group>\n<cells>"); rank 0 answers kTagAssign with a
-// group index, or -1 for "no more".
+// A worker sends kTagResult ("ready <fingerprint hash>" first, then "<group>\n<cells>"); rank 0
+// answers kTagAssign with a group index, or -1 for "no more".
 constexpr int kTagResult = 1;
 constexpr int kTagAssign = 2;
 
@@ -46,7 +46,8 @@ int MpiRankFromEnvironment() {
 MpiSession::MpiSession(int* argc, char*** argv) {
   int provided = 0;
   Check(MPI_Init_thread(argc, argv, MPI_THREAD_FUNNELED, &provided), "MPI_Init_thread");
-  if (provided < MPI_THREAD_FUNNELED) throw std::runtime_error("MPI: no MPI_THREAD_FUNNELED support");
+  if (provided < MPI_THREAD_FUNNELED)
+    throw std::runtime_error("MPI: no MPI_THREAD_FUNNELED support");
   MPI_Comm_rank(MPI_COMM_WORLD, &rank_);
   MPI_Comm_size(MPI_COMM_WORLD, &size_);
 }
@@ -63,7 +64,8 @@ void MpiSession::Abort(int status) const {
   std::_Exit(status);  // MPI_Abort does not return; if it did, nothing may go on
 }
 
-bool MpiExecutor::RunAll(const std::vector<size_t>& todo, const std::function<nlohmann::json(size_t)>& run,
+bool MpiExecutor::RunAll(const std::vector<size_t>& todo,
+                         const std::function<nlohmann::json(size_t)>& run,
                          const std::function<void(size_t, nlohmann::json)>& done,
                          const std::atomic<int>* stop) {
   groups_by_rank_.assign(size_, 0);
@@ -72,7 +74,7 @@ bool MpiExecutor::RunAll(const std::vector<size_t>& todo, const std::function<nl
   std::deque<std::pair<size_t, nlohmann::json>> local_done;
   bool local_finished = false;
   std::exception_ptr local_failure;  // a group that threw on rank 0's own thread
-  auto take = [&]() -> long long {  // REQUIRES: mu held
+  auto take = [&]() -> long long {   // REQUIRES: mu held
     if ((stop && stop->load() != 0) || next >= todo.size()) return -1;
     return static_cast<long long>(todo[next++]);
   };
@@ -105,61 +107,63 @@ bool MpiExecutor::RunAll(const std::vector<size_t>& todo, const std::function<nl
   // Anything thrown here (a checkpoint write, a worker of another run) stops the queue and waits
   // for rank 0's own group before it leaves: the caller then aborts every rank (main.cpp).
   try {
-  for (;;) {
-    bool busy = false;
-    std::deque<std::pair<size_t, nlohmann::json>> finished;
-    bool local_over;
-    std::exception_ptr failure;
-    {
-      std::lock_guard<std::mutex> lock(mu);
-      finished.swap(local_done);
-      local_over = local_finished;
-      failure = local_failure;
-    }
-    if (failure) {  // the caller then aborts every rank (main.cpp)
-      local.join();
-      std::rethrow_exception(failure);
-    }
-    for (auto& [g, cells] : finished) done(g, std::move(cells));
-    busy = !finished.empty();
-    if (workers > 0) {
-      int flag = 0;
-      MPI_Status status;
-      Check(MPI_Iprobe(MPI_ANY_SOURCE, kTagResult, MPI_COMM_WORLD, &flag, &status), "MPI_Iprobe");
-      if (flag) {
-        busy = true;
-        int count = 0;
-        MPI_Get_count(&status, MPI_CHAR, &count);
-        buffer.resize(count);
-        Check(MPI_Recv(buffer.data(), count, MPI_CHAR, status.MPI_SOURCE, kTagResult, MPI_COMM_WORLD,
-                       MPI_STATUS_IGNORE), "MPI_Recv");
-        if (buffer.rfind("ready ", 0) == 0) {
-          if (buffer.substr(6) != fingerprint_)
-            throw ConfigError(fmt::format("rank {}", status.MPI_SOURCE),
-                              "runs another config, seed or build than rank 0 (run fingerprint " +
-                                  buffer.substr(6) + ", rank 0's " + fingerprint_ +
-                                  "): every rank must read the same config with the same pgvar");
-        } else {
-          const size_t nl = buffer.find('\n');
-          const size_t g = std::stoull(buffer.substr(0, nl));
-          done(g, nlohmann::json::parse(buffer.begin() + nl + 1, buffer.end()));
-        }
-        long long g;
-        {
-          std::lock_guard<std::mutex> lock(mu);
-          g = take();
-          if (g >= 0) ++groups_by_rank_[status.MPI_SOURCE];
-        }
-        Check(MPI_Send(&g, 1, MPI_LONG_LONG, status.MPI_SOURCE, kTagAssign, MPI_COMM_WORLD), "MPI_Send");
-        if (g < 0) --workers;
+    for (;;) {
+      bool busy = false;
+      std::deque<std::pair<size_t, nlohmann::json>> finished;
+      bool local_over;
+      std::exception_ptr failure;
+      {
+        std::lock_guard<std::mutex> lock(mu);
+        finished.swap(local_done);
+        local_over = local_finished;
+        failure = local_failure;
       }
+      if (failure) {  // the caller then aborts every rank (main.cpp)
+        local.join();
+        std::rethrow_exception(failure);
+      }
+      for (auto& [g, cells] : finished) done(g, std::move(cells));
+      busy = !finished.empty();
+      if (workers > 0) {
+        int flag = 0;
+        MPI_Status status;
+        Check(MPI_Iprobe(MPI_ANY_SOURCE, kTagResult, MPI_COMM_WORLD, &flag, &status), "MPI_Iprobe");
+        if (flag) {
+          busy = true;
+          int count = 0;
+          MPI_Get_count(&status, MPI_CHAR, &count);
+          buffer.resize(count);
+          Check(MPI_Recv(buffer.data(), count, MPI_CHAR, status.MPI_SOURCE, kTagResult,
+                         MPI_COMM_WORLD, MPI_STATUS_IGNORE),
+                "MPI_Recv");
+          if (buffer.rfind("ready ", 0) == 0) {
+            if (buffer.substr(6) != fingerprint_)
+              throw ConfigError(fmt::format("rank {}", status.MPI_SOURCE),
+                                "runs another config, seed or build than rank 0 (run fingerprint " +
+                                    buffer.substr(6) + ", rank 0's " + fingerprint_ +
+                                    "): every rank must read the same config with the same pgvar");
+          } else {
+            const size_t nl = buffer.find('\n');
+            const size_t g = std::stoull(buffer.substr(0, nl));
+            done(g, nlohmann::json::parse(buffer.begin() + nl + 1, buffer.end()));
+          }
+          long long g;
+          {
+            std::lock_guard<std::mutex> lock(mu);
+            g = take();
+            if (g >= 0) ++groups_by_rank_[status.MPI_SOURCE];
+          }
+          Check(MPI_Send(&g, 1, MPI_LONG_LONG, status.MPI_SOURCE, kTagAssign, MPI_COMM_WORLD),
+                "MPI_Send");
+          if (g < 0) --workers;
+        }
+      }
+      if (workers == 0 && local_over && !busy) {
+        std::lock_guard<std::mutex> lock(mu);
+        if (local_done.empty()) break;
+      }
+      if (!busy) Idle();
     }
-    if (workers == 0 && local_over && !busy) {
-      std::lock_guard<std::mutex> lock(mu);
-      if (local_done.empty()) break;
-    }
-    if (!busy) Idle();
-  }
   } catch (...) {
     {
       std::lock_guard<std::mutex> lock(mu);
@@ -173,14 +177,18 @@ bool MpiExecutor::RunAll(const std::vector<size_t>& todo, const std::function<nl
 }
 
 nlohmann::json MpiExecutor::Describe() const {
-  return {{"kind", "mpi"}, {"ranks", size_}, {"threads_per_rank", threads_},
+  return {{"kind", "mpi"},
+          {"ranks", size_},
+          {"threads_per_rank", threads_},
           {"groups_by_rank", groups_by_rank_}};
 }
 
-void RunMpiWorker(const std::function<nlohmann::json(size_t)>& run, const std::string& fingerprint) {
+void RunMpiWorker(const std::function<nlohmann::json(size_t)>& run,
+                  const std::string& fingerprint) {
   std::string message = "ready " + fingerprint;
   for (;;) {
-    Check(MPI_Send(message.data(), static_cast<int>(message.size()), MPI_CHAR, 0, kTagResult, MPI_COMM_WORLD),
+    Check(MPI_Send(message.data(), static_cast<int>(message.size()), MPI_CHAR, 0, kTagResult,
+                   MPI_COMM_WORLD),
           "MPI_Send");
     long long g = -1;
     MPI_Request req;

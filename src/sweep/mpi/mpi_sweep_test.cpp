@@ -1,12 +1,12 @@
 // pgvar sweep under mpirun: 2 and 3 ranks give the cells of one process bit for bit, and a
 // checkpoint written by ranks resumes like any other.
+#include <gtest/gtest.h>
+#include <sys/wait.h>
+
 #include <cstdlib>
 #include <filesystem>
-#include <string>
-
-#include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
-#include <sys/wait.h>
+#include <string>
 
 #include "testing/binary_test_fixture.h"
 
@@ -38,7 +38,8 @@ class MpiSweep : public pgvar::BinaryTest {
     const std::string out = (dir_ / "mpi.out").string(), err = (dir_ / "mpi.err").string();
     // timeout: a rank that waits forever for another fails the test instead of hanging it.
     const std::string cmd = "timeout 300 mpirun --allow-run-as-root --oversubscribe -n " +
-                            std::to_string(ranks) + " " + PGVAR_BINARY + " " + args + " >" + out + " 2>" + err;
+                            std::to_string(ranks) + " " + PGVAR_BINARY + " " + args + " >" + out +
+                            " 2>" + err;
     const int raw = std::system(cmd.c_str());
     return {WIFEXITED(raw) ? WEXITSTATUS(raw) : -1, Read(out), Read(err)};
   }
@@ -51,7 +52,8 @@ TEST_F(MpiSweep, RanksGiveTheCellsOfOneProcess) {
   ASSERT_EQ(one.status, 0) << one.err;
   const std::string whole = CellsOf(Read(P("one.json")));
   for (int ranks : {2, 3}) {
-    const Outcome o = Mpi(ranks, "sweep " + config_ + " --quiet --threads 1 --out " + P("ranks.json"));
+    const Outcome o =
+        Mpi(ranks, "sweep " + config_ + " --quiet --threads 1 --out " + P("ranks.json"));
     ASSERT_EQ(o.status, 0) << o.err;
     const std::string text = Read(P("ranks.json"));
     EXPECT_EQ(CellsOf(text), whole) << ranks << " ranks";
@@ -68,11 +70,15 @@ TEST_F(MpiSweep, ACheckpointOfRanksResumes) {
   const Outcome one = Run("sweep " + config_ + " --quiet --threads 1 --out " + P("one.json"));
   ASSERT_EQ(one.status, 0) << one.err;
   const std::string ckpt = P("ckpt");
-  ASSERT_EQ(Mpi(2, "sweep " + config_ + " --quiet --threads 1 --checkpoint " + ckpt + " --out " + P("a.json")).status, 0);
+  ASSERT_EQ(Mpi(2, "sweep " + config_ + " --quiet --threads 1 --checkpoint " + ckpt + " --out " +
+                       P("a.json"))
+                .status,
+            0);
   // Lose a third of the groups, then resume under two ranks again.
-  for (int g : {0, 4, 7, 9, 13}) std::filesystem::remove(ckpt + "/group-" + std::to_string(g) + ".json");
+  for (int g : {0, 4, 7, 9, 13})
+    std::filesystem::remove(ckpt + "/group-" + std::to_string(g) + ".json");
   const Outcome o = Mpi(2, "sweep " + config_ + " --quiet --threads 1 --checkpoint " + ckpt +
-                              " --resume --out " + P("b.json"));
+                               " --resume --out " + P("b.json"));
   ASSERT_EQ(o.status, 0) << o.err;
   EXPECT_EQ(CellsOf(Read(P("b.json"))), CellsOf(Read(P("one.json"))));
   EXPECT_EQ(nlohmann::json::parse(Read(P("b.json")))["meta"]["checkpoint"]["resumed_groups"], 10);
@@ -80,11 +86,15 @@ TEST_F(MpiSweep, ACheckpointOfRanksResumes) {
 
 TEST_F(MpiSweep, ARefusedResumeEndsEveryRankWithStatus2) {
   const std::string ckpt = P("ckpt");
-  ASSERT_EQ(Mpi(2, "sweep " + config_ + " --quiet --threads 1 --checkpoint " + ckpt + " --out " + P("a.json")).status, 0);
-  const Outcome o = Mpi(2, "sweep " + config_ + " --quiet --threads 1 --seed 6 --checkpoint " + ckpt +
-                              " --resume --out " + P("b.json"));
+  ASSERT_EQ(Mpi(2, "sweep " + config_ + " --quiet --threads 1 --checkpoint " + ckpt + " --out " +
+                       P("a.json"))
+                .status,
+            0);
+  const Outcome o = Mpi(2, "sweep " + config_ + " --quiet --threads 1 --seed 6 --checkpoint " +
+                               ckpt + " --resume --out " + P("b.json"));
   EXPECT_EQ(o.status, 2) << o.err;
-  const std::string message = "--resume: this checkpoint is from another run; it differs in the seed: 5 there, 6 here";
+  const std::string message =
+      "--resume: this checkpoint is from another run; it differs in the seed: 5 there, 6 here";
   const size_t first = o.err.find(message);
   EXPECT_NE(first, std::string::npos) << o.err;
   EXPECT_EQ(o.err.find(message, first + 1), std::string::npos) << "said once, by rank 0: " << o.err;
@@ -97,14 +107,16 @@ TEST_F(MpiSweep, ARankWithAnotherConfigEndsTheRun) {
   const std::string b = Write("other.json", other);
   // mpirun's MPMD form: rank 0 reads one config, rank 1 another.
   const std::string out = (dir_ / "mpmd.out").string(), err = (dir_ / "mpmd.err").string();
-  const std::string cmd = "timeout 300 mpirun --allow-run-as-root --oversubscribe -n 1 " + std::string(PGVAR_BINARY) +
-                          " sweep " + config_ + " --quiet --threads 1 --out " + P("r.json") + " : -n 1 " +
-                          PGVAR_BINARY + " sweep " + b + " --quiet --threads 1 --out " + P("r.json") + " >" +
-                          out + " 2>" + err;
+  const std::string cmd = "timeout 300 mpirun --allow-run-as-root --oversubscribe -n 1 " +
+                          std::string(PGVAR_BINARY) + " sweep " + config_ +
+                          " --quiet --threads 1 --out " + P("r.json") + " : -n 1 " + PGVAR_BINARY +
+                          " sweep " + b + " --quiet --threads 1 --out " + P("r.json") + " >" + out +
+                          " 2>" + err;
   const int raw = std::system(cmd.c_str());
   const std::string text = Read(err);
   EXPECT_EQ(WIFEXITED(raw) ? WEXITSTATUS(raw) : -1, 2) << text;
-  EXPECT_NE(text.find("rank 1: runs another config, seed or build than rank 0"), std::string::npos) << text;
+  EXPECT_NE(text.find("rank 1: runs another config, seed or build than rank 0"), std::string::npos)
+      << text;
   EXPECT_FALSE(std::filesystem::exists(P("r.json")));
 }
 
