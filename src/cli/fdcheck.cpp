@@ -10,22 +10,10 @@
 #include "core/group.h"
 #include "model/stream_key.h"
 #include "report/json_num.h"
+#include "stats/stats.h"
 
 namespace pgvar {
 namespace {
-
-struct MeanSe {
-  double mean = 0, se = 0;
-};
-
-MeanSe MeanAndStderr(const std::vector<double>& x) {
-  const double n = static_cast<double>(x.size());
-  double m = 0, ss = 0;
-  for (double v : x) m += v;
-  m /= n;
-  for (double v : x) ss += (v - m) * (v - m);
-  return {m, n > 1 ? std::sqrt(ss / (n - 1) / n) : 0.0};
-}
 
 double ZScore(double a, double b, double se) {
   if (se > 0) return (a - b) / se;
@@ -63,7 +51,7 @@ FdCheckEnv CheckOne(const EnvModel& env, uint64_t seed, const FdCheckOptions& o)
 
   // Finite differences with common random numbers.
   const StreamKey key{seed, EnvStreamHash("fdcheck|fd", env.Name(), out.params)};
-  const MeanSe j = MeanAndStderr(env.ReturnsAt(theta, key, o.episodes, o.threads));
+  const MeanWithStderr j = MeanAndStderr(env.ReturnsAt(theta, key, o.episodes, o.threads));
   out.objective = j.mean;
   out.objective_stderr = j.se;
   out.fd_episodes = o.episodes;
@@ -77,7 +65,7 @@ FdCheckEnv CheckOne(const EnvModel& env, uint64_t seed, const FdCheckOptions& o)
     // The actual step (theta +- eps rounded), so that the quotient is exact about what was run.
     const double h = plus[k] - minus[k];
     for (int64_t i = 0; i < o.episodes; ++i) d[i] = (rp[i] - rm[i]) / h;
-    const MeanSe fd = MeanAndStderr(d);
+    const MeanWithStderr fd = MeanAndStderr(d);
     FdCheckComponent c;
     c.name = k < static_cast<int>(names.size()) ? names[k] : fmt::format("theta[{}]", k);
     c.theta = theta[k];

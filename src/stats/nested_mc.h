@@ -37,6 +37,7 @@
 #include "core/episode.h"
 #include "core/rng.h"
 #include "stats/decomposition.h"
+#include "stats/stats.h"
 
 namespace pgvar {
 
@@ -83,15 +84,10 @@ struct NestedEpisode {
   std::vector<Eigen::VectorXd> v_over_m, action, traj;  // [v]: per step, V / M, A and T
 };
 
-// Mean and standard error (sd / sqrt(n)) of z.
+// Mean and standard error of z, as a pair.
 inline std::pair<double, double> MeanAndSe(const std::vector<double>& z) {
-  const double n = static_cast<double>(z.size());
-  double mean = 0.0;
-  for (double x : z) mean += x;
-  mean /= n;
-  double ss = 0.0;
-  for (double x : z) ss += (x - mean) * (x - mean);
-  return {mean, n > 1 ? std::sqrt(ss / (n - 1) / n) : 0.0};
+  const MeanWithStderr m = MeanAndStderr(z);
+  return {m.mean, m.se};
 }
 
 }  // namespace detail

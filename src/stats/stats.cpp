@@ -71,6 +71,27 @@ double TwoSidedTCdf(double t, int dof) {
 
 }  // namespace
 
+MeanWithStderr MeanAndStderr(const std::vector<double>& sample) {
+  MeanWithStderr m;
+  double sum = 0;
+  for (double v : sample)
+    if (std::isfinite(v)) sum += v, ++m.count;
+  if (m.count == 0) return m;
+  const double n = static_cast<double>(m.count);
+  m.mean = sum / n;
+  if (m.count < 2) return m;
+  double ss = 0;
+  for (double v : sample)
+    if (std::isfinite(v)) ss += (v - m.mean) * (v - m.mean);
+  m.se = std::sqrt(ss / (n - 1) / n);
+  return m;
+}
+
+double MeanWithStderr::Ci95HalfWidth() const {
+  return count < 2 ? std::numeric_limits<double>::quiet_NaN()
+                   : StudentT975(static_cast<int>(count - 1)) * se;
+}
+
 double StudentT975(int dof) {
   if (dof <= 0) return std::numeric_limits<double>::infinity();
   double lo = 0.0, hi = 700.0;  // t_{0.975} at 1 dof is 12.7

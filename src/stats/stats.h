@@ -3,6 +3,7 @@
 
 #include <Eigen/Core>
 #include <cstdint>
+#include <limits>
 #include <optional>
 #include <vector>
 
@@ -48,6 +49,18 @@ class GradientAccumulator {
 // The 97.5% quantile of Student's t with `dof` degrees of freedom, by bisection on its exact
 // distribution function.
 double StudentT975(int dof);
+
+// The mean of a sample's finite values and its standard error sd / sqrt(n), with n - 1 in the
+// variance (NaN for fewer than two values: one value says nothing of its spread). The one place
+// a scalar mean with its standard error is computed.
+struct MeanWithStderr {
+  double mean = std::numeric_limits<double>::quiet_NaN();
+  double se = std::numeric_limits<double>::quiet_NaN();
+  int64_t count = 0;  // the finite values
+  // The half-width of the 95% Student-t interval of the mean; NaN for fewer than two values.
+  double Ci95HalfWidth() const;
+};
+MeanWithStderr MeanAndStderr(const std::vector<double>& sample);
 
 // A 95% confidence interval for the total variance tr(Cov), by batch means: the replicates are
 // split into B fixed blocks, tr(Cov) is estimated in each, and the spread of those B estimates

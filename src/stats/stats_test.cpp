@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <limits>
 #include <vector>
 
 #include "core/rng.h"
@@ -71,6 +72,26 @@ TEST(StudentT, KnownQuantiles) {
   EXPECT_NEAR(StudentT975(10), 2.2281, 1e-4);
   EXPECT_NEAR(StudentT975(31), 2.0395, 1e-4);
   EXPECT_NEAR(StudentT975(1000), 1.9623, 1e-4);
+}
+
+TEST(MeanAndStderr, IsTheSampleMeanAndSdOverRootN) {
+  const MeanWithStderr m = MeanAndStderr({1, 2, 3, 4});
+  EXPECT_EQ(m.count, 4);
+  EXPECT_DOUBLE_EQ(m.mean, 2.5);
+  EXPECT_DOUBLE_EQ(m.se, std::sqrt((1.5 * 1.5 * 2 + 0.5 * 0.5 * 2) / 3 / 4));
+  EXPECT_DOUBLE_EQ(m.Ci95HalfWidth(), StudentT975(3) * m.se);
+  // Non-finite values (a training that never reached its target) are left out, not averaged.
+  const MeanWithStderr f =
+      MeanAndStderr({1, std::numeric_limits<double>::infinity(), 2, 3, 4, NAN});
+  EXPECT_EQ(f.count, 4);
+  EXPECT_EQ(f.mean, m.mean);
+  EXPECT_EQ(f.se, m.se);
+  // One value has a mean and no spread; none has neither.
+  const MeanWithStderr one = MeanAndStderr({7});
+  EXPECT_EQ(one.mean, 7);
+  EXPECT_TRUE(std::isnan(one.se));
+  EXPECT_TRUE(std::isnan(one.Ci95HalfWidth()));
+  EXPECT_TRUE(std::isnan(MeanAndStderr({}).mean));
 }
 
 TEST(LogLogSlope, RecoversAPowerLawAndItsError) {

@@ -10,6 +10,7 @@
 #include "core/group.h"
 #include "model/baseline_spec.h"
 #include "model/stream_key.h"
+#include "stats/stats.h"
 #include "sweep/sweep_plan.h"
 
 namespace pgvar {
@@ -106,15 +107,12 @@ Evaluation EvaluateAt(const EnvModel& env, const TrainSettings& settings, Stream
     return out;
   }
   const EnvModel::EvaluationEpisodes e = env.Evaluate(key, settings.eval_episodes, 1);
-  const double n = static_cast<double>(e.returns.size());
-  double mean = 0, entropy = 0;
-  for (size_t i = 0; i < e.returns.size(); ++i) mean += e.returns[i], entropy += e.entropies[i];
-  mean /= n;
-  double ss = 0;
-  for (double r : e.returns) ss += (r - mean) * (r - mean);
-  out.objective = mean;
-  out.objective_se = std::sqrt(ss / (n - 1) / n);
-  out.entropy = entropy / n;
+  const MeanWithStderr j = MeanAndStderr(e.returns);
+  double entropy = 0;
+  for (double h : e.entropies) entropy += h;
+  out.objective = j.mean;
+  out.objective_se = j.se;
+  out.entropy = entropy / static_cast<double>(e.entropies.size());
   return out;
 }
 

@@ -22,18 +22,8 @@ struct MeanCi {
 
 // Mean and the half-width of its 95% Student-t interval, over the finite values.
 MeanCi MeanAndCi(const std::vector<double>& x) {
-  MeanCi m;
-  double sum = 0;
-  for (double v : x)
-    if (std::isfinite(v)) sum += v, ++m.count;
-  if (m.count == 0) return m;
-  m.mean = sum / m.count;
-  if (m.count < 2) return m;
-  double ss = 0;
-  for (double v : x)
-    if (std::isfinite(v)) ss += (v - m.mean) * (v - m.mean);
-  m.ci95 = StudentT975(m.count - 1) * std::sqrt(ss / (m.count - 1) / m.count);
-  return m;
+  const MeanWithStderr m = MeanAndStderr(x);
+  return {m.mean, m.Ci95HalfWidth(), static_cast<int>(m.count)};
 }
 
 double Median(std::vector<double> x) {  // +inf counts (a training that never reached the target)
