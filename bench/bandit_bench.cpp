@@ -168,5 +168,6 @@ void RegisterBanditBenchmarks(const Options& o) {
       ->Arg(64);
   GroupMatrix(Iters(benchmark::RegisterBenchmark("BM_BanditGroup", BM_BanditGroup), o, 2));
 }
+PGVAR_BENCHMARKS(10, RegisterBanditBenchmarks);
 
 }  // namespace pgvar::bench

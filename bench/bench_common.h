@@ -28,6 +28,7 @@
 #include <cstdint>
 #include <functional>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "core/baseline.h"
@@ -147,12 +148,27 @@ void RandomFloor(benchmark::State& state, const char* what, int steps, Draw draw
               static_cast<double>(state.iterations()) * n);
 }
 
-// Registration functions, one per file, called by main() in this order.
-void RegisterBanditBenchmarks(const Options& o);
-void RegisterChainBenchmarks(const Options& o);
-void RegisterCartpoleBenchmarks(const Options& o);
-void RegisterLqrBenchmarks(const Options& o);
-void RegisterSweepBenchmarks(const Options& o);
+// Each file registers its own benchmarks: `PGVAR_BENCHMARKS(rank, RegisterXBenchmarks);` at
+// namespace scope enters RegisterX in the list main() calls once the flags are read, in increasing
+// rank (ties by name), so a new env's benchmark file is the only bench file it touches. Ranks:
+// 10 the envs' layers, 90 the whole sweep path.
+using Registrar = void (*)(const Options&);
+inline std::vector<std::pair<std::pair<int, std::string>, Registrar>>& Registrars() {
+  static std::vector<std::pair<std::pair<int, std::string>, Registrar>> all;
+  return all;
+}
+inline bool AddRegistrar(int rank, const char* name, Registrar registrar) {
+  Registrars().push_back({{rank, name}, registrar});
+  return true;
+}
+inline void RegisterAll(const Options& o) {
+  auto all = Registrars();
+  std::sort(all.begin(), all.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
+  for (const auto& [key, registrar] : all) registrar(o);
+}
+#define PGVAR_BENCHMARKS(rank, function)                    \
+  [[maybe_unused]] const bool pgvar_registered_##function = \
+      ::pgvar::bench::AddRegistrar(rank, #function, &function)
 
 // Layer 3, one thread: BatchRollout::Run of batches of n episodes on `env`, with streams
 // keyed by `tag`. Returns the env steps done, after reporting the rates.

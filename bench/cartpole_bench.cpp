@@ -210,5 +210,6 @@ void RegisterCartpoleBenchmarks(const Options& o) {
   GroupMatrix(Iters(
       benchmark::RegisterBenchmark("BM_CartpoleAnalyticGroup", BM_CartpoleAnalyticGroup), o, 1));
 }
+PGVAR_BENCHMARKS(10, RegisterCartpoleBenchmarks);
 
 }  // namespace pgvar::bench

@@ -117,5 +117,6 @@ void RegisterChainBenchmarks(const Options& o) {
       ->Arg(64);
   GroupMatrix(Iters(benchmark::RegisterBenchmark("BM_ChainGroup", BM_ChainGroup), o, 1));
 }
+PGVAR_BENCHMARKS(10, RegisterChainBenchmarks);
 
 }  // namespace pgvar::bench

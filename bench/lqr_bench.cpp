@@ -129,5 +129,6 @@ void RegisterLqrBenchmarks(const Options& o) {
   Iters(benchmark::RegisterBenchmark("BM_LqrNormalsFloor", BM_LqrNormalsFloor), o, 256);
   GroupMatrix(Iters(benchmark::RegisterBenchmark("BM_LqrGroup", BM_LqrGroup), o, 1));
 }
+PGVAR_BENCHMARKS(10, RegisterLqrBenchmarks);
 
 }  // namespace pgvar::bench

@@ -2,7 +2,8 @@
 //   --pgvar_fixed   every benchmark runs a fixed number of iterations (set where it is
 //                   registered), so that a run is a fixed workload: for instruction counts
 //                   under valgrind (scripts/bench-regress --callgrind), not for timing.
-// Benchmarks are registered here, after the flags are read (see bench_common.h).
+// Benchmarks are registered here, after the flags are read: every file's PGVAR_BENCHMARKS
+// (bench_common.h).
 #include <benchmark/benchmark.h>
 
 #include <cstring>
@@ -21,11 +22,7 @@ int main(int argc, char** argv) {
       argv[kept++] = argv[i];
   }
   argc = kept;
-  pgvar::bench::RegisterBanditBenchmarks(options);
-  pgvar::bench::RegisterChainBenchmarks(options);
-  pgvar::bench::RegisterCartpoleBenchmarks(options);
-  pgvar::bench::RegisterLqrBenchmarks(options);
-  pgvar::bench::RegisterSweepBenchmarks(options);
+  pgvar::bench::RegisterAll(options);
   benchmark::Initialize(&argc, argv);
   if (benchmark::ReportUnrecognizedArguments(argc, argv)) return 1;
   benchmark::AddCustomContext("pgvar_fixed_iterations", options.fixed ? "true" : "false");

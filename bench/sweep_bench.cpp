@@ -144,5 +144,6 @@ void RegisterSweepBenchmarks(const Options& o) {
         ->UseRealTime()
         ->Unit(benchmark::kMillisecond);
 }
+PGVAR_BENCHMARKS(90, RegisterSweepBenchmarks);
 
 }  // namespace pgvar::bench
