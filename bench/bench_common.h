@@ -28,6 +28,7 @@
 #include <cstdint>
 #include <functional>
 #include <string>
+#include <tuple>
 #include <utility>
 #include <vector>
 
@@ -153,18 +154,25 @@ void RandomFloor(benchmark::State& state, const char* what, int steps, Draw draw
 // rank (ties by name), so a new env's benchmark file is the only bench file it touches. Ranks:
 // 10 the envs' layers, 90 the whole sweep path.
 using Registrar = void (*)(const Options&);
-inline std::vector<std::pair<std::pair<int, std::string>, Registrar>>& Registrars() {
-  static std::vector<std::pair<std::pair<int, std::string>, Registrar>> all;
+struct Registration {
+  int rank;
+  std::string name;
+  Registrar registrar;
+};
+inline std::vector<Registration>& Registrations() {
+  static std::vector<Registration> all;
   return all;
 }
 inline bool AddRegistrar(int rank, const char* name, Registrar registrar) {
-  Registrars().push_back({{rank, name}, registrar});
+  Registrations().push_back({rank, name, registrar});
   return true;
 }
 inline void RegisterAll(const Options& o) {
-  auto all = Registrars();
-  std::sort(all.begin(), all.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
-  for (const auto& [key, registrar] : all) registrar(o);
+  std::vector<Registration> all = Registrations();
+  std::sort(all.begin(), all.end(), [](const Registration& a, const Registration& b) {
+    return std::tie(a.rank, a.name) < std::tie(b.rank, b.name);
+  });
+  for (const Registration& r : all) r.registrar(o);
 }
 #define PGVAR_BENCHMARKS(rank, function)                    \
   [[maybe_unused]] const bool pgvar_registered_##function = \

@@ -43,9 +43,12 @@ std::string Join(const std::vector<std::string>& names) {
 std::vector<std::string> EnvNames(const std::function<bool(const EnvModel&)>& has_capability) {
   std::vector<std::string> out;
   for (const Registration& r : kEnvs) {
-    nlohmann::json spec = nlohmann::json::parse(r.example);
-    spec["name"] = r.name;
-    if (!has_capability || has_capability(*r.parse(spec, "example"))) out.emplace_back(r.name);
+    if (has_capability) {  // only a capability needs the env built
+      nlohmann::json spec = nlohmann::json::parse(r.example);
+      spec["name"] = r.name;
+      if (!has_capability(*r.parse(spec, "example"))) continue;
+    }
+    out.emplace_back(r.name);
   }
   return out;
 }
