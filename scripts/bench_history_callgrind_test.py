@@ -1,5 +1,5 @@
 #!/usr/bin/python3
-"""callgrind_counts of scripts/bench-history on a tiny Google Benchmark binary, under valgrind.
+"""callgrind_counts of scripts/bench-history (pgvar_tools/callgrind.py) on a tiny Google Benchmark binary, under valgrind.
 
 The binary has the two shapes of pgvar's benchmark functions: BM_Plain(benchmark::State&), and
 BM_WithCase(benchmark::State&, const Case&) registered with RegisterBenchmark(name, fn, case)
@@ -14,8 +14,6 @@ Skipped (exit 0, said so) without valgrind or Google Benchmark.
 Run: /usr/bin/python3 scripts/bench_history_callgrind_test.py  (ctest: bench_history_callgrind).
 """
 
-import importlib.machinery
-import importlib.util
 import os
 import shutil
 import subprocess
@@ -66,10 +64,8 @@ def main():
     if not shutil.which("valgrind"):
         print("skipped: no valgrind")
         return 0
-    loader = importlib.machinery.SourceFileLoader("bench_history", os.path.join(HERE, "bench-history"))
-    spec = importlib.util.spec_from_loader("bench_history", loader)
-    bh = importlib.util.module_from_spec(spec)
-    loader.exec_module(bh)
+    sys.path.insert(0, HERE)
+    from pgvar_tools import history as bh
     with tempfile.TemporaryDirectory(prefix="bench-history-cg-test.") as tmp:
         src, binary = os.path.join(tmp, "b.cpp"), os.path.join(tmp, "b")
         open(src, "w").write(SOURCE)

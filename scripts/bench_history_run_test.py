@@ -4,8 +4,8 @@
 The repository (in a temp dir) holds a few commits of a fake project: a CMakeLists.txt with no
 compiler (project NONE) whose pgvar_bench is a shell script answering as Google Benchmark does
 (--benchmark_list_tests, --benchmark_format=json); one commit has no pgvar_bench, one does not
-configure. The real bench-history is copied into the repository's scripts/ (it finds its ROOT
-from its own path) with a stub setup.sh (no apt) and a stub reference workload (a tiny C++
+configure. The real bench-history and its package (pgvar_tools) are copied into the
+repository's scripts/ (the package finds its ROOT from its own path) with a stub setup.sh (no apt) and a stub reference workload (a tiny C++
 program printing one benchmark's JSON), and run as a subprocess with its cache in the temp dir:
 its Builder, measure, append and skip logic run unchanged. Checked:
   - every commit of the range is recorded, one complete JSON line each, the build status
@@ -20,8 +20,6 @@ its Builder, measure, append and skip logic run unchanged. Checked:
 Run: /usr/bin/python3 scripts/bench_history_run_test.py  (ctest: bench_history_run).
 """
 
-import importlib.machinery
-import importlib.util
 import json
 import os
 import shutil
@@ -104,7 +102,8 @@ def make_repo(tmp):
     sh(repo, "config", "user.email", "t@example.invalid")
     sh(repo, "config", "user.name", "test")
     shutil.copy2(SCRIPT, os.path.join(repo, "scripts", "bench-history"))
-    shutil.copy2(os.path.join(os.path.dirname(SCRIPT), "bench_selection.py"), os.path.join(repo, "scripts"))
+    shutil.copytree(os.path.join(HERE, "pgvar_tools"), os.path.join(repo, "scripts", "pgvar_tools"),
+                    ignore=shutil.ignore_patterns("__pycache__"))
     with open(os.path.join(repo, "scripts", "setup.sh"), "w") as f:
         f.write("pgvar_install_missing() { :; }\n")
     with open(os.path.join(repo, "scripts", "bench_history_ref.cpp"), "w") as f:
@@ -245,10 +244,8 @@ def test_run(tmp):
 
 
 def test_append(tmp):
-    loader = importlib.machinery.SourceFileLoader("bench_history", SCRIPT)
-    spec = importlib.util.spec_from_loader("bench_history", loader)
-    bh = importlib.util.module_from_spec(spec)
-    loader.exec_module(bh)
+    sys.path.insert(0, HERE)
+    from pgvar_tools import history as bh
     path = os.path.join(tmp, "append.jsonl")
     print("append_record:")
     writes, real_write = [], os.write

@@ -1,5 +1,5 @@
 #!/usr/bin/python3
-"""The change-point detector of scripts/bench-history on synthetic histories with known steps.
+"""The change-point detector of scripts/bench-history (pgvar_tools/history.py) on synthetic histories with known steps.
 
 Each case draws SEEDS histories of N = 50 commits, log-normal noise of SIGMA = 1% a commit (a
 quiet machine; on this shared 2-CPU VM under other builds a commit's ratio scatters by 1-5%, see
@@ -31,8 +31,6 @@ Where the bounds come from (the detector's arithmetic, not this test's results):
 Run: /usr/bin/python3 scripts/bench_history_test.py  (ctest: bench_history_detector).
 """
 
-import importlib.machinery
-import importlib.util
 import io
 import math
 import os
@@ -43,10 +41,8 @@ import numpy as np
 from scipy.stats import binom
 
 HERE = os.path.dirname(os.path.abspath(__file__))
-_loader = importlib.machinery.SourceFileLoader("bench_history", os.path.join(HERE, "bench-history"))
-_spec = importlib.util.spec_from_loader("bench_history", _loader)
-bh = importlib.util.module_from_spec(_spec)
-_loader.exec_module(bh)
+sys.path.insert(0, HERE)
+from pgvar_tools import history as bh  # noqa: E402
 
 N = 50
 SIGMA = 0.01
