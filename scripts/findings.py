@@ -61,11 +61,31 @@ def bias_ratio(c):
     return sum(m * x for m, x in zip(c["mean_gradient"], g)) / g2
 
 
+def grad_norm(c):
+    return math.sqrt(sum(x * x for x in c["truth"]["gradient"]))
+
+
+def exactly_biased(c):
+    """The exact mean of the estimator (truth_of_estimator) is off ∇J beyond rounding."""
+    t = c.get("truth_of_estimator")
+    return bool(t) and t["bias_norm"] > 1e-9 * (1 + grad_norm(c))
+
+
 def verdict(c):
-    """How the report's family-wise bias test judged the cell."""
+    """How the report's family-wise bias test judged the cell. "Not flagged" carries what it can
+    mean: the exact bias where the estimator's exact mean is known, and the detectable bias (the
+    bias along ∇J the test finds with power 0.8 at this R)."""
     b = c["bias"]
     p = b["test"]["p_value"]
-    return "%s, p %s" % ("flagged" if b["significant"] else "not flagged", "—" if p is None else fmt(p))
+    text = "%s, p %s" % ("flagged" if b["significant"] else "not flagged", "—" if p is None else fmt(p))
+    if b["significant"]:
+        return text
+    t = c.get("truth_of_estimator")
+    if t:
+        text += (", exact bias %s of ‖∇J‖" % pct(t["bias_norm"] / grad_norm(c)) if exactly_biased(c)
+                 else ", exactly unbiased")
+    d = b["detectable"]
+    return text + (", detectable bias %s of ‖∇J‖" % pct(d) if d is not None else ", no bias detectable at this R")
 
 
 def decomposition_findings(r, say, n=16):
@@ -88,7 +108,15 @@ def decomposition_findings(r, say, n=16):
         if not none:
             continue
         d = none[0]["variance"]["decomposition"]
-        share = lambda d, k: share_pct(d[k] / d["sum"])  # noqa: E731
+
+        def share(d, k):
+            """A term as a share of the sum; a nested estimate with its standard error, and said to be
+            within 1 SE of zero where it is."""
+            if d["method"] == "exact":
+                return share_pct(d[k] / d["sum"])
+            se = d["stderr"][k]
+            return "%s ± %s%s" % (share_pct(d[k] / d["sum"]), share_pct(se / d["sum"]),
+                                   " (within 1 SE of zero)" if abs(d[k]) <= se else "")
         method = d["method"] + ("" if d["method"] == "exact" else ", %d outer episodes × %d actions × %d "
                                 "continuations" % (d["cost"]["outer_episodes"], d["cost"]["actions"],
                                                    d["cost"]["continuations"]))
@@ -114,14 +142,46 @@ def decomposition_findings(r, say, n=16):
                         fmt(b["action"]) if abs(b["action"]) > 1e-9 * abs(d["action"]) else "0",
                         share(b, "action"), fmt(b["sum"])))
             if abs(b["action"]) <= 1e-9 * abs(d["action"]):
-                text += " (all of it: with two equally likely actions, E[g_t | s, a] is the same for both once b = V_t(s))"
+                text += (" (all of it, an artefact of two actions at the uniform θ₀: with two actions the "
+                         "scores ψ_a are collinear, and E[g_t | s, a] is the same for both once b = π₂Q₁ + π₁Q₂, "
+                         "which is V_t(s) only when the two are equally likely; with more actions, or V at "
+                         "another θ, a state baseline leaves part of Σ_action)")
         if d["method"] != "exact":
             # Env steps, not seconds: a checked document holds no figure that changes from run to run
             # (the seconds are in the cells' throughput).
-            text += (". Cost: %s env steps, %s× the plain cell group's %s at N = %d"
+            groups = {c["batch_size"]: c["variance"]["decomposition"]["cost"]["cell_group_env_steps"]
+                      for c in r.cells if c["label"] == label and isinstance(c["variance"].get("decomposition"), dict)}
+            text += (". Cost: %s env steps, once per env: %s× the plain cell group's %s at N = %d, %s× all %d "
+                     "of its groups together"
                      % (fmt(d["cost"]["env_steps"]), fmt(d["cost"]["relative_to_cell_group"]),
-                        fmt(d["cost"]["cell_group_env_steps"]), n))
+                        fmt(d["cost"]["cell_group_env_steps"]), n, fmt(d["cost"]["env_steps"] / sum(groups.values())),
+                        len(groups)))
         say(text + ".")
+
+
+def distinct(cells):
+    """One cell per distinct estimate, and the labels whose cells repeat another's: a study block
+    replays the plain block's random streams (stream keys hash the env's parameters and N, not its
+    label), and common weighting at γ′ = 1 is the textbook estimator, so such cells repeat an
+    estimate bit for bit."""
+    first, out, repeats = {}, [], {}
+    for c in cells:
+        key = (c["env"], c["batch_size"], c["reward_offset"], c["replicates"], repr(c["variance"]["total"]),
+               repr(c["mean_gradient"]))
+        if key in first:
+            repeats.setdefault(c["label"], set()).add(first[key]["label"])
+        else:
+            first[key] = c
+            out.append(c)
+    return out, repeats
+
+
+def repeats_text(repeats):
+    return "; ".join("`%s` repeats %s" % (k, " and ".join("`%s`" % x for x in sorted(v))) for k, v in repeats.items())
+
+
+def span(lo, hi):
+    return lo if lo == hi else "%s to %s" % (lo, hi)
 
 
 def share_pct(x):
@@ -130,7 +190,7 @@ def share_pct(x):
 
 
 def pct(x):
-    return "%.2g%%" % (100 * x)
+    return "{:,.0f}%".format(100 * x) if abs(x) >= 1 else "%.2g%%" % (100 * x)
 
 
 def fmt(x):
@@ -174,10 +234,11 @@ def lqr_findings(r, say):
         h = cells[0]["env_params"]["horizon"]
         say("**The offset moves no gradient, lqr `%s` (H = %d, exact truth):** ∇J is the same at offsets "
             "0, 10 and 100 (largest relative difference %s) while J moves by c·H (%s → %s): with no early "
-            "termination cH is a constant. Measured with no baseline at N = 16: max_z %s, %s, %s against "
-            "the exact ∇J (%s; %s; %s), and the total variance grows %s → %s → %s (%s× at offset 100)."
+            "termination cH is a constant (the oracle's ∂J/∂θ has no c). Measured with no baseline at N = 16: "
+            "max_z %s, %s, %s against the exact ∇J (%s): the claim rests on the exact ∇J, not on these cells; "
+            "the total variance grows %s → %s → %s (%s× at offset 100)."
             % (label, h, fmt(moved), fmt(cells[0]["truth"]["objective"]), fmt(cells[2]["truth"]["objective"]),
-               *(fmt(c["bias"]["max_z"]) for c in cells), *(verdict(c) for c in cells),
+               *(fmt(c["bias"]["max_z"]) for c in cells), "; ".join(verdict(c) for c in cells),
                *(fmt(total(c)) for c in cells), fmt(total(cells[2]) / total(cells[0]))))
         v = r.find(label, 16, 100, "value+rtg")
         if v:
@@ -203,10 +264,78 @@ def lqr_findings(r, say):
                     for i in range(len(hs) - 1))
             parts.append("%s %s (fitted exponent %.2f ± %.2f%s)"
                          % (name, " → ".join(fmt(total(c)) for c in cells), slope, se, local))
+        p = r.find(by_horizon[hs[0]], 1, 0, "none")["env_params"]
+        rho = spectral_radius(closed_loop(p))
+        j = {h: r.find(by_horizon[h], 1, 0, "none")["truth"]["objective"] for h in hs}
         say("**Variance against the horizon, lqr (N = 1, offset 0, no baseline, H = %s):** total variance %s. "
-            "The growth slows with H: the closed loop is stable, so the state shrinks along the episode, "
-            "and with it the later rewards and the K components of the score."
-            % (", ".join(str(h) for h in hs), "; ".join(parts)))
+            "Over these short horizons the growth slows; that is the transient from x₀ = (%s) dying out "
+            "(closed-loop spectral radius of A − BK ρ = %.3f, ρ^%d = %.2g), not a levelling-off. W and σ give every step a nonzero mean cost (J per step between "
+            "H = %d and %d: %s), and the log_std part of the score, ‖ε‖² − m, does not shrink with the state, "
+            "so the return grows like H and the full-return variance like H³ asymptotically. The study stops at H = %d: it shows the slowdown, not the long-horizon growth."
+            % (", ".join(str(h) for h in hs), "; ".join(parts),
+               ", ".join("%g" % x for x in p["x0_mean"]), rho, hs[-1], rho ** hs[-1],
+               hs[-2], hs[-1], "%.3g" % ((j[hs[-1]] - j[hs[-2]]) / (hs[-1] - hs[-2])), hs[-1]))
+
+
+def closed_loop(p):
+    """F = A − BK of an lqr cell's env_params."""
+    a, b, k = p["A"], p["B"], p["K"]
+    return [[a[i][j] - sum(b[i][m] * k[m][j] for m in range(len(k))) for j in range(len(a))]
+            for i in range(len(a))]
+
+
+def spectral_radius(f, squarings=12):
+    """Gelfand's formula, ‖F^(2^s)‖^(1/2^s) by repeated squaring (rescaled, logs kept): the
+    standard library has no eigenvalues."""
+    log_scale, m = 0.0, f
+    for _ in range(squarings):
+        m = [[sum(m[i][k] * m[k][j] for k in range(len(m))) for j in range(len(m))] for i in range(len(m))]
+        log_scale *= 2
+        s = math.sqrt(sum(x * x for row in m for x in row))
+        m = [[x / s for x in row] for row in m]
+        log_scale += math.log(s)
+    return math.exp(log_scale / 2 ** squarings)
+
+
+def along_across(c):
+    """The mean estimate split along ∇J (a fraction of ∇J: 1 is unbiased along it) and across it (a
+    fraction of ‖∇J‖), with the angle: exact where the estimator's exact mean is in the report
+    (truth_of_estimator), else the Monte Carlo mean with the angle beside the angle that Monte Carlo
+    noise alone gives an unbiased estimator (bias.angle_noise_deg)."""
+    g = c["truth"]["gradient"]
+    g2 = sum(x * x for x in g)
+    t = c.get("truth_of_estimator")
+    m = t["mean"] if t else c["mean_gradient"]
+    along = sum(a * b for a, b in zip(m, g)) / g2
+    across = math.sqrt(sum((a - along * b) ** 2 for a, b in zip(m, g)) / g2)
+    if t:
+        return "exact E[ĝ] %s of ∇J along it and %s of ‖∇J‖ across it (exact angle %s°)" % (
+            fmt(along), pct(across), fmt(t["angle_deg"]))
+    b = c["bias"]
+    return "Monte Carlo mean %s of ∇J along it, angle %s° ± %s° (noise alone %s°%s)" % (
+        fmt(along), fmt(b["angle_deg"]), fmt(b["angle_stderr_deg"]), fmt(b["angle_noise_deg"]),
+        ": no bend beyond the noise" if b["angle_deg"] - b["angle_noise_deg"] <= 2 * b["angle_stderr_deg"] else "")
+
+
+def per_unit(c):
+    """tr Cov/‖E ĝ‖², the variance per unit of mean gradient: comparable across estimators that
+    rescale the gradient (normalisation), where tr Cov/‖∇J‖² is not. E ĝ exact where known, else
+    ‖ḡ‖² − tr Cov/R (unbiased for ‖E ĝ‖²)."""
+    t = c.get("truth_of_estimator")
+    m2 = (sum(x * x for x in t["mean"]) if t else
+          sum(x * x for x in c["mean_gradient"]) - total(c) / c["replicates"])
+    return total(c) / m2 if m2 > 0 else math.inf
+
+
+def replicates_tag(r, label):
+    """', R = 400' where a study block runs fewer replicates than the plain block of its env (its
+    figures are then not those of the plain block's same estimator)."""
+    cells = [c for c in r.cells if c["label"] == label]
+    plain = [c for c in r.cells if c["env"] == cells[0]["env"] and c["label"] in r.labels(cells[0]["env"])]
+    rs = {c["replicates"] for c in cells}
+    if plain and len(rs) == 1 and rs != {c["replicates"] for c in plain}:
+        return ", R = %d (`%s`: %d)" % (rs.pop(), plain[0]["label"], plain[0]["replicates"])
+    return ""
 
 
 def estimator_findings(r, say):
@@ -220,23 +349,37 @@ def estimator_findings(r, say):
                            key=lambda c: -c["gae_lambda"])
             if not cells:
                 continue
-            g = math.sqrt(sum(x * x for x in cells[0]["truth"]["gradient"]))
+            g = grad_norm(cells[0])
             first = next((c for c in cells if c["bias"]["significant"]), None)
-            span = "variance %s at λ = %g → %s at λ = %g" % (
-                fmt(total(cells[0])), cells[0]["gae_lambda"], fmt(total(cells[-1])), cells[-1]["gae_lambda"])
+            rel_mse = lambda c: c["mse"] / g ** 2  # noqa: E731
+            best = min(cells, key=rel_mse)
+            span = ("variance %s at λ = %g → %s at λ = %g; relative MSE (MSE/‖∇J‖²) %s at λ = 1, least %s at "
+                    "λ = %g" % (fmt(total(cells[0])), cells[0]["gae_lambda"], fmt(total(cells[-1])),
+                                cells[-1]["gae_lambda"], fmt(rel_mse(cells[0])), fmt(rel_mse(best)),
+                                best["gae_lambda"]))
+            by_n = []
+            for m in sorted({c["batch_size"] for c in r.cells if c["label"] == label}):
+                at = [c for c in r.where(label, m, 0, baseline=b) if c.get("gae_lambda") is not None]
+                if at:
+                    by_n.append("%d: %g" % (m, min(at, key=lambda c: c["mse"])["gae_lambda"]))
+            span += "; the MSE-optimal λ by N %s" % ", ".join(by_n)
             if first is None:
                 exact = [c["truth_of_estimator"]["bias_norm"] / g for c in cells if c.get("truth_of_estimator")]
                 parts.append("%s: no λ down to %g flagged%s; %s" % (
                     b, cells[-1]["gae_lambda"],
-                    " (exact bias at most %s of ‖∇J‖)" % pct(max(exact)) if exact else "", span))
+                    " (exact bias at most %s of ‖∇J‖)" % pct(max(exact)) if exact else
+                    " (detectable bias %s to %s of ‖∇J‖)" % (pct(min(c["bias"]["detectable"] for c in cells)),
+                                                            pct(max(c["bias"]["detectable"] for c in cells))),
+                    span))
             else:
-                t = first.get("truth_of_estimator")
-                parts.append("%s: flagged from λ = %g down (bias %s of ‖∇J‖%s, angle %s° ± %s°); %s" % (
-                    b, first["gae_lambda"], pct(first["bias"]["norm"] / g),
-                    ", exact %s" % pct(t["bias_norm"] / g) if t else "",
-                    fmt(first["bias"]["angle_deg"]), fmt(first["bias"]["angle_stderr_deg"]), span))
+                unflagged_below = [c for c in cells if not c["bias"]["significant"] and c["gae_lambda"] < first["gae_lambda"]]
+                parts.append("%s: flagged from λ = %g down%s (there: %s); %s" % (
+                    b, first["gae_lambda"],
+                    " but for λ = %s" % ", ".join("%g" % c["gae_lambda"] for c in unflagged_below) if unflagged_below else "",
+                    along_across(first), span))
         if parts:
-            say("**GAE(λ), `%s`, N = %d, offset 0, λ from 1 down:** %s." % (label, n, "; ".join(parts)))
+            say("**GAE(λ), `%s`, N = %d, offset 0%s, λ from 1 down:** %s." % (label, n, replicates_tag(r, label),
+                                                                            "; ".join(parts)))
     for label in [l for l in r.labels("chain", plain=False) + r.labels("cartpole", plain=False)
                   if l.endswith("-disc")]:
         cells = r.where(label, n, 0, baseline="none")
@@ -247,32 +390,50 @@ def estimator_findings(r, say):
                 c = next((c for c in cells if c["estimator_discount"] == disc and c["discount_weighting"] == w
                           and not c["normalize_advantages"]), None)
                 if c:
-                    parts.append("γ′ = %g %s: angle %s° ± %s° (noise alone %s°), %s" % (
-                        disc, w, fmt(c["bias"]["angle_deg"]), fmt(c["bias"]["angle_stderr_deg"]),
-                        fmt(c["bias"]["angle_noise_deg"]), verdict(c)))
+                    parts.append("γ′ = %g %s: %s; %s" % (disc, w, along_across(c), verdict(c)))
         if parts:
-            say("**Discounting an undiscounted task, `%s`, N = %d, offset 0 (no baseline, reward-to-go):** %s."
-                % (label, n, "; ".join(parts)))
+            say("**Discounting an undiscounted task, `%s`, N = %d, offset 0%s (no baseline, reward-to-go):** %s."
+                % (label, n, replicates_tag(r, label), "; ".join(parts)))
         plain = next((c for c in cells if c["estimator_discount"] == own and c["discount_weighting"] == "textbook"
                       and not c["normalize_advantages"]), None)
         normed = next((c for c in cells if c["estimator_discount"] == own and c["discount_weighting"] == "textbook"
                        and c["normalize_advantages"]), None)
         if plain and normed:
-            d = normed["bias"]["angle_deg"] - plain["bias"]["angle_deg"]
-            se = math.hypot(normed["bias"]["angle_stderr_deg"], plain["bias"]["angle_stderr_deg"])
-            g = math.sqrt(sum(x * x for x in plain["truth"]["gradient"]))
+            g = grad_norm(plain)
             m = math.sqrt(sum(x * x for x in normed["mean_gradient"]))
             nb = normed["bias"]
             bent = nb["angle_deg"] - nb["angle_noise_deg"] > 4 * nb["angle_stderr_deg"]
-            say("**Normalised advantages, `%s`, N = %d, offset 0:** the mean estimate's norm is %s× ‖∇J‖ "
-                "(%s); its angle to ∇J is %s° ± %s° (Monte Carlo noise alone: %s°) against %s° ± %s° "
-                "(noise %s°) unnormalised, difference %s° ± %s°: %s; total variance %s → %s."
-                % (label, n, fmt(m / g), verdict(normed), fmt(nb["angle_deg"]), fmt(nb["angle_stderr_deg"]),
-                   fmt(nb["angle_noise_deg"]), fmt(plain["bias"]["angle_deg"]),
-                   fmt(plain["bias"]["angle_stderr_deg"]), fmt(plain["bias"]["angle_noise_deg"]), fmt(d), fmt(se),
-                   "the direction bends (angle above its noise by more than 4 standard errors)" if bent
-                   else "no bend beyond the noise (angle within 4 standard errors of its noise level)",
-                   fmt(total(plain)), fmt(total(normed))))
+            value = r.find(label, n, 0, "value+rtg")
+            value_norm = r.find(label, n, 0, "value+rtg+norm")
+            text = ("**Normalised advantages, `%s`, N = %d%s (reward-to-go):** normalising rescales the "
+                    "estimate (offset 0: its mean is %s× ‖∇J‖; %s), so its total variance (%s → %s) compares "
+                    "nothing; per unit of mean gradient, tr Cov/‖E ĝ‖², no baseline goes %s → %s normalised"
+                    % (label, n, replicates_tag(r, label), fmt(m / g), verdict(normed), fmt(total(plain)),
+                       fmt(total(normed)), fmt(per_unit(plain)), fmt(per_unit(normed))))
+            if value and value_norm:
+                text += ", against %s for the exact value baseline (%s normalised)" % (
+                    fmt(per_unit(value)), fmt(per_unit(value_norm)))
+            text += (". Its direction: angle %s° ± %s° (Monte Carlo noise alone %s°): %s"
+                     % (fmt(nb["angle_deg"]), fmt(nb["angle_stderr_deg"]), fmt(nb["angle_noise_deg"]),
+                        "it bends (above its noise by more than 4 standard errors)" if bent
+                        else "no bend beyond the noise (within 4 standard errors of its noise level)"))
+            high = max(c["reward_offset"] for c in r.cells if c["label"] == label)
+            hi = r.find(label, n, high, "none+rtg+norm")
+            if hi and high > 0:
+                text += (". At offset %g %s: the mean cosine of an estimate with ∇J is %s, and %s of the "
+                         "estimates point the wrong way (no baseline unnormalised: %s, %s)"
+                         % (high, "the pooled normalisation fails (one mean over all the batch's steps "
+                                  "leaves the offset's c·(H − t) in the reward-to-go, which follows the time "
+                                  "left, not the action)" if hi["cosine"]["wrong_direction_fraction"] > 0.4
+                            else "it holds", fmt(hi["cosine"]["mean"]),
+                            pct(hi["cosine"]["wrong_direction_fraction"]),
+                            fmt(r.find(label, n, high, "none+rtg")["cosine"]["mean"]),
+                            pct(r.find(label, n, high, "none+rtg")["cosine"]["wrong_direction_fraction"])))
+                vh = r.find(label, n, high, "value+rtg+norm")
+                if vh:
+                    text += "; with the value baseline, normalised: %s, %s" % (
+                        fmt(vh["cosine"]["mean"]), pct(vh["cosine"]["wrong_direction_fraction"]))
+            say(text + ".")
     for label in [l for l in r.labels("chain", plain=False) if l.endswith("-aa")]:
         for offset in (0, 100):
             cells = r.where(label, n, offset)
@@ -287,13 +448,14 @@ def estimator_findings(r, say):
                        fmt(next(total(c) for c in cells if column(c) == "none+rtg") / total(aa))))
     with_truth = [c for c in r.cells if c.get("truth_of_estimator") and c["truth_of_estimator"]["max_z"] is not None]
     if with_truth:
-        z = [c["truth_of_estimator"]["max_z"] for c in with_truth]
-        biased = [c for c in with_truth if c["truth_of_estimator"]["bias_norm"] >
-                  1e-9 * (1 + math.sqrt(sum(x * x for x in c["truth"]["gradient"])))]
+        once, repeats = distinct(with_truth)
+        z = [c["truth_of_estimator"]["max_z"] for c in once]
+        biased = [c for c in with_truth if exactly_biased(c)]
         say("**truth_of_estimator (chain, exact E[ĝ] by dynamic programming):** %d cells have it, %d of them "
-            "exactly biased; the Monte Carlo mean is within 4 standard errors of it in every component in "
-            "%d (largest |z| over components %s, the largest of about 10 components a cell)."
-            % (len(with_truth), len(biased), sum(x <= 4 for x in z), fmt(max(z))))
+            "exactly biased; of its %d distinct estimates (%s; common weighting at γ′ = 1 is the textbook "
+            "estimator), the Monte Carlo mean is within 4 standard errors of it in every component in %d "
+            "(largest |z| over components %s, the largest of about 10 components a cell)."
+            % (len(with_truth), len(biased), len(z), repeats_text(repeats), sum(x <= 4 for x in z), fmt(max(z))))
 
 
 def main():
@@ -310,19 +472,39 @@ def main():
                 "%s, loo %s: loo cuts it by %s×%s. At offset 0 the two are %s and %s."
                 % (label, fmt(total(a)), fmt(total(b)), fmt(total(a) / total(b)), cut(b),
                    fmt(total(r.find(label, 16, 0, "none"))), fmt(total(r.find(label, 16, 0, "loo")))))
+        parts = []
         for n in (2, 4):
             c = r.find(label, n, 0, "batch_mean")
             if c:
-                say("**batch_mean is biased, bandit `%s`:** at N = %d its mean estimate is %s of ∇J "
-                    "along ∇J (theory (N−1)/N = %s; %s)."
-                    % (label, n, fmt(bias_ratio(c)), fmt((n - 1) / n), verdict(c)))
-        c = r.find(label, 2, 0, "optimal_batch")
-        if c:
-            say("**optimal_batch, bandit `%s`:** at N = 2 its mean estimate is %s of ∇J (%s), "
-                "against %s for the oracle's b* (%s)."
-                % (label, fmt(bias_ratio(c)), verdict(c),
-                   fmt(bias_ratio(r.find(label, 2, 0, "optimal"))),
-                   verdict(r.find(label, 2, 0, "optimal"))))
+                parts.append("at N = %d its mean estimate is %s of ∇J along ∇J (theory (N−1)/N = %s; %s)"
+                             % (n, fmt(bias_ratio(c)), fmt((n - 1) / n), verdict(c)))
+        twins = [(c["batch_size"], c, r.find(label, c["batch_size"], c["reward_offset"], "loo"))
+                 for c in r.cells if c["label"] == label and column(c) == "batch_mean" and c["batch_size"] > 1]
+        twins = [(n, a, b) for n, a, b in twins if b]
+        if parts and twins:
+            var_dev = max(abs(total(a) / (((n - 1) / n) ** 2 * total(b)) - 1) for n, a, b in twins)
+            mean_dev = max(abs(x - (n - 1) / n * y) for n, a, b in twins
+                           for x, y in zip(a["mean_gradient"], b["mean_gradient"])) / grad_norm(twins[0][1])
+            say("**batch_mean is biased, bandit `%s`:** %s. Not evidence beside loo: with the full return "
+                "batch_mean is ((N − 1)/N)·loo replicate by replicate (Kool et al. 2019), and in the report "
+                "its total variance is ((N − 1)/N)² loo's (largest relative difference %s over the %d cells "
+                "with N ≥ 2) and its mean ((N − 1)/N) loo's (to %s of ‖∇J‖): the departures from (N − 1)/N "
+                "above are loo's Monte Carlo error."
+                % (label, "; ".join(parts), fmt(var_dev), len(twins), fmt(mean_dev)))
+        c, d = r.find(label, 2, 0, "optimal_batch"), r.find(label, 2, 0, "batch_mean")
+        if c and d:
+            same = [(a, r.find(label, a["batch_size"], a["reward_offset"], "batch_mean")) for a in r.cells
+                    if a["label"] == label and column(a) == "optimal_batch"]
+            diff = max(abs(x - y) for a, b in same if b for x, y in zip(a["mean_gradient"], b["mean_gradient"]))
+            logits = c["env_params"].get("logits") or []
+            uniform = len(set(logits)) == 1
+            say("**optimal_batch, bandit `%s`:** at N = 2 its mean estimate is %s of ∇J (%s), against %s for "
+                "the oracle's b* (%s). %s its cells equal batch_mean's (largest difference of the mean "
+                "estimates %s; the same p): the same evidence, not a third confirmation."
+                % (label, fmt(bias_ratio(c)), verdict(c), fmt(bias_ratio(r.find(label, 2, 0, "optimal"))),
+                   verdict(r.find(label, 2, 0, "optimal")),
+                   "At this uniform θ₀ every arm has the same ‖s_a‖², so the batch's b̂* = Σ‖s‖²R/Σ‖s‖² is the "
+                   "batch mean of the returns, and" if uniform else "Here", fmt(diff)))
 
     for label in r.labels("chain"):
         full, rtg = r.find(label, 16, 0, "none"), r.find(label, 16, 0, "none+rtg")
@@ -344,10 +526,13 @@ def main():
                 "gives %s of ∇J along ∇J (%s); the fit on an independent batch gives %s (%s)."
                 % (label, fmt(bias_ratio(c)), verdict(c), fmt(bias_ratio(d)), verdict(d)))
         a, c = r.find(label, 64, 0, "none"), r.find(label, 64, 0, "value+rtg")
-        if a and c:
-            say("**Gradient noise scale, chain `%s`:** B = tr Cov₁/‖∇J‖² is %s episodes with no "
-                "baseline and %s with reward-to-go and the exact value baseline."
-                % (label, fmt(a["noise_scale"]), fmt(c["noise_scale"])))
+        if a and c and a["variance"]["exact_total"] and c["variance"]["exact_total"]:
+            exact = lambda c: c["batch_size"] * c["variance"]["exact_total"] / grad_norm(c) ** 2  # noqa: E731
+            say("**Gradient noise scale, chain `%s`:** B = tr Cov₁/‖∇J‖² is, exactly (the oracle's covariance), "
+                "%s episodes with no baseline and %s with reward-to-go and the exact value baseline (Monte Carlo, "
+                "N·tr Cov/‖∇J‖² at N = %d: %s and %s). The training study's B at θ₀ is the exact one."
+                % (label, fmt(exact(a)), fmt(exact(c)), a["batch_size"], fmt(a["noise_scale"]),
+                   fmt(c["noise_scale"])))
 
     for label in r.labels("cartpole"):
         a = r.find(label, 16, 0, "none+rtg")
@@ -361,22 +546,45 @@ def main():
         if len(offsets) > 1:
             c0, c1 = r.find(label, 16, offsets[0], "none+rtg"), r.find(label, 16, offsets[-1], "none+rtg")
             if c0 and c1:
+                pairs = [(b, r.find(label, b["batch_size"], offsets[0], column(b))) for b in r.cells
+                         if b["label"] == label and b["reward_offset"] == offsets[-1]]
+                scale = [total(b) / total(a) for b, a in pairs if a and total(a) > 0]  # not the degenerate
+                k = 1 + offsets[-1] - offsets[0]
                 say("**An offset changes the cart-pole's objective:** J is %s at offset %g and %s at "
                     "offset %g (J_c = (1 + c)·E[T]): early termination makes the offset part of the "
-                    "objective, not just noise."
-                    % (fmt(c0["truth"]["objective"]), offsets[0], fmt(c1["truth"]["objective"]), offsets[-1]))
+                    "objective, not just noise. With a reward of 1 + c every step, every estimate at offset "
+                    "%g is %g× its offset-%g twin on the same episodes, whatever the baseline (tr Cov ratio "
+                    "(1 + c)² = %s in all %d cells, to a relative %s): ∇J_c = %g·∇E[T], so at one learning "
+                    "rate the offset is a %g× larger step, not more noise."
+                    % (fmt(c0["truth"]["objective"]), offsets[0], fmt(c1["truth"]["objective"]), offsets[-1],
+                       offsets[-1], k, offsets[0], fmt(k * k), len(scale),
+                       fmt(max(abs(x / (k * k) - 1) for x in scale)), k, k))
 
     lqr_findings(r, say)
     decomposition_findings(r, say)
     estimator_findings(r, say)
 
-    exact = [c for c in r.cells if c["variance"].get("exact_total") is not None and c["variance"].get("stderr")]
+    exact, repeats = distinct([c for c in r.cells if c["variance"].get("exact_total") is not None
+                               and c["variance"].get("stderr")])
     if exact:
-        z = [abs(total(c) - c["variance"]["exact_total"]) / c["variance"]["stderr"] for c in exact]
-        say("**Agreement with closed forms:** %d cells have an exact total variance; the Monte Carlo "
-            "value is within 2 standard errors of it in %d (%.0f%%), within 4 in %d; the largest "
-            "|z| is %s." % (len(z), sum(x <= 2 for x in z), 100.0 * sum(x <= 2 for x in z) / len(z),
-                            sum(x <= 4 for x in z), fmt(max(z))))
+        z = [(total(c) - c["variance"]["exact_total"]) / c["variance"]["stderr"] for c in exact]
+        mean = sum(z) / len(z)
+        sd = math.sqrt(sum((x - mean) ** 2 for x in z) / (len(z) - 1))
+        groups = {}
+        for c, x in zip(exact, z):
+            groups.setdefault(c["label"], []).append(x)
+        means = sorted((sum(v) / len(v), k) for k, v in groups.items())
+        n_cells = sum(1 for c in r.cells if c["variance"].get("exact_total") is not None and c["variance"].get("stderr"))
+        say("**Agreement with closed forms:** %d cells have an exact total variance, %d distinct estimates among "
+            "them (%s: a study block replays its env's streams). z = (Monte Carlo − exact)/SE: within 2 in %d (%.0f%%), within 4 in %d, largest |z| %s; "
+            "mean %.2f, sd(z) %.2f%s. The estimates are not independent either: every variant of one (env, N) "
+            "comes from the same trajectories, so z moves together within an env (its mean by label from %.2f "
+            "for `%s` to %.2f for `%s`)."
+            % (n_cells, len(exact), repeats_text(repeats), sum(abs(x) <= 2 for x in z), 100.0 * sum(abs(x) <= 2 for x in z) / len(z),
+               sum(abs(x) <= 4 for x in z), fmt(max(abs(x) for x in z)), mean, sd,
+               ": the spread the standard errors predict" if sd <= 1.1 else
+               ": more spread than the standard errors allow, not explained here",
+               means[0][0], means[0][1], means[-1][0], means[-1][1]))
     meta = r.report["meta"]
     bt = meta["bias_test"]
     known_biased = ("batch_mean", "optimal_batch", "fitted_value_same_batch")
@@ -396,18 +604,47 @@ def main():
         return lam is not None and lam < 1 and c["baseline"] != "value"
     false = [c for c in flagged if not biased_by_construction(c)]
     inconclusive = [c for c in r.cells if c["bias"]["test"]["p_value"] is None]
+    unflagged_biased = [c for c in r.cells if biased_by_construction(c) and not c["bias"]["significant"]]
     say("**Bias verdicts:** Holm's test over the %d tested cells at family-wise α = %g flags %d: "
-        "%d of them variants biased by construction (%s; GAE λ < 1 with a fitted or state-blind V, γ′ < 1, normalised advantages), %d of the unbiased ones. %d cells have no "
-        "p-value (inconclusive)."
+        "%d of them variants biased by construction (%s; GAE λ < 1 with a fitted or state-blind V, γ′ < 1, "
+        "normalised advantages), %d of the unbiased ones. %d cells biased by construction are not flagged: "
+        "their bias is below what this R detects (next bullets). %d cells have no p-value (inconclusive)."
         % (bt["tests"], bt["alpha"], len(flagged), len(flagged) - len(false), ", ".join(known_biased),
-           len(false), len(inconclusive)))
+           len(false), len(unflagged_biased), len(inconclusive)))
     for env in ("bandit", "chain", "cartpole", "lqr"):
         d = sorted(c["bias"]["detectable"] for c in r.cells
                    if c["env"] == env and c["bias"]["detectable"] is not None and not c["bias"]["significant"])
-        if d:
-            say("**What \"not flagged\" means, %s:** at this report's R, a bias along ∇J is detected "
-                "with power 0.8 once it reaches %s of ‖∇J‖ in the median unflagged cell (%s to %s)."
-                % (env, pct(d[len(d) // 2]), pct(d[0]), pct(d[-1])))
+        if not d:
+            continue
+        text = ("**What \"not flagged\" means, %s:** at this report's R, a bias along ∇J is detected "
+                "with power 0.8 once it reaches %s of ‖∇J‖ in the median unflagged cell (%s to %s); %d of its "
+                "cells biased by construction are not flagged."
+                % (env, pct(d[len(d) // 2]), pct(d[0]), pct(d[-1]),
+                   sum(1 for c in unflagged_biased if c["env"] == env)))
+        known = [c for c in r.cells if c["env"] == env and exactly_biased(c)]
+        missed = [c for c in known if not c["bias"]["significant"]]
+        if missed:
+            rel = lambda c: c["truth_of_estimator"]["bias_norm"] / grad_norm(c)  # noqa: E731
+            worst = max(missed, key=rel)
+            text += (" Where the exact mean is known it says more: %d cells are exactly biased and %d of them "
+                     "are not flagged, with exact biases from %s to %s of ‖∇J‖; the largest, %s of `%s` at "
+                     "N = %d, offset %g: %s (detectable %s)."
+                     % (len(known), len(missed), pct(min(map(rel, missed))), pct(max(map(rel, missed))),
+                        column(worst), worst["label"], worst["batch_size"], worst["reward_offset"], pct(rel(worst)),
+                        pct(worst["bias"]["detectable"])))
+            rows = {}
+            for c in missed:
+                rows.setdefault((c["label"], column(c), c["reward_offset"]), []).append(c)
+            # The largest bias missed at four batch sizes or more of one estimator and offset.
+            key = max(rows, key=lambda k: (len(rows[k]) >= 4, min(rel(c) for c in rows[k])))
+            row = sorted(rows[key], key=lambda c: c["batch_size"])
+            text = text[:-1] + ("; %s of `%s` at offset %g, exact bias %s, is not flagged at N = %s "
+                                "(detectable %s to %s)."
+                                % (key[1], key[0], key[2], span(pct(min(map(rel, row))), pct(max(map(rel, row)))),
+                                   ", ".join(str(c["batch_size"]) for c in row),
+                                   pct(min(c["bias"]["detectable"] for c in row)),
+                                   pct(max(c["bias"]["detectable"] for c in row))))
+        say(text)
     # Its wall clock and machine are in meta, not here: they change from run to run.
     say("**The sweep itself:** %d cells (and %d skipped); its time and machine are in the report's `meta`."
         % (len(r.cells), len(r.report["skipped"])))
