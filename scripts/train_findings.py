@@ -15,13 +15,122 @@ import sys
 
 
 
-def no_fit_reason(c):
-    """Why a budget block has no B_crit: the fit needs 3 batch sizes that reached the target, and
-    episodes that grow with N (a positive slope and intercept)."""
-    reached = sum(p["episodes_to_target_median"] is not None for p in c["per_batch_size"])
-    if reached < 3:
-        return "— (only %d batch sizes reached the target; the fit needs 3)" % reached
-    return "— (the %d batch sizes that reached the target do not fit S_min (N + B_crit) with both positive)" % reached
+def splitmix64(state):
+    """One step of SplitMix64 (Steele, Lea & Flood 2014): the bootstrap's own generator, so that the
+    findings are the same bits on any Python."""
+    state = (state + 0x9E3779B97F4A7C15) & 0xFFFFFFFFFFFFFFFF
+    z = state
+    z = ((z ^ (z >> 30)) * 0xBF58476D1CE4E5B9) & 0xFFFFFFFFFFFFFFFF
+    z = ((z ^ (z >> 27)) * 0x94D049BB133111EB) & 0xFFFFFFFFFFFFFFFF
+    return state, z ^ (z >> 31)
+
+
+def median(x):
+    """src/train/train_report.cpp's Median: +inf counts (a seed that never reached the target)."""
+    x = sorted(x)
+    n = len(x)
+    return x[n // 2] if n % 2 else 0.5 * (x[n // 2 - 1] + x[n // 2])
+
+
+def line_fit(points):
+    """Least squares E = slope·N + intercept over (N, E); B_crit = intercept/slope whatever the
+    signs (the report keeps only slope > 0 and intercept > 0). None with fewer than 3 points."""
+    if len(points) < 3:
+        return None
+    mn = sum(n for n, _ in points) / len(points)
+    me = sum(e for _, e in points) / len(points)
+    sxx = sum((n - mn) ** 2 for n, _ in points)
+    slope = sum((n - mn) * (e - me) for n, e in points) / sxx
+    intercept = me - slope * mn
+    return slope, intercept, intercept / slope if slope else math.inf
+
+
+class CriticalBatch:
+    """A budget block's critical-batch fit, redone from the runs' per-seed iterations to target:
+    the best learning rate at each N by the median episodes to target (as the report picks it),
+    the fit with one N left out, and a bootstrap over seeds (the seeds of one N resampled together
+    for all its learning rates: they share their first batch)."""
+
+    def __init__(self, budget_report, block, resamples=2000, seed=2018):
+        runs = [r for r in budget_report["runs"] if r["label"] == block["label"]
+                and r["reward_offset"] == block["reward_offset"] and column(r) == block["variant"]]
+        self.by_n = {}
+        for r in runs:  # report order: the first of equal medians wins, as in the report
+            per_seed = [math.inf if k is None else k * r["batch_size"] for k in r["iterations_to_target"]["per_seed"]]
+            self.by_n.setdefault(r["batch_size"], []).append((r["learning_rate"], per_seed))
+        self.rates = sorted({r["learning_rate"] for r in runs})
+        self.points = self.best(lambda n, x: x)
+        self.full = line_fit([(n, e) for n, (e, _) in self.points.items() if math.isfinite(e)])
+        finite = [(n, e) for n, (e, _) in self.points.items() if math.isfinite(e)]
+        self.leave_one_out = [(n, line_fit([p for p in finite if p[0] != n])) for n, _ in finite]
+        state, fits = seed, []
+        for _ in range(resamples):
+            draws = {}
+            for n, lrs in sorted(self.by_n.items()):
+                k = len(lrs[0][1])
+                idx = []
+                for _ in range(k):
+                    state, z = splitmix64(state)
+                    idx.append(z % k)
+                draws[n] = idx
+            pts = self.best(lambda n, x: [x[i] for i in draws[n]])
+            fit = line_fit([(n, e) for n, (e, _) in pts.items() if math.isfinite(e)])
+            fits.append(fit[2] if fit and fit[0] > 0 and fit[1] > 0 else None)
+        self.resamples = resamples
+        self.boot = sorted(b for b in fits if b is not None)
+
+    def best(self, pick):
+        """N -> (median episodes to target, learning rate) of the best rate at N."""
+        out = {}
+        for n, lrs in sorted(self.by_n.items()):
+            best = None
+            for lr, per_seed in lrs:
+                e = median(pick(n, per_seed))
+                if best is None or e < best[0]:
+                    best = (e, lr)
+            out[n] = best
+        return out
+
+    def positive(self):
+        return self.full is not None and self.full[0] > 0 and self.full[1] > 0
+
+    def supported(self):
+        """The linear model holds up: a positive fit, with every N left out and in 95% of the
+        resamplings of the seeds."""
+        return (self.positive() and all(f and f[0] > 0 and f[1] > 0 for _, f in self.leave_one_out)
+                and len(self.boot) >= 0.95 * self.resamples)
+
+    def loo_text(self):
+        vals = [(n, f[2]) for n, f in self.leave_one_out if f]
+        if not vals:
+            return "too few N reached the target to leave one out"
+        lo, hi = min(vals, key=lambda v: v[1]), max(vals, key=lambda v: v[1])
+        return "leaving one N out moves it from %s (without N = %d) to %s (without N = %d)" % (
+            fmt(lo[1]), lo[0], fmt(hi[1]), hi[0])
+
+    def boot_text(self):
+        frac = len(self.boot) / self.resamples
+        text = "resampling the seeds (%s times) gives a fit with both terms positive in %s" % (
+            "{:,}".format(self.resamples), "%.0f%%" % (100 * frac))
+        if len(self.boot) >= 40:
+            lo = self.boot[int(0.025 * len(self.boot))]
+            hi = self.boot[min(len(self.boot) - 1, int(0.975 * len(self.boot)))]
+            text += ", B_crit between %s and %s in 95%% of those" % (fmt(lo), fmt(hi))
+        return text
+
+    def edge_text(self):
+        top = [n for n, (e, lr) in self.points.items() if math.isfinite(e) and lr == self.rates[-1]]
+        rates = ", ".join("%g" % x for x in self.rates)
+        if not top:
+            return "learning rates %s" % rates
+        return "learning rates %s, the best at N = %s the largest: the rate is not tuned there" % (
+            rates, ", ".join(str(n) for n in top))
+
+
+def monotone(cb):
+    e = [e for _, (e, _) in sorted(cb.points.items()) if math.isfinite(e)]
+    return all(a <= b for a, b in zip(e, e[1:]))
+
 
 def load(path):
     with open(path) as f:
@@ -130,6 +239,14 @@ def main():
                                  fmt(a["final_objective"]["ci95"]), fmt(b["final_objective"]["mean"]),
                                  fmt(b["final_objective"]["ci95"]), fmt(e["objective_best"]), fmt(e["target_value"]),
                                  reach(a), reach(b)))
+                if offset:
+                    worse = [x for x in (a, b) if x["final_objective"]["mean"] < e["objective_start"]]
+                    say("At offset %g the cart-pole's reward is 1 + c = %g every step, so J_c = %g·E[T] and every "
+                        "estimate is %g× its offset-0 twin on the same episodes (results/FINDINGS.md): learning "
+                        "rate %g here is %g at offset 0, a step-size effect, not variance%s."
+                        % (offset, 1 + offset, 1 + offset, 1 + offset, b["learning_rate"],
+                           b["learning_rate"] * (1 + offset),
+                           "; it is why %s ends below its start" % " and ".join(column(x) for x in worse) if worse else ""))
     b = find(default, "bandit10", 0, "loo")
     if b and b["curve"]["entropy_mean"][0] is not None:
         say("**Entropy, bandit10 (loo, offset 0):** the softmax sharpens from %s (log 10) to %s nats over %d iterations."
@@ -137,15 +254,26 @@ def main():
 
     bud = budget["budget"]
     for c in bud["critical_batch"]:
-        fit = c["critical_batch_fit"]
+        cb = CriticalBatch(budget, c)
         b0 = c["noise_scale_start"]["value"]
         pts = ", ".join("%d: %s" % (p["batch_size"], fmt(p["episodes_to_target_median"])) for p in c["per_batch_size"])
-        ratio = "" if not fit or not b0 else " (%s× B)" % fmt(fit["critical_batch"] / b0)
+        along = [p["noise_scale_before_target_median"] for p in c["per_batch_size"]
+                 if p["noise_scale_before_target_median"] is not None]
+        full = cb.full
         say("**Critical batch size, %s %s (budget %s episodes, the best of its learning rates at each N):** "
-            "median episodes to target by N %s; fewest at N = %s; fitted E(N) = S_min (N + B_crit) gives B_crit = %s%s, "
-            "against the noise scale B = %s at θ₀."
+            "median episodes to target by N %s; fewest at N = %s. E(N) = S_min (N + B_crit) has episodes grow "
+            "with N; here they %s. The least-squares line has slope %s and B_crit = intercept/slope = %s%s; "
+            "%s; %s. %s (McCandlish et al. tune the rate at every N). B = %s at θ₀ (%s), but its median along "
+            "the curve before the target is %s by N. %s"
             % (c["label"], c["variant"], fmt(bud["episodes"]), pts, c["fewest_episodes_batch_size"],
-               fmt(fit["critical_batch"]) if fit else no_fit_reason(c), ratio, fmt(b0)))
+               "do" if monotone(cb) else "do not (not monotone in N)",
+               fmt(full[0]) if full else "—", fmt(full[2]) if full else "—",
+               " (the report's fit)" if c["critical_batch_fit"] else " (the report keeps no fit: it needs both positive)",
+               cb.loo_text(), cb.boot_text(), cb.edge_text()[0].upper() + cb.edge_text()[1:], fmt(b0),
+               c["noise_scale_start"]["source"],
+               "%s to %s" % (fmt(min(along)), fmt(max(along))) if along else "—",
+               "The data support the linear model." if cb.supported() else
+               "The data do not support the linear model, and its B_crit is not compared with B."))
     for r, name in ((default, "train-default"), (budget, "train-budget")):
         # Its wall clock and machine are in meta, not here: they change from run to run.
         say("**The %s run:** %d runs × %d seeds; its time and machine are in the report's `meta`."
@@ -168,19 +296,28 @@ def brief_findings(default, budget, say):
             % (full["batch_size"], reach(rtg), reach(full), s, l, fmt(p), fmt(rtg["final_objective"]["mean"]),
                fmt(rtg["final_objective"]["ci95"]), fmt(full["final_objective"]["mean"]),
                fmt(full["final_objective"]["ci95"])))
-    parts, ratios = [], []
+    parts, supported, edge = [], [], []
     for c in budget["budget"]["critical_batch"]:
-        fit = c["critical_batch_fit"]
-        parts.append("%s %s B_crit %s against B = %s" % (c["label"], c["variant"],
-                                                         fmt(fit["critical_batch"]) if fit else "—",
-                                                         fmt(c["noise_scale_start"]["value"])))
-        if fit and c["noise_scale_start"]["value"]:
-            ratios.append(fit["critical_batch"] / c["noise_scale_start"]["value"])
-    spread = ("none fitted" if not ratios else "%s" % fmt(ratios[0]) if len(ratios) == 1
-              else "from %s to %s" % (fmt(min(ratios)), fmt(max(ratios))))
-    say("**Critical batch size** at %s episodes (fitted E(N) = S_min (N + B_crit)): %s; B_crit/B %s."
-        % (fmt(budget["budget"]["episodes"]), "; ".join(parts), spread))
-
+        cb = CriticalBatch(budget, c)
+        supported.append(cb.supported())
+        edge.append(cb.points[max(cb.points)][1] == cb.rates[-1])
+        lo = min((f[2], n) for n, f in cb.leave_one_out if f)
+        hi = max((f[2], n) for n, f in cb.leave_one_out if f)
+        parts.append("%s %s: fewest episodes at N = %s%s, B_crit %s with one N left out, a positive fit in %.0f%% "
+                     "of seed resamplings, B = %s at θ₀ but %s to %s along the curve"
+                     % (c["label"], c["variant"], c["fewest_episodes_batch_size"],
+                        "" if monotone(cb) else " (not monotone in N)", "%s to %s" % (fmt(lo[0]), fmt(hi[0])),
+                        100 * len(cb.boot) / cb.resamples, fmt(c["noise_scale_start"]["value"]),
+                        fmt(min(p["noise_scale_before_target_median"] for p in c["per_batch_size"])),
+                        fmt(max(p["noise_scale_before_target_median"] for p in c["per_batch_size"]))))
+    say("**Critical batch size** at %s episodes: the data %s the linear model E(N) = S_min (N + B_crit) "
+        "(McCandlish et al. 2018): %s; learning rates %s%s. %s"
+        % (fmt(budget["budget"]["episodes"]), "support" if all(supported) else "do not support", "; ".join(parts),
+           " and ".join("{%s}" % ", ".join("%g" % x for x in sorted({r["learning_rate"] for r in budget["runs"]
+                                                                    if r["label"] == label}))
+                        for label in dict.fromkeys(c["label"] for c in budget["budget"]["critical_batch"])),
+           ", the best at the largest N the top of the grid" if all(edge) else "",
+           "" if all(supported) else "No B_crit is compared with B (src/train/TRAIN_NOTES.md)."))
 
 if __name__ == "__main__":
     main()
