@@ -57,8 +57,11 @@ class Manifests(unittest.TestCase):
         self.assertTrue(manifests.sweep_cases(ms))
 
     def test_every_env_folder_with_benchmarks_has_a_manifest(self):
-        # Each bench/<env>_bench.cpp is an env's; its folder holds the manifest.
-        benches = [f[:-len("_bench.cpp")] for f in os.listdir(os.path.join(ROOT, "bench")) if f.endswith("_bench.cpp")]
+        # Each <env>_bench.cpp (in bench/ or in the env's folder) is an env's; its folder holds
+        # the manifest.
+        import glob
+        files = glob.glob(os.path.join(ROOT, "bench", "*_bench.cpp")) + glob.glob(os.path.join(ROOT, "envs", "*", "*_bench.cpp"))
+        benches = [os.path.basename(f)[:-len("_bench.cpp")] for f in files]
         envs = {m.env for m in manifests.load()}
         for b in benches:
             if os.path.isdir(os.path.join(ROOT, "envs", b)):

@@ -43,7 +43,7 @@ def has_bench(sha, root=ROOT):
 
 def has_fixed_workload(sha, root=ROOT):
     """Whether the commit's pgvar_bench has --pgvar_fixed (the fixed workload callgrind counts)."""
-    return subprocess.run(["git", "-C", root, "grep", "-q", "-e", "--pgvar_fixed", sha, "--", "bench"],
+    return subprocess.run(["git", "-C", root, "grep", "-q", "-e", "--pgvar_fixed", sha, "--", "bench", "envs"],
                           capture_output=True).returncode == 0
 
 
