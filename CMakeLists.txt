@@ -162,10 +162,11 @@ if(PGVAR_BUILD_TESTS)
   add_test(NAME bench_history_callgrind
            COMMAND /usr/bin/python3 ${CMAKE_SOURCE_DIR}/scripts/bench_history_callgrind_test.py)
   set_tests_properties(bench_history_callgrind PROPERTIES TIMEOUT 120)
-  # Its `find`: git bisect run, first parent, on a toy git repository (no build of pgvar).
+  # Its `find`: git bisect run, first parent, on toy git repositories, and end to end on a fake
+  # project whose pgvar_bench is a shell script (no build of pgvar).
   add_test(NAME bench_history_bisect
            COMMAND /usr/bin/python3 ${CMAKE_SOURCE_DIR}/scripts/bench_history_bisect_test.py)
-  set_tests_properties(bench_history_bisect PROPERTIES TIMEOUT 120)
+  set_tests_properties(bench_history_bisect PROPERTIES TIMEOUT 300)
   # The bench tooling's package (scripts/pgvar_tools): the env manifests, the selection, the
   # gate's decision statistics, the worktree builder's command lines, the tables, the report check.
   add_test(NAME bench_tools_unit

@@ -7,7 +7,9 @@ repository whose commits each hold a file saying how fast they are (no build of 
     candidates, as git reports them;
   - the worktree's HEAD is untouched (--no-checkout) and no bisection is left behind;
   - the step of bench-history (bisect-step) exits 0 / 1 / 125 / 128 for not slower / slower /
-    untestable / a failed measurement, on the commit in BISECT_HEAD.
+    untestable / a failed measurement, on the commit in BISECT_HEAD;
+  - `bench-history find` end to end on a fake project (its pgvar_bench a shell script, one commit
+    that does not configure): the builder, the gate's timing pass and compare.py, the bisection.
 Run: /usr/bin/python3 scripts/bench_history_bisect_test.py  (ctest: bench_history_bisect).
 """
 import argparse
@@ -129,6 +131,70 @@ class Step(unittest.TestCase):
                 bisect.slower, bisect._good_binary, history.builder, history.git, cwd = saved
                 os.chdir(cwd)
                 subprocess.run(["git", "-C", repo, "bisect", "reset"], capture_output=True)
+
+
+FAKE_BENCH = r"""#!/bin/sh
+TIME=@TIME@
+for a; do [ "$a" = --benchmark_list_tests=true ] && { echo BM_FakeStep; echo BM_Other; exit 0; }; done
+echo '{"context": {"date": "x", "num_cpus": 1, "mhz_per_cpu": 1, "library_build_type": "release"}, "benchmarks": ['
+sep=
+for n in BM_FakeStep BM_Other; do
+  printf '%s{"name": "%s", "run_name": "%s", "run_type": "iteration", "repetitions": 1, "repetition_index": 0, "threads": 1, "iterations": 1000, "cpu_time": %s, "real_time": %s, "time_unit": "ns"}' "$sep" $n $n $TIME $TIME
+  sep=,
+  TIME=$((TIME + 1))
+done
+echo ']}'
+"""
+CMAKE_OK = """cmake_minimum_required(VERSION 3.16)
+project(fake NONE)
+file(COPY bench/pgvar_bench DESTINATION ${CMAKE_BINARY_DIR}
+     FILE_PERMISSIONS OWNER_READ OWNER_WRITE OWNER_EXECUTE)
+add_custom_target(pgvar_bench)
+"""
+CMAKE_BROKEN = CMAKE_OK.replace("project(fake NONE)", 'project(fake NONE)\nmessage(FATAL_ERROR "broken")')
+
+
+class FindEndToEnd(unittest.TestCase):
+    """bench-history find on a fake project: each commit's pgvar_bench a shell script timing
+    BM_FakeStep at 1000 ns, or 2000 from the culprit on; one commit does not configure."""
+
+    def test_find(self):
+        import shutil
+        with tempfile.TemporaryDirectory(prefix="bench-find-test.") as tmp:
+            repo = os.path.join(tmp, "repo")
+            os.makedirs(os.path.join(repo, "scripts"))
+            os.makedirs(os.path.join(repo, "bench"))
+            git(repo, "init", "-q", "-b", "main")
+            git(repo, "config", "user.email", "t@example.invalid")
+            git(repo, "config", "user.name", "test")
+            shutil.copy2(os.path.join(HERE, "bench-history"), os.path.join(repo, "scripts"))
+            shutil.copytree(os.path.join(HERE, "pgvar_tools"), os.path.join(repo, "scripts", "pgvar_tools"),
+                            ignore=shutil.ignore_patterns("__pycache__"))
+            with open(os.path.join(repo, ".gitignore"), "w") as f:
+                f.write("scripts/\n")
+            shas = []
+            for i, (t, cmake) in enumerate([(1000, CMAKE_OK), (1000, CMAKE_BROKEN), (1000, CMAKE_OK),
+                                            (2000, CMAKE_OK), (2000, CMAKE_OK), (2000, CMAKE_OK)]):
+                with open(os.path.join(repo, "CMakeLists.txt"), "w") as f:
+                    f.write(cmake + f"# {i}\n")
+                with open(os.path.join(repo, "bench", "pgvar_bench"), "w") as f:
+                    f.write(FAKE_BENCH.replace("@TIME@", str(t)))
+                git(repo, "add", "-A", ".gitignore", "CMakeLists.txt", "bench")
+                git(repo, "commit", "-q", "-m", f"c{i}")
+                shas.append(git(repo, "rev-parse", "HEAD"))
+            env = dict(os.environ, PGVAR_HISTORY_CACHE=os.path.join(tmp, "cache"))
+            p = subprocess.run([sys.executable, os.path.join(repo, "scripts", "bench-history"), "find", shas[0],
+                                shas[-1], "BM_FakeStep"], capture_output=True, text=True, env=env)
+            out = p.stdout + p.stderr
+            self.assertEqual(p.returncode, 0, out)
+            self.assertIn(f"first slower commit: {shas[3][:12]} c3", out)
+            self.assertIn("SLOWER than GOOD", out)
+            self.assertEqual(git(repo, "worktree", "list").count("\n"), 1, "one worktree besides the repository")
+            # BAD not slower than GOOD: exit 1, nothing bisected.
+            p = subprocess.run([sys.executable, os.path.join(repo, "scripts", "bench-history"), "find", shas[0],
+                                shas[1], "BM_FakeStep"], capture_output=True, text=True, env=env)
+            self.assertEqual(p.returncode, 1, p.stdout + p.stderr)
+            self.assertIn("nothing to bisect", p.stdout)
 
 
 if __name__ == "__main__":

@@ -66,8 +66,8 @@ def slower(build, good_binary, sha, benchmark, threshold, log_dir):
     with open(out + ".log", "w") as lf:
         result = gate.compare_timing(good_binary, binary, filt, opts, out, gate.Log(lf))
     rows = [r for r in result["rows"] if re.search(filt, r["name"])]
-    detail = "  ".join(f"{r['name']} {r['change_pct']:+.1f}% p {r['p_value'] if r['p_value'] is not None else '-'}"
-                       for r in rows[:1])
+    detail = "  ".join(f"{r['name']} {r['change_pct']:+.1f}% p {r['p_value']:.2g}" if r["p_value"] is not None
+                       else f"{r['name']} {r['change_pct']:+.1f}% (no U test)" for r in rows[:1])
     return result["code"] == 1, f"{'SLOWER' if result['code'] == 1 else 'not slower'} than GOOD  {detail}"
 
 
