@@ -736,7 +736,7 @@ def cmd_plot(args):
 
 def main(argv=None):
     ap = argparse.ArgumentParser(prog="bench-history", description=__doc__.split("\n\n")[0])
-    sub = ap.add_subparsers(dest="cmd", required=True)
+    sub = ap.add_subparsers(dest="cmd", required=True, metavar="{run,detect,plot,find}")
     r = sub.add_parser("run", help="build and measure commits")
     r.add_argument("range")
     r.add_argument("--force", action="store_true")
@@ -762,7 +762,7 @@ def main(argv=None):
     f.add_argument("benchmark")
     f.add_argument("--threshold", type=float, default=10.0, help="percent, as bench-regress [10]")
     f.add_argument("--jobs", type=int, default=2)
-    st = sub.add_parser("bisect-step", help=argparse.SUPPRESS)  # what `find`'s git bisect run runs
+    st = sub.add_parser("bisect-step")  # what `find`'s git bisect run runs (not listed)
     st.add_argument("good")
     st.add_argument("benchmark")
     st.add_argument("--threshold", type=float, default=10.0)
