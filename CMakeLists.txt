@@ -50,10 +50,10 @@ if(NOT PGVAR_GIT_COMMIT)
 endif()
 string(TOUPPER "${CMAKE_BUILD_TYPE}" _pgvar_bt)
 
-# The core library: everything in src/ and envs/ but the tests, the command-line front end
-# (src/cli/main.cpp), the MPI executor (linked into pgvar only) and the fuzz targets.
+# The core library: everything in src/ and envs/ but the tests, the benchmarks, the command-line
+# front end (src/cli/main.cpp), the MPI executor (linked into pgvar only) and the fuzz targets.
 file(GLOB_RECURSE PGVAR_CORE_SOURCES CONFIGURE_DEPENDS src/*.cpp envs/*.cpp)
-list(FILTER PGVAR_CORE_SOURCES EXCLUDE REGEX "_test\\.cpp$|/cli/main\\.cpp$|/sweep/mpi/|/fuzz/")
+list(FILTER PGVAR_CORE_SOURCES EXCLUDE REGEX "_test\\.cpp$|_bench\\.cpp$|/cli/main\\.cpp$|/sweep/mpi/|/fuzz/")
 add_library(pgvar_core STATIC ${PGVAR_CORE_SOURCES})
 add_library(pgvar::core ALIAS pgvar_core)
 # The report schema (src/report/report_schema.json) compiled in: one description for the writer and the
@@ -176,7 +176,8 @@ endif()
 
 if(PGVAR_BUILD_BENCH)
   find_package(benchmark REQUIRED)
-  file(GLOB PGVAR_BENCH_SOURCES CONFIGURE_DEPENDS bench/*.cpp)
+  # The driver and the whole-sweep benchmarks in bench/, each env's own beside it (envs/<env>/).
+  file(GLOB PGVAR_BENCH_SOURCES CONFIGURE_DEPENDS bench/*.cpp envs/*/*_bench.cpp)
   add_executable(pgvar_bench ${PGVAR_BENCH_SOURCES})
   target_link_libraries(pgvar_bench PRIVATE pgvar::core benchmark::benchmark)
 endif()

@@ -8,7 +8,7 @@
 
 #include <cstring>
 
-#include "bench_common.h"
+#include "bench/bench_common.h"
 
 int main(int argc, char** argv) {
   pgvar::bench::Options options;

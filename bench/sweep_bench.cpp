@@ -28,7 +28,7 @@
 #include <string>
 #include <system_error>
 
-#include "bench_common.h"
+#include "bench/bench_common.h"
 #include "config/config.h"
 #include "sweep/sweep.h"
 

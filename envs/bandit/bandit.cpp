@@ -6,9 +6,8 @@
 #include <cmath>
 
 #include "config/json_check.h"
-#include "envs/tabular/tabular_groups.h"
-#include "model/env_model.h"
-#include "stats/nested_mc.h"
+#include "envs/bandit/bandit_groups.h"
+#include "model/env_model_for.h"
 
 namespace pgvar {
 
@@ -79,7 +78,7 @@ std::optional<Eigen::MatrixXd> BanditOracle::EpisodeCovariance(const EpisodeEsti
 
 namespace {
 
-class BanditModel : public EnvModel {
+class BanditModel final : public EnvModelFor<BanditModel> {
  public:
   explicit BanditModel(BanditDef def)
       : def_(std::move(def)), policy_(BanditPolicy(def_)), oracle_(def_) {}
@@ -100,7 +99,6 @@ class BanditModel : public EnvModel {
   double Discount() const override { return 1.0; }
   const ExactOracle* Oracle() const override { return &oracle_; }
   int TabularStates() const override { return 1; }
-  RolloutSupport Support() const override { return kRolloutSupportOf<BanditEnv::Observation>; }
   Truth TruthAt(double offset) const override {
     return {.source = "exact",
             .objective = oracle_.Objective(offset),
@@ -136,20 +134,11 @@ class BanditModel : public EnvModel {
     return ActionValueTable{
         .states = 1, .actions = static_cast<int>(def_.means.size()), .q = def_.means};
   }
-  GroupResult Run(const GroupPlan& plan) const override {
-    return RunGroup<BanditEnv>(plan, policy_,
-                               std::function<BanditEnv()>([this] { return BanditEnv(def_); }));
-  }
-  bool SupportsNestedDecomposition() const override { return true; }
-  std::vector<VarianceDecomposition> NestedDecomposition(const std::vector<NestedVariant>& variants,
-                                                         const DecomposeSpec& spec, StreamKey key,
-                                                         int threads) const override {
-    const bool value =
-        std::any_of(variants.begin(), variants.end(), [](const auto& v) { return v.value; });
-    const ValueTable table = value ? ValueBaseline() : ValueTable{};
-    return NestedDecompose<BanditEnv>(
-        policy_, std::function<BanditEnv()>([this] { return BanditEnv(def_); }), variants, &table,
-        spec, key, threads);
+  // The policy at `params` (one logit per arm) and the env factory, for EnvModelFor.
+  template <class F>
+  auto WithPolicy(const Eigen::VectorXd& params, F&& f) const {
+    const TabularSoftmax policy(params.transpose());
+    return f(policy, std::function<BanditEnv()>([this] { return BanditEnv(def_); }));
   }
 
  private:

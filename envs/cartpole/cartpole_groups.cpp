@@ -3,9 +3,9 @@
 
 namespace pgvar {
 
-PGVAR_CARTPOLE_GROUPS(, Cartpole, LinearSoftmaxPolicy)
-PGVAR_CARTPOLE_GROUPS(, CartpoleContinuous, GaussianLinearPolicy)
-PGVAR_CARTPOLE_GROUPS(, CartpoleAnalytic, LinearSoftmaxPolicy)
-PGVAR_CARTPOLE_GROUPS(, CartpoleAnalyticContinuous, GaussianLinearPolicy)
+PGVAR_GROUP_INSTANCES(, Cartpole, LinearSoftmaxPolicy)
+PGVAR_GROUP_INSTANCES(, CartpoleContinuous, GaussianLinearPolicy)
+PGVAR_GROUP_INSTANCES(, CartpoleAnalytic, LinearSoftmaxPolicy)
+PGVAR_GROUP_INSTANCES(, CartpoleAnalyticContinuous, GaussianLinearPolicy)
 
 }  // namespace pgvar

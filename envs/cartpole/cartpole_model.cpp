@@ -17,10 +17,9 @@
 #include "envs/cartpole/cartpole_analytic.h"
 #include "envs/cartpole/cartpole_groups.h"
 #include "envs/cartpole/linear_policy.h"
-#include "model/env_model.h"
+#include "model/env_model_for.h"
 #include "model/reference.h"
 #include "model/stream_key.h"
-#include "stats/nested_mc.h"
 
 namespace pgvar {
 namespace {
@@ -70,7 +69,7 @@ struct PhysicsTraits<AnalyticCartpole> {
 };
 
 template <class Physics>
-class CartpoleModel final : public EnvModel {
+class CartpoleModel final : public EnvModelFor<CartpoleModel<Physics>> {
   using Traits = PhysicsTraits<Physics>;
 
  public:
@@ -102,11 +101,19 @@ class CartpoleModel final : public EnvModel {
   int NumParams() const override { return static_cast<int>(spec_.params.size()); }
   int Horizon() const override { return spec_.max_steps; }
   double Discount() const override { return 1.0; }
-  RolloutSupport Support() const override {
-    return WithPolicy(spec_.params, [](const auto&, const auto& make_env) {
-      using E = typename std::decay_t<decltype(make_env)>::result_type;
-      return kRolloutSupportOf<typename E::Observation>;
-    });
+
+  // Calls f(policy, make_env) with the concrete policy at `params` and its env factory.
+  template <class F>
+  auto WithPolicy(const Eigen::VectorXd& params, F&& f) const {
+    const auto def = Traits::Def(spec_);
+    if (spec_.policy == PolicyKind::kSoftmax) {
+      using E = CartpoleTask<Physics, CartpoleActions::kDiscrete>;
+      const LinearSoftmaxPolicy policy(params);
+      return f(policy, std::function<E()>([def] { return E(def); }));
+    }
+    using E = CartpoleTask<Physics, CartpoleActions::kContinuous>;
+    const GaussianLinearPolicy policy(params);
+    return f(policy, std::function<E()>([def] { return E(def); }));
   }
 
   // Every reward is 1 + c and an episode of T steps returns (1 + c) T, so J_c = (1 + c) E[T] and
@@ -122,21 +129,13 @@ class CartpoleModel final : public EnvModel {
             .gradient_covariance = Eigen::MatrixXd(k * k * r.gradient_covariance)};
   }
 
-  GroupResult Run(const GroupPlan& plan) const override {
-    return WithPolicy(spec_.params, [&](const auto& policy, const auto& make_env) {
-      return RunGroup(plan, policy, make_env);
-    });
-  }
-  bool SupportsNestedDecomposition() const override { return true; }
   // Every reward is 1 + c, so the past return (1 + c) t is a function of the state being alive at
   // t: conditioning on the history is conditioning on the state.
   std::vector<VarianceDecomposition> NestedDecomposition(const std::vector<NestedVariant>& variants,
                                                          const DecomposeSpec& spec, StreamKey key,
                                                          int threads) const override {
     std::vector<VarianceDecomposition> ds =
-        WithPolicy(spec_.params, [&](const auto& policy, const auto& make_env) {
-          return NestedDecompose(policy, make_env, variants, nullptr, spec, key, threads);
-        });
+        EnvModelFor<CartpoleModel>::NestedDecomposition(variants, spec, key, threads);
     for (VarianceDecomposition& d : ds) d.conditioning = Conditioning::kState;
     return ds;
   }
@@ -154,18 +153,11 @@ class CartpoleModel final : public EnvModel {
     }
     return names;
   }
-  std::vector<double> ReturnsAt(const Eigen::VectorXd& params, StreamKey key, int64_t episodes,
-                                int threads) const override {
-    return WithPolicy(params, [&](const auto& policy, const auto& make_env) {
-      return EpisodeReturns(policy, make_env, key, Purpose::kFiniteDiff, episodes, threads);
-    });
-  }
-
   std::unique_ptr<EnvModel> WithPolicyParams(const Eigen::VectorXd& params) const override {
     CartpoleSpec spec = spec_;
     spec.params = params;
     auto out = std::make_unique<CartpoleModel>(std::move(spec));
-    out->SetLabel(Label());
+    out->SetLabel(this->Label());
     return out;
   }
   // Every step pays 1, so no policy does better than lasting max_steps.
@@ -177,11 +169,13 @@ class CartpoleModel final : public EnvModel {
     return GaussianEntropy(spec_.params[kCartpoleFeatures]);
   }
   bool SupportsEvaluate() const override { return true; }
-  EvaluationEpisodes Evaluate(StreamKey key, int64_t episodes, int threads) const override {
+  EnvModel::EvaluationEpisodes Evaluate(StreamKey key, int64_t episodes,
+                                        int threads) const override {
     return WithPolicy(spec_.params, [&](const auto& policy, const auto& make_env) {
       using E = typename std::decay_t<decltype(make_env)>::result_type;
       EnvPool<E> envs(threads, make_env);
-      EvaluationEpisodes out{std::vector<double>(episodes), std::vector<double>(episodes)};
+      EnvModel::EvaluationEpisodes out{std::vector<double>(episodes),
+                                       std::vector<double>(episodes)};
       const std::optional<double> constant_entropy = PolicyEntropy();
       ForEachOnPool(
           envs, episodes, 16, [] { return 0; },
@@ -206,20 +200,6 @@ class CartpoleModel final : public EnvModel {
   }
 
  private:
-  // Calls f(policy, make_env) with the concrete policy at `params` and its env factory.
-  template <class F>
-  auto WithPolicy(const Eigen::VectorXd& params, F&& f) const {
-    const auto def = Traits::Def(spec_);
-    if (spec_.policy == PolicyKind::kSoftmax) {
-      using E = CartpoleTask<Physics, CartpoleActions::kDiscrete>;
-      const LinearSoftmaxPolicy policy(params);
-      return f(policy, std::function<E()>([def] { return E(def); }));
-    }
-    using E = CartpoleTask<Physics, CartpoleActions::kContinuous>;
-    const GaussianLinearPolicy policy(params);
-    return f(policy, std::function<E()>([def] { return E(def); }));
-  }
-
   // The reference at offset 0: from the cache if it holds this very one, else computed (with
   // OpenMP's default thread count; the result does not depend on it) and cached.
   const ReferenceEstimate& Reference() const {
@@ -237,7 +217,7 @@ class CartpoleModel final : public EnvModel {
       reference_ = std::move(cached);
       if (!Quiet())
         fmt::print(stderr, "pgvar: reference gradient of {} \"{}\" read from the cache, {}\n",
-                   Name(), Label(), ReferenceCachePath(cache_key));
+                   Name(), this->Label(), ReferenceCachePath(cache_key));
       return *reference_;
     }
     const StreamKey key{settings.seed, EnvStreamHash("reference", Name(), params)};
@@ -249,13 +229,13 @@ class CartpoleModel final : public EnvModel {
       fmt::print(stderr,
                  "pgvar: reference gradient of {} \"{}\": {} episodes, |stderr|/|grad| = {:.2f}%, "
                  "{:.1f} s{}\n",
-                 Name(), Label(), reference_->episodes, 100 * reference_->RelativeStderr(),
+                 Name(), this->Label(), reference_->episodes, 100 * reference_->RelativeStderr(),
                  reference_->seconds, path.empty() ? "" : ", cached in " + path);
     if (!reference_->converged)
       fmt::print(stderr,
                  "pgvar: warning: the reference of \"{}\" stopped at {} episodes above its target "
                  "(|stderr|/|grad| <= {}%): its stderr is reported and enters every max_z\n",
-                 Label(), reference_->episodes, 100 * settings.target_relative_stderr);
+                 this->Label(), reference_->episodes, 100 * settings.target_relative_stderr);
     return *reference_;
   }
 

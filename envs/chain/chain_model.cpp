@@ -8,15 +8,14 @@
 #include "core/softmax.h"
 #include "envs/chain/chain.h"
 #include "envs/chain/chain_estimator_truth.h"
+#include "envs/chain/chain_groups.h"
 #include "envs/chain/chain_oracle.h"
-#include "envs/tabular/tabular_groups.h"
-#include "model/env_model.h"
-#include "stats/nested_mc.h"
+#include "model/env_model_for.h"
 
 namespace pgvar {
 namespace {
 
-class ChainModel : public EnvModel {
+class ChainModel final : public EnvModelFor<ChainModel> {
  public:
   explicit ChainModel(ChainDef def)
       : def_(std::move(def)), policy_(ChainLogits(def_)), oracle_(def_) {}
@@ -35,7 +34,6 @@ class ChainModel : public EnvModel {
   double Discount() const override { return def_.discount; }
   const ExactOracle* Oracle() const override { return &oracle_; }
   int TabularStates() const override { return def_.states; }
-  RolloutSupport Support() const override { return kRolloutSupportOf<ChainEnv::Observation>; }
   Truth TruthAt(double offset) const override {
     return {.source = "exact",
             .objective = oracle_.Objective(offset),
@@ -123,20 +121,13 @@ class ChainModel : public EnvModel {
                                                std::string* why) const override {
     return ChainVariantMean(def_, v, n, why);
   }
-  GroupResult Run(const GroupPlan& plan) const override {
-    return RunGroup<ChainEnv>(plan, policy_,
-                              std::function<ChainEnv()>([this] { return ChainEnv(def_); }));
-  }
-  bool SupportsNestedDecomposition() const override { return true; }
-  std::vector<VarianceDecomposition> NestedDecomposition(const std::vector<NestedVariant>& variants,
-                                                         const DecomposeSpec& spec, StreamKey key,
-                                                         int threads) const override {
-    const bool value =
-        std::any_of(variants.begin(), variants.end(), [](const auto& v) { return v.value; });
-    const ValueTable table = value ? ValueBaseline() : ValueTable{};
-    return NestedDecompose<ChainEnv>(policy_,
-                                     std::function<ChainEnv()>([this] { return ChainEnv(def_); }),
-                                     variants, &table, spec, key, threads);
+  // The policy at `params` (the logits table row by row) and the env factory, for EnvModelFor.
+  template <class F>
+  auto WithPolicy(const Eigen::VectorXd& params, F&& f) const {
+    using RowMajor = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
+    const TabularSoftmax policy(
+        Eigen::MatrixXd(Eigen::Map<const RowMajor>(params.data(), def_.states, kChainActions)));
+    return f(policy, std::function<ChainEnv()>([this] { return ChainEnv(def_); }));
   }
 
  private:

@@ -3,7 +3,7 @@
 
 namespace pgvar {
 
-PGVAR_LQR_GROUPS(, Lqr21Env, Lqr21Policy)
-PGVAR_LQR_GROUPS(, LqrAnyEnv, LqrAnyPolicy)
+PGVAR_GROUP_INSTANCES(, Lqr21Env, Lqr21Policy)
+PGVAR_GROUP_INSTANCES(, LqrAnyEnv, LqrAnyPolicy)
 
 }  // namespace pgvar

@@ -16,8 +16,7 @@
 #include "envs/lqr/lqr_env.h"
 #include "envs/lqr/lqr_groups.h"
 #include "envs/lqr/lqr_oracle.h"
-#include "model/env_model.h"
-#include "stats/nested_mc.h"
+#include "model/env_model_for.h"
 
 namespace pgvar {
 namespace {
@@ -42,16 +41,15 @@ Eigen::VectorXd ThetaOf(const LqrDef& d) {
   return theta;
 }
 
-class LqrModel final : public EnvModel {
+class LqrModel final : public EnvModelFor<LqrModel> {
  public:
   // REQUIRES: ValidateLqrDef(def) passes (ParseLqr checks it first).
   explicit LqrModel(LqrDef def) : def_(std::move(def)), oracle_(def_), theta_(ThetaOf(def_)) {}
 
- private:
   // Calls f(policy, make_env) with the policy at `params` and the env factory of the shape's
   // instantiation (lqr_groups.h): 2 x 1 at fixed size, anything else at run-time size.
   template <class F>
-  auto WithShape(const Eigen::VectorXd& params, F&& f) const {
+  auto WithPolicy(const Eigen::VectorXd& params, F&& f) const {
     const int n = def_.StateDim(), m = def_.ActionDim();
     const LqrDef& def = def_;
     if (n == 2 && m == 1) {
@@ -61,8 +59,6 @@ class LqrModel final : public EnvModel {
     const LqrAnyPolicy policy(n, m, params);
     return f(policy, std::function<LqrAnyEnv()>([&def] { return LqrAnyEnv(def); }));
   }
-
- public:
   std::string_view Name() const override { return "lqr"; }
   nlohmann::json Params() const override {
     return {{"A", Rows(def_.A)},
@@ -83,12 +79,6 @@ class LqrModel final : public EnvModel {
   int Horizon() const override { return def_.horizon; }
   double Discount() const override { return def_.discount; }
   const ExactOracle* Oracle() const override { return &oracle_; }
-  RolloutSupport Support() const override {
-    return WithShape(theta_, [](const auto&, const auto& make_env) {
-      using E = typename std::decay_t<decltype(make_env)>::result_type;
-      return kRolloutSupportOf<typename E::Observation>;
-    });
-  }
   // The oracle's V_t(x) = -x' P_t x + v_t(c), quadratic in the state.
   bool SupportsValue() const override { return Support().vector_value; }
   ValueTable ValueBaseline() const override {
@@ -109,23 +99,6 @@ class LqrModel final : public EnvModel {
     t.gradient = oracle_.Gradient(offset);
     return t;
   }
-  GroupResult Run(const GroupPlan& plan) const override {
-    return WithShape(theta_, [&](const auto& policy, const auto& make_env) {
-      return RunGroup(plan, policy, make_env);
-    });
-  }
-  bool SupportsNestedDecomposition() const override { return true; }
-  std::vector<VarianceDecomposition> NestedDecomposition(const std::vector<NestedVariant>& variants,
-                                                         const DecomposeSpec& spec, StreamKey key,
-                                                         int threads) const override {
-    const bool value =
-        std::any_of(variants.begin(), variants.end(), [](const auto& v) { return v.value; });
-    const ValueTable table = value ? ValueBaseline() : ValueTable{};
-    return WithShape(theta_, [&](const auto& policy, const auto& make_env) {
-      return NestedDecompose(policy, make_env, variants, &table, spec, key, threads);
-    });
-  }
-
   std::unique_ptr<EnvModel> WithPolicyParams(const Eigen::VectorXd& params) const override {
     LqrDef def = def_;
     const int n = def.StateDim(), m = def.ActionDim();
@@ -168,14 +141,6 @@ class LqrModel final : public EnvModel {
       for (int j = 0; j < def_.StateDim(); ++j) names.push_back(fmt::format("K[{}][{}]", i, j));
     names.push_back("log_std");
     return names;
-  }
-  std::vector<double> ReturnsAt(const Eigen::VectorXd& params, StreamKey key, int64_t episodes,
-                                int threads) const override {
-    if (params.size() != NumParams())
-      throw std::invalid_argument(fmt::format("ReturnsAt: expected {} params", NumParams()));
-    return WithShape(params, [&](const auto& policy, const auto& make_env) {
-      return EpisodeReturns(policy, make_env, key, Purpose::kFiniteDiff, episodes, threads);
-    });
   }
 
  private:

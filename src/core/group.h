@@ -170,4 +170,18 @@ GroupResult RunGroup(const GroupPlan& plan, const P& policy, const std::function
   return out;
 }
 
+// PGVAR_GROUP_INSTANCES(extern, E, P) in an env's <env>_groups.h, PGVAR_GROUP_INSTANCES(, E, P)
+// in its <env>_groups.cpp: the env's group runner and batch rollout, instantiated once for the
+// sweep (the env's model) and the benchmarks alike.
+//
+// Why: RunGroup and BatchRollout::Run are templates, and each translation unit that used them
+// made its own copy with its own inlining; the linker kept one copy per binary, the benchmark's in
+// pgvar_bench and the model's in pgvar. They differed (the sweep ran the bandit at half the
+// benchmark's speed on the same work), so the benchmark did not time the code `pgvar sweep` runs.
+// With the extern declarations there is one copy.
+#define PGVAR_GROUP_INSTANCES(PREFIX, E, P)                                                        \
+  PREFIX template void BatchRollout<E, P>::Run(                                                    \
+      E&, StreamKey, uint64_t, int, RolloutScratch<E::Observation, E::Action>&, BatchSums&) const; \
+  PREFIX template GroupResult RunGroup<E, P>(const GroupPlan&, const P&, const std::function<E()>&);
+
 }  // namespace pgvar

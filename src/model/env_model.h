@@ -58,9 +58,12 @@ class EnvModel {
   // coefficient, tabulated from Oracle()->StateValue by (t, s).
   // REQUIRES: SupportsValue().
   virtual ValueTable ValueBaseline() const {
+    const ExactOracle* oracle = Oracle();
+    if (oracle == nullptr)
+      throw std::logic_error("ValueBaseline: env " + std::string(Name()) + " has no oracle");
+    const ExactOracle& o = *oracle;
     ValueTable v;
     v.states = TabularStates();
-    const ExactOracle& o = *Oracle();
     double disc = 1.0;
     for (int t = 0; t < Horizon(); ++t, disc *= Discount())
       for (int s = 0; s < v.states; ++s) {

@@ -6,11 +6,11 @@
 #include <nlohmann/json.hpp>
 #include <random>
 
-#include "bench_common.h"
+#include "bench/bench_common.h"
 #include "core/rollout.h"
 #include "core/softmax.h"
 #include "envs/bandit/bandit.h"
-#include "envs/tabular/tabular_groups.h"
+#include "envs/bandit/bandit_groups.h"
 #include "model/env_model.h"
 #include "sweep/sweep.h"
 

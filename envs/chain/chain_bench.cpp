@@ -3,11 +3,11 @@
 // >= 100 M env steps/s.
 #include <benchmark/benchmark.h>
 
-#include "bench_common.h"
+#include "bench/bench_common.h"
 #include "core/rollout.h"
 #include "core/softmax.h"
 #include "envs/chain/chain.h"
-#include "envs/tabular/tabular_groups.h"
+#include "envs/chain/chain_groups.h"
 
 namespace pgvar::bench {
 namespace {

@@ -9,7 +9,7 @@
 #include <benchmark/benchmark.h>
 #include <box2d/box2d.h>
 
-#include "bench_common.h"
+#include "bench/bench_common.h"
 #include "core/rollout.h"
 #include "envs/cartpole/cartpole.h"
 #include "envs/cartpole/cartpole_analytic.h"

@@ -6,7 +6,7 @@
 // without a final cost) from the repo's streams, one stream per episode as the rollout makes.
 #include <benchmark/benchmark.h>
 
-#include "bench_common.h"
+#include "bench/bench_common.h"
 #include "core/rollout.h"
 #include "envs/lqr/lqr.h"
 #include "envs/lqr/lqr_env.h"
