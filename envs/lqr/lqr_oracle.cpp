@@ -24,6 +24,8 @@
 #include <utility>
 #include <vector>
 
+#include "stats/gaussian_moments.h"
+
 namespace pgvar {
 namespace {
 
@@ -125,234 +127,27 @@ double LqrOracle::ValueConstant(int t, double offset) const {
 //   d log pi / d log_std = sum_i (e_{eps_t,i}' y)^2 - m (e_last' y)^2.
 // So g_p = sum_t X_tp Y_t with X_tp = sum_r alpha_r (a_r'y)(b_r'y), and
 //   E[g_p g_q] = sum_{t,t'} E[X_tp Y_t X_t'q Y_t'],
-// a moment of four quadratic forms. It is the sum over the 15 set partitions of the four of the
-// products of joint cumulants, each from the cyclic-trace formula (for symmetric forms)
-//   kappa(A_1..A_r) = 2^{r-1} [ sum_{sigma in S_{r-1}} tr(A_1 J A_s2 J .. A_sr J)
-//                               + sum_{pi in S_r} mu' A_p1 J A_p2 J .. J A_pr mu ].
-// With X = alpha (a b' + b a') / 2 every trace and chain through an X breaks at its two vectors
-// into "segments" u' [J] Y [J Y'] [J] v between two end vectors, passing at most two dense forms;
-// and the traces without an X are tr(Y J) and tr(Y J Y' J). The expansion is done once,
-// symbolically, into a list of monomials in these segments (a Program); evaluating it for one pair
-// of steps (t, t') needs only small tables of segments between the end vectors of steps t and t',
-// built from G_t = Y_t V, V the matrix of every end vector (J applied): O(k^2 d) per pair, k =
-// 2(m+n)+2.
+// a moment of four quadratic forms in one Gaussian vector: stats/gaussian_moments.h expands it
+// once, symbolically, into monomials in "segments" between the vectors of the low-rank forms
+// (a MomentProgram). Evaluating it for one pair of steps (t, t') needs only small tables of
+// segments between the end vectors of steps t and t', built here from G_t = Y_t V, V the matrix of
+// every end vector (J applied): O(k^2 d) per pair, k = 2(m+n)+2.
 namespace {
 
-// Segment end codes: 2 s + o is vector a (o = 0) or b (o = 1) of the low-rank form in slot s;
-// kMuCode is mu at a chain's end.
-constexpr int kMuCode = 8;
-// What a factor reads: a segment through no dense form, through dense form a or b, through a then
-// b (b then a is the same segment read backwards), or a dense-only trace.
-enum FactorTable : uint8_t { kT0, kT1a, kT1b, kT2ab, kC1a, kC1b, kC2 };
-
-struct Factor {
-  uint8_t table = kT0, u = 0, v = 0;
-  auto Key() const { return (table << 16) | (u << 8) | v; }
-};
-
-struct Monomial {
-  double coef = 1.0;
-  std::vector<Factor> factors;
-};
-using Poly = std::vector<Monomial>;
-
-// A moment of a product of forms, expanded into monomials in segment values.
-struct Program {
-  std::vector<double> coef;
-  std::vector<int> begin;  // factors of monomial i are factors[begin[i] .. begin[i + 1])
-  std::vector<Factor> factors;
-};
-
-// Slot kinds: 'L' a low-rank form (score), 'D' a dense form (the first D is a, the second b).
-class ProgramBuilder {
- public:
-  explicit ProgramBuilder(std::string kinds) : kinds_(std::move(kinds)) {
-    int dense = 0;
-    dense_id_.assign(kinds_.size(), -1);
-    for (size_t s = 0; s < kinds_.size(); ++s)
-      if (kinds_[s] == 'D') dense_id_[s] = dense++;
-  }
-
-  Program Build() const {
-    std::vector<int> all(kinds_.size());
-    for (size_t s = 0; s < all.size(); ++s) all[s] = static_cast<int>(s);
-    Poly moment;
-    ForEachPartition(all, [&](const std::vector<std::vector<int>>& blocks) {
-      Poly prod{Monomial{}};
-      for (const auto& block : blocks) prod = Multiply(prod, Cumulant(block));
-      moment.insert(moment.end(), prod.begin(), prod.end());
-    });
-    // Merge equal monomials (factors put in a canonical order).
-    std::map<std::vector<int>, double> merged;
-    for (Monomial& mono : moment) {
-      std::vector<int> key;
-      for (Factor f : mono.factors) key.push_back(Canonical(f).Key());
-      std::sort(key.begin(), key.end());
-      merged[key] += mono.coef;
-    }
-    Program p;
-    for (const auto& [key, coef] : merged) {
-      if (coef == 0.0) continue;
-      p.coef.push_back(coef);
-      p.begin.push_back(static_cast<int>(p.factors.size()));
-      for (int k : key)
-        p.factors.push_back(Factor{static_cast<uint8_t>(k >> 16),
-                                   static_cast<uint8_t>((k >> 8) & 255),
-                                   static_cast<uint8_t>(k & 255)});
-    }
-    p.begin.push_back(static_cast<int>(p.factors.size()));
-    return p;
-  }
-
- private:
-  static Factor Canonical(Factor f) {
-    if (f.table == kT0 || f.table == kT1a || f.table == kT1b)
-      if (f.u > f.v) std::swap(f.u, f.v);
-    return f;
-  }
-
-  template <class Fn>
-  static void ForEachPartition(const std::vector<int>& items, Fn&& fn) {
-    std::vector<std::vector<int>> blocks;
-    std::function<void(size_t)> rec = [&](size_t i) {
-      if (i == items.size()) return fn(blocks);
-      for (size_t b = 0; b < blocks.size(); ++b) {
-        blocks[b].push_back(items[i]);
-        rec(i + 1);
-        blocks[b].pop_back();
-      }
-      blocks.push_back({items[i]});
-      rec(i + 1);
-      blocks.pop_back();
-    };
-    rec(0);
-  }
-
-  static Poly Multiply(const Poly& x, const Poly& y) {
-    Poly out;
-    for (const Monomial& a : x)
-      for (const Monomial& b : y) {
-        Monomial c{a.coef * b.coef, a.factors};
-        c.factors.insert(c.factors.end(), b.factors.begin(), b.factors.end());
-        out.push_back(std::move(c));
-      }
-    return out;
-  }
-
-  Poly Cumulant(const std::vector<int>& block) const {
-    Poly out;
-    const int r = static_cast<int>(block.size());
-    if (r == 1) {
-      Expand(block, true, 1.0, out);
-      Expand(block, false, 1.0, out);
-      return out;
-    }
-    const double scale = std::ldexp(1.0, r - 1);
-    std::vector<int> rest(block.begin() + 1, block.end());
-    std::sort(rest.begin(), rest.end());
-    do {
-      std::vector<int> seq{block[0]};
-      seq.insert(seq.end(), rest.begin(), rest.end());
-      Expand(seq, true, scale, out);
-    } while (std::next_permutation(rest.begin(), rest.end()));
-    std::vector<int> perm = block;
-    std::sort(perm.begin(), perm.end());
-    do Expand(perm, false, scale, out);
-    while (std::next_permutation(perm.begin(), perm.end()));
-    return out;
-  }
-
-  Factor Segment(int u, const std::vector<int>& dense, int v) const {
-    if (dense.empty()) return {kT0, static_cast<uint8_t>(u), static_cast<uint8_t>(v)};
-    if (dense.size() == 1)
-      return {dense_id_[dense[0]] == 0 ? kT1a : kT1b, static_cast<uint8_t>(u),
-              static_cast<uint8_t>(v)};
-    if (dense_id_[dense[0]] == 0) return {kT2ab, static_cast<uint8_t>(u), static_cast<uint8_t>(v)};
-    return {kT2ab, static_cast<uint8_t>(v), static_cast<uint8_t>(u)};  // u' b J a v = v' a J b u
-  }
-
-  // Appends the monomials of tr(F_1 J .. F_r J) (cycle) or mu' F_1 J .. J F_r mu (chain) over
-  // the slots `seq`, each low-rank form split as (a b' + b a') / 2 (its alpha is applied later).
-  void Expand(std::vector<int> seq, bool cycle, double coef, Poly& out) const {
-    if (cycle) {
-      auto low = std::find_if(seq.begin(), seq.end(), [&](int s) { return kinds_[s] == 'L'; });
-      if (low == seq.end()) {  // only dense forms
-        Factor f{};
-        if (seq.size() == 1)
-          f.table = dense_id_[seq[0]] == 0 ? kC1a : kC1b;
-        else
-          f.table = kC2;
-        out.push_back(Monomial{coef, {f}});
-        return;
-      }
-      std::rotate(seq.begin(), low, seq.end());
-    }
-    // Walk the slots; at each low-rank slot choose which vector meets the segment from the left.
-    struct State {
-      int left;
-      std::vector<int> dense;
-      Monomial mono;
-    };
-    std::vector<State> states;
-    size_t start = 0;
-    if (cycle) {
-      const int s = seq[0];
-      for (int o = 0; o < 2; ++o) states.push_back({2 * s + 1 - o, {}, Monomial{coef * 0.5, {}}});
-      start = 1;
-    } else {
-      states.push_back({kMuCode, {}, Monomial{coef, {}}});
-    }
-    std::vector<int> first_in(states.size());
-    for (size_t i = 0; i < states.size(); ++i)
-      first_in[i] = cycle ? 2 * seq[0] + static_cast<int>(i) : kMuCode;
-    std::vector<int> origin(states.size());
-    for (size_t i = 0; i < states.size(); ++i) origin[i] = static_cast<int>(i);
-    for (size_t k = start; k < seq.size(); ++k) {
-      const int s = seq[k];
-      if (kinds_[s] == 'D') {
-        for (State& st : states) st.dense.push_back(s);
-        continue;
-      }
-      std::vector<State> next;
-      std::vector<int> next_origin;
-      for (size_t i = 0; i < states.size(); ++i)
-        for (int o = 0; o < 2; ++o) {
-          State st = states[i];
-          st.mono.factors.push_back(Segment(st.left, st.dense, 2 * s + o));
-          st.mono.coef *= 0.5;
-          st.left = 2 * s + 1 - o;
-          st.dense.clear();
-          next.push_back(std::move(st));
-          next_origin.push_back(origin[i]);
-        }
-      states = std::move(next);
-      origin = std::move(next_origin);
-    }
-    for (size_t i = 0; i < states.size(); ++i) {
-      State& st = states[i];
-      st.mono.factors.push_back(Segment(st.left, st.dense, first_in[origin[i]]));
-      out.push_back(std::move(st.mono));
-    }
-  }
-
-  std::string kinds_;
-  std::vector<int> dense_id_;
-};
-
-const Program& CovarianceProgram() {  // E[X Y X' Y']
-  static const Program p = ProgramBuilder("LDLD").Build();
+const MomentProgram& CovarianceProgram() {  // E[X Y X' Y']
+  static const MomentProgram p = MomentProgram::Build("LDLD");
   return p;
 }
-const Program& MeanProgram() {  // E[X Y]
-  static const Program p = ProgramBuilder("LD").Build();
+const MomentProgram& MeanProgram() {  // E[X Y]
+  static const MomentProgram p = MomentProgram::Build("LD");
   return p;
 }
-const Program& ScoreReturnProgram() {  // E[X X' Y]
-  static const Program p = ProgramBuilder("LLD").Build();
+const MomentProgram& ScoreReturnProgram() {  // E[X X' Y]
+  static const MomentProgram p = MomentProgram::Build("LLD");
   return p;
 }
-const Program& ScoreScoreProgram() {  // E[X X']
-  static const Program p = ProgramBuilder("LL").Build();
+const MomentProgram& ScoreScoreProgram() {  // E[X X']
+  static const MomentProgram p = MomentProgram::Build("LL");
   return p;
 }
 
@@ -408,8 +203,8 @@ GaussianSpace MakeSpace(const LqrDef& def) {
   return g;
 }
 
-// One quadratic form kept as a factor: y' M' S M y + constant (y'Ey, E = e_last e_last', is 1).
-struct Group {
+// One quadratic form kept factored: y' M' S M y + constant (y'Ey, E = e_last e_last', is 1).
+struct FactoredForm {
   Eigen::MatrixXd M;  // r x d
   Eigen::MatrixXd S;  // r x r, symmetric
   double constant = 0.0;
@@ -418,7 +213,7 @@ struct Group {
 // The dense forms of an estimator: Y_t = sum_{k in K(t)} reward[k] + base[t], with K(t) the
 // steps k >= t for reward-to-go and every step for the full return; base[t] = -b_t.
 struct FormSet {
-  std::vector<Group> reward, base;
+  std::vector<FactoredForm> reward, base;
   bool reward_to_go = false;
 };
 
@@ -463,7 +258,7 @@ class SecondMoments {
     for (int t = 0; t < H; ++t, gt *= def_.discount) {
       const bool last = t == H - 1;
       const int r = n + m + n * last;  // x_t, a_t and, on the last step, x_H
-      Group& g = fs.reward[t];
+      FactoredForm& g = fs.reward[t];
       g.M.resize(r, g_.d);
       g.S = Eigen::MatrixXd::Zero(r, r);
       g.M.topRows(n) = g_.X[t];
@@ -476,7 +271,7 @@ class SecondMoments {
         g.S.bottomRightCorner(n, n) = -gt * def_.Q_final;
       }
       g.constant = gt * offset;
-      Group& bg = fs.base[t];
+      FactoredForm& bg = fs.base[t];
       bg.M.resize(0, g_.d);
       bg.S.resize(0, 0);
       switch (kind) {
@@ -498,11 +293,11 @@ class SecondMoments {
 
   DenseForms Prepare(const FormSet& fs) const {
     const int H = g_.horizon, d = g_.d, N = g_.NumEnds();
-    // Groups 0..H-1 are the rewards, H..2H-1 the baselines; Y_t sums the groups in its row of mem.
-    std::vector<const Group*> groups;
-    for (const Group& g : fs.reward) groups.push_back(&g);
-    for (const Group& g : fs.base) groups.push_back(&g);
-    const int ng = static_cast<int>(groups.size());
+    // Forms 0..H-1 are the rewards, H..2H-1 the baselines; Y_t sums the forms in its row of mem.
+    std::vector<const FactoredForm*> forms;
+    for (const FactoredForm& g : fs.reward) forms.push_back(&g);
+    for (const FactoredForm& g : fs.base) forms.push_back(&g);
+    const int ng = static_cast<int>(forms.size());
     Eigen::MatrixXd mem = Eigen::MatrixXd::Zero(H, ng);
     for (int t = 0; t < H; ++t) {
       for (int k = fs.reward_to_go ? t : 0; k < H; ++k) mem(t, k) = 1.0;
@@ -511,13 +306,13 @@ class SecondMoments {
     // Traces: tr(Y_t J Y_s J) = sum over group pairs of tr(S_g Pi_gh S_h Pi_hg), Pi_gh = M_g J M_h'
     // (E drops out: J e_last = 0).
     std::vector<int> off(ng + 1, 0);
-    for (int g = 0; g < ng; ++g) off[g + 1] = off[g] + static_cast<int>(groups[g]->M.rows());
+    for (int g = 0; g < ng; ++g) off[g + 1] = off[g] + static_cast<int>(forms[g]->M.rows());
     const int R = off[ng];
     Eigen::MatrixXd mj(R, d), sall = Eigen::MatrixXd::Zero(R, R);
     for (int g = 0; g < ng; ++g) {
       const int r = off[g + 1] - off[g];
-      mj.middleRows(off[g], r) = groups[g]->M;
-      sall.block(off[g], off[g], r, r) = groups[g]->S;
+      mj.middleRows(off[g], r) = forms[g]->M;
+      sall.block(off[g], off[g], r, r) = forms[g]->S;
     }
     mj.col(d - 1).setZero();
     const Eigen::MatrixXd pi = mj * mj.transpose();
@@ -525,12 +320,12 @@ class SecondMoments {
     for (int g = 0; g < ng; ++g) {
       const int r = off[g + 1] - off[g];
       if (r == 0) continue;
-      sps.middleRows(off[g], r) = groups[g]->S * sps.middleRows(off[g], r);
+      sps.middleRows(off[g], r) = forms[g]->S * sps.middleRows(off[g], r);
     }
     for (int g = 0; g < ng; ++g) {
       const int r = off[g + 1] - off[g];
       if (r == 0) continue;
-      sps.middleCols(off[g], r) = sps.middleCols(off[g], r) * groups[g]->S;
+      sps.middleCols(off[g], r) = sps.middleCols(off[g], r) * forms[g]->S;
     }
     const Eigen::MatrixXd prod = sps.cwiseProduct(pi), diag = sall.cwiseProduct(pi);
     Eigen::MatrixXd tr2(ng, ng);
@@ -545,7 +340,7 @@ class SecondMoments {
     f.c2 = mem * tr2 * mem.transpose();
     // G_t = Y_t V, from M_g' S_g (M_g V) (no d x d matrix is formed); the constants only touch
     // E V = e_last e_mu'.
-    auto add = [&](const Group& g, Eigen::MatrixXd& out) {
+    auto add = [&](const FactoredForm& g, Eigen::MatrixXd& out) {
       if (g.M.rows() > 0) out.noalias() += g.M.transpose() * (g.S * (g.M * V_));
     };
     Eigen::MatrixXd acc = Eigen::MatrixXd::Zero(d, N);
@@ -612,12 +407,11 @@ class SecondMoments {
   }
 
  private:
-  // Segment tables between the k = 2 (m + n) + 2 end vectors of steps t1 and t2:
-  // [eps_t1, x_t1, eps_t2, x_t2, one, mu].
+  // Segment tables (stats/gaussian_moments.h) between the k = 2 (m + n) + 2 end vectors of steps
+  // t1 and t2: [eps_t1, x_t1, eps_t2, x_t2, one, mu].
   struct Tables {
     int k = 0;
-    Eigen::MatrixXd t0, t1a, t1b, t2ab;
-    double c1a = 0, c1b = 0, c2 = 0;
+    SegmentTables seg;
   };
 
   Tables MakeTables(const DenseForms& f, int t1, int t2, int ta, int tb, bool two) const {
@@ -633,19 +427,19 @@ class SecondMoments {
     ends.push_back(g_.MuEnd());
     const int k = tab.k;
     Eigen::MatrixXd v(g_.d, k), ga(g_.d, k), gb(g_.d, k);
-    tab.t0.resize(k, k);
+    tab.seg.direct.resize(k, k);
     for (int i = 0; i < k; ++i) {
       v.col(i) = V_.col(ends[i]);
       ga.col(i) = f.G[ta].col(ends[i]);
       gb.col(i) = f.G[tb].col(ends[i]);
-      for (int j = 0; j < k; ++j) tab.t0(i, j) = T0_(ends[i], ends[j]);
+      for (int j = 0; j < k; ++j) tab.seg.direct(i, j) = T0_(ends[i], ends[j]);
     }
-    tab.t1a.noalias() = v.transpose() * ga;
-    tab.t1b.noalias() = v.transpose() * gb;
-    if (two) tab.t2ab.noalias() = ga.topRows(D).transpose() * gb.topRows(D);
-    tab.c1a = f.c1[ta];
-    tab.c1b = f.c1[tb];
-    tab.c2 = f.c2(ta, tb);
+    tab.seg.through_a.noalias() = v.transpose() * ga;
+    tab.seg.through_b.noalias() = v.transpose() * gb;
+    if (two) tab.seg.through_ab.noalias() = ga.topRows(D).transpose() * gb.topRows(D);
+    tab.seg.trace_a = f.c1[ta];
+    tab.seg.trace_b = f.c1[tb];
+    tab.seg.trace_ab = f.c2(ta, tb);
     return tab;
   }
 
@@ -668,7 +462,7 @@ class SecondMoments {
 
   // Sum over the score terms of parameter p (in slot s1, at the pair's first step, end block b1)
   // and parameter q (slot s2, end block b2; q < 0 for a single score) of alpha alpha' Program.
-  double PairSum(const Program& prog, const Tables& tab, int p, int s1, int b1, int q, int s2,
+  double PairSum(const MomentProgram& prog, const Tables& tab, int p, int s1, int b1, int q, int s2,
                  int b2) const {
     const int block = g_.m + g_.n;
     std::vector<Term> tp, tq;
@@ -677,8 +471,8 @@ class SecondMoments {
       ScoreTerms(q, b2 * block, tab.k, tq);
     else
       tq.push_back({1.0, 0, 0});
-    int map[kMuCode + 1] = {0};
-    map[kMuCode] = tab.k - 1;
+    int map[kMuEnd + 1] = {0};
+    map[kMuEnd] = tab.k - 1;
     double sum = 0.0;
     for (const Term& x : tp)
       for (const Term& z : tq) {
@@ -688,45 +482,9 @@ class SecondMoments {
           map[2 * s2] = z.a;
           map[2 * s2 + 1] = z.b;
         }
-        sum += x.alpha * z.alpha * Evaluate(prog, tab, map);
+        sum += x.alpha * z.alpha * EvaluateMoment(prog, tab.seg, map);
       }
     return sum;
-  }
-
-  static double Evaluate(const Program& prog, const Tables& tab, const int* map) {
-    double total = 0.0;
-    const int count = static_cast<int>(prog.coef.size());
-    for (int i = 0; i < count; ++i) {
-      double v = prog.coef[i];
-      for (int f = prog.begin[i]; f < prog.begin[i + 1]; ++f) {
-        const Factor& x = prog.factors[f];
-        switch (x.table) {
-          case kT0:
-            v *= tab.t0(map[x.u], map[x.v]);
-            break;
-          case kT1a:
-            v *= tab.t1a(map[x.u], map[x.v]);
-            break;
-          case kT1b:
-            v *= tab.t1b(map[x.u], map[x.v]);
-            break;
-          case kT2ab:
-            v *= tab.t2ab(map[x.u], map[x.v]);
-            break;
-          case kC1a:
-            v *= tab.c1a;
-            break;
-          case kC1b:
-            v *= tab.c1b;
-            break;
-          case kC2:
-            v *= tab.c2;
-            break;
-        }
-      }
-      total += v;
-    }
-    return total;
   }
 
   const LqrDef& def_;
@@ -755,8 +513,7 @@ LqrOracle::Cost LqrOracle::SecondMomentCost() const {
   const double d = r0 + H * (m + rw) + 1;  // as MakeSpace, without building it
   const double N = H * (m + n) + 2, k = 2 * (m + n) + 2, T = m * n + m + 1,
                R = H * (2 * n + m) + 2 * n;
-  const Program& prog = CovarianceProgram();
-  const double size = static_cast<double>(prog.coef.size() + prog.factors.size());
+  const double size = static_cast<double>(CovarianceProgram().Size());
   return {
       .work = 0.5 * H * H * (T * T * size + 3 * k * k * d) + 4 * H * (n + m) * d * N + R * R * d,
       .memory = H * d * N + 5 * R * R};
