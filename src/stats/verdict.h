@@ -61,7 +61,8 @@ inline constexpr const char* kTooFewReplicates = "inconclusive_too_few_replicate
 double RoundingTolerance(int batch_size, int horizon, int params, double scale, double truth_norm);
 
 // The joint test of one cell (see src/stats/VERDICT_NOTES.md):
-//   - the covariance of the mean, C = Cov / R (plus diag(stderr^2) of a reference truth), is
+//   - the covariance of the mean, C = Cov / R (plus a reference truth's covariance: all of it
+//     where the reference has one, else diag(stderr^2)), is
 //     split by an eigen-decomposition into its support and its null space, with the cutoff
 //     max(delta^2 / R, 64 p eps lambda_max);
 //   - on the support, Hotelling's T^2 = b^T C^+ b, with F = T^2 (R - d) / (d (R - 1)) ~ F(d, R -
