@@ -55,8 +55,8 @@ class ProgramBuilder {
       p.begin.push_back(static_cast<int>(p.factors.size()));
       for (int k : key)
         p.factors.push_back(SegmentFactor{static_cast<Segment>(k >> 16),
-                                   static_cast<uint8_t>((k >> 8) & 255),
-                                   static_cast<uint8_t>(k & 255)});
+                                          static_cast<uint8_t>((k >> 8) & 255),
+                                          static_cast<uint8_t>(k & 255)});
     }
     p.begin.push_back(static_cast<int>(p.factors.size()));
     return p;
@@ -124,11 +124,12 @@ class ProgramBuilder {
   SegmentFactor SegmentBetween(int u, const std::vector<int>& dense, int v) const {
     if (dense.empty()) return {Segment::kDirect, static_cast<uint8_t>(u), static_cast<uint8_t>(v)};
     if (dense.size() == 1)
-      return {dense_id_[dense[0]] == 0 ? Segment::kThroughA : Segment::kThroughB, static_cast<uint8_t>(u),
-              static_cast<uint8_t>(v)};
+      return {dense_id_[dense[0]] == 0 ? Segment::kThroughA : Segment::kThroughB,
+              static_cast<uint8_t>(u), static_cast<uint8_t>(v)};
     if (dense_id_[dense[0]] == 0)
       return {Segment::kThroughAB, static_cast<uint8_t>(u), static_cast<uint8_t>(v)};
-    return {Segment::kThroughAB, static_cast<uint8_t>(v), static_cast<uint8_t>(u)};  // u' b J a v = v' a J b u
+    return {Segment::kThroughAB, static_cast<uint8_t>(v),
+            static_cast<uint8_t>(u)};  // u' b J a v = v' a J b u
   }
 
   // Appends the monomials of tr(F_1 J .. F_r J) (cycle) or mu' F_1 J .. J F_r mu (chain) over
@@ -205,10 +206,9 @@ MomentProgram MomentProgram::Build(std::string_view kinds) {
   const auto dense = std::count(kinds.begin(), kinds.end(), 'D');
   if (kinds.empty() || kinds.size() > kMaxMomentSlots || dense > 2 ||
       kinds.find_first_not_of("LD") != std::string_view::npos)
-    throw std::invalid_argument("MomentProgram::Build: expected 1 to " +
-                                std::to_string(kMaxMomentSlots) +
-                                " slots of 'L' and 'D', at most two 'D', got \"" +
-                                std::string(kinds) + "\"");
+    throw std::invalid_argument(
+        "MomentProgram::Build: expected 1 to " + std::to_string(kMaxMomentSlots) +
+        " slots of 'L' and 'D', at most two 'D', got \"" + std::string(kinds) + "\"");
   return ProgramBuilder(std::string(kinds)).Build();
 }
 

@@ -96,7 +96,8 @@ double BruteForce(const std::string& kinds, const Forms& f) {
     } else {
       const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> es(dense++ == 0 ? f.A : f.B);
       for (int i = 0; i < f.d; ++i)
-        terms.push_back({es.eigenvalues()[i], {es.eigenvectors().col(i), es.eigenvectors().col(i)}});
+        terms.push_back(
+            {es.eigenvalues()[i], {es.eigenvectors().col(i), es.eigenvectors().col(i)}});
     }
     slots.push_back(terms);
   }
@@ -131,8 +132,8 @@ double Symbolic(const std::string& kinds, const Forms& f) {
 }
 
 TEST(GaussianMoments, EveryProductShapeMatchesIsserlisOnRandomForms) {
-  for (const std::string kinds : {"L", "D", "LL", "LD", "DD", "LLD", "LDD", "LDL", "LDLD", "LLDD",
-                                  "DLDL", "LLLL", "LLLD"})
+  for (const std::string kinds :
+       {"L", "D", "LL", "LD", "DD", "LLD", "LDD", "LDL", "LDLD", "LLDD", "DLDL", "LLLL", "LLLD"})
     for (uint32_t seed = 1; seed <= 3; ++seed) {
       const Forms f = RandomForms(4, seed);
       const double exact = BruteForce(kinds, f), symbolic = Symbolic(kinds, f);
@@ -156,8 +157,8 @@ TEST(GaussianMoments, MonteCarloAgreesWithin4Sigma) {
       double product = 1.0;
       int dense = 0;
       for (size_t s = 0; s < kinds.size(); ++s)
-        product *= kinds[s] == 'L' ? f.a[s].dot(y) * f.b[s].dot(y)
-                                   : y.dot((dense++ == 0 ? f.A : f.B) * y);
+        product *=
+            kinds[s] == 'L' ? f.a[s].dot(y) * f.b[s].dot(y) : y.dot((dense++ == 0 ? f.A : f.B) * y);
       sum += product;
       sum2 += product * product;
     }
