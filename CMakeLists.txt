@@ -39,6 +39,7 @@ find_package(fmt REQUIRED)
 find_package(nlohmann_json 3 REQUIRED)
 find_package(OpenMP REQUIRED)
 find_package(CLI11 REQUIRED)
+find_package(tl-expected REQUIRED)  # header-only: Result<T> (model/result.h)
 find_package(Boost 1.74 REQUIRED)  # header-only: Boost.Random's ziggurat normal
 find_path(RANDOM123_INCLUDE_DIR Random123/philox.h REQUIRED)
 
@@ -70,7 +71,7 @@ configure_file(src/config/default_sweep_text.h.in ${CMAKE_BINARY_DIR}/generated/
 target_include_directories(pgvar_core PUBLIC src ${CMAKE_SOURCE_DIR} ${RANDOM123_INCLUDE_DIR}
                            ${CMAKE_BINARY_DIR}/generated)
 target_link_libraries(pgvar_core PUBLIC Eigen3::Eigen Boost::headers box2d::box2d fmt::fmt
-                      nlohmann_json::nlohmann_json OpenMP::OpenMP_CXX)
+                      nlohmann_json::nlohmann_json OpenMP::OpenMP_CXX tl::expected)
 target_compile_options(pgvar_core PUBLIC -Wall -Wextra $<$<BOOL:${PGVAR_WERROR}>:-Werror>)
 # No contraction of a * b + c into one fused multiply-add: with it the compiler decides, per
 # inlining context, which products round, and the same config gave other last bits after an

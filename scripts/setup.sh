@@ -8,8 +8,9 @@ PGVAR_BUILD=${PGVAR_BUILD:-$PGVAR_ROOT/build}
 # python3-jsonschema: the scripts' report check;
 # ccache: every build, and scripts/bench-history's; Open MPI: `mpirun -n R pgvar sweep`).
 PGVAR_PACKAGES=(cmake g++ make git libeigen3-dev libbox2d-dev libfmt-dev nlohmann-json3-dev
-  libcli11-dev librandom123-dev libboost-dev libgtest-dev libbenchmark-dev libbenchmark-tools
-  python3-numpy python3-scipy python3-jsonschema ccache libopenmpi-dev openmpi-bin)
+  libcli11-dev libexpected-dev librandom123-dev libboost-dev libgtest-dev libbenchmark-dev
+  libbenchmark-tools python3-numpy python3-scipy python3-jsonschema ccache libopenmpi-dev
+  openmpi-bin)
 
 # The hardening builds (CMakePresets.json asan and tsan): clang with its sanitizer and libFuzzer
 # runtimes, and LLVM's OpenMP runtime with its ThreadSanitizer tool (libarcher).
