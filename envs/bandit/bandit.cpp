@@ -60,8 +60,7 @@ double BanditOracle::OptimalBaseline(bool, double offset) const {
   return (w * (mu_.array() + offset)).sum() / w.sum();
 }
 
-std::optional<Eigen::MatrixXd> BanditOracle::EpisodeCovariance(const EpisodeEstimator& e,
-                                                               std::string*) const {
+Result<Eigen::MatrixXd> BanditOracle::EpisodeCovariance(const EpisodeEstimator& e) const {
   const double c = e.offset;
   const double b = BaselineOf(e);
   const int k = static_cast<int>(pi_.size());
@@ -119,7 +118,7 @@ class BanditModel final : public EnvModelFor<BanditModel> {
     out->SetLabel(Label());
     return out;
   }
-  std::optional<double> BestObjective(std::string*) const override {
+  Result<double> BestObjective() const override {
     return *std::max_element(def_.means.begin(), def_.means.end());
   }
   // The entropy of the arm distribution.

@@ -71,12 +71,10 @@ class BanditOracle : public ExactOracle {
   Eigen::VectorXd Gradient(double offset) const override;
   double StateValue(int t, int state, double offset) const override;
   double OptimalBaseline(bool reward_to_go, double offset) const override;
-  std::optional<Eigen::MatrixXd> EpisodeCovariance(const EpisodeEstimator& e,
-                                                   std::string* why) const override;
+  Result<Eigen::MatrixXd> EpisodeCovariance(const EpisodeEstimator& e) const override;
   // One step, one state (envs/bandit/bandit_decomposition.cpp): state = 0, cross_time = 0,
   // trajectory = sum_a pi_a sigma_a^2 |s_a|^2, action = the rest of tr Cov.
-  std::optional<VarianceDecomposition> EpisodeDecomposition(const EpisodeEstimator& e,
-                                                            std::string* why) const override;
+  Result<VarianceDecomposition> EpisodeDecomposition(const EpisodeEstimator& e) const override;
 
  private:
   // The constant b of a one-step episode's estimator (value: J itself).

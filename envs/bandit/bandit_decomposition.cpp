@@ -9,8 +9,7 @@
 
 namespace pgvar {
 
-std::optional<VarianceDecomposition> BanditOracle::EpisodeDecomposition(const EpisodeEstimator& e,
-                                                                        std::string*) const {
+Result<VarianceDecomposition> BanditOracle::EpisodeDecomposition(const EpisodeEstimator& e) const {
   const double c = e.offset;
   const double b = BaselineOf(e);
   const int k = static_cast<int>(pi_.size());

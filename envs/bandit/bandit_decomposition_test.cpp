@@ -30,9 +30,9 @@ TEST(BanditDecomposition, AddsUpToTheExactCovariance) {
       for (const double c : {0.0, 10.0, 100.0}) {
         const EpisodeEstimator e{
             .reward_to_go = false, .baseline = b, .constant = 5.0, .offset = c};
-        const auto d = oracle.EpisodeDecomposition(e, nullptr);
+        const auto d = oracle.EpisodeDecomposition(e);
         ASSERT_TRUE(d.has_value());
-        const double total = oracle.EpisodeCovariance(e, nullptr)->trace();
+        const double total = oracle.EpisodeCovariance(e)->trace();
         EXPECT_NEAR(d->Sum(), total, 1e-12 * (1 + total));
         EXPECT_EQ(d->state, 0.0);
         EXPECT_EQ(d->cross_time, 0.0);
@@ -65,7 +65,7 @@ TEST(BanditDecomposition, AgreesWithNestedMonteCarloWithin4StandardErrors) {
       NestedDecompose<BanditEnv>(policy, std::function<BanditEnv()>([&] { return BanditEnv(def); }),
                                  vs, nullptr, spec, {5, 6}, 2);
   for (size_t k = 0; k < es.size(); ++k) {
-    const auto exact = *oracle.EpisodeDecomposition(es[k], nullptr);
+    const auto exact = *oracle.EpisodeDecomposition(es[k]);
     const auto& n = nested[k];
     SCOPED_TRACE(k);
     EXPECT_EQ(n.conditioning, Conditioning::kState);

@@ -41,7 +41,7 @@ double Exact(const EnvModel& env, BaselineKind kind, double b, double c, int n) 
                            : kind == BaselineKind::kConstant ? ExactBaseline::kConstant
                                                              : ExactBaseline::kOptimal,
                            b, c};
-  return env.Oracle()->EpisodeCovariance(e, nullptr)->trace() / n;
+  return env.Oracle()->EpisodeCovariance(e)->trace() / n;
 }
 
 TEST(BanditOracle, GradientMatchesFiniteDifferencesOfJ) {
@@ -63,10 +63,10 @@ TEST(BanditOracle, OptimalBaselineMinimisesTheTrace) {
   const BanditOracle oracle(TestDef());
   const double b = oracle.OptimalBaseline(false, 3.0);
   auto trace = [&](double x) {
-    return oracle.EpisodeCovariance({false, ExactBaseline::kConstant, x, 3.0}, nullptr)->trace();
+    return oracle.EpisodeCovariance({false, ExactBaseline::kConstant, x, 3.0})->trace();
   };
-  EXPECT_NEAR(oracle.EpisodeCovariance({false, ExactBaseline::kOptimal, 0, 3.0}, nullptr)->trace(),
-              trace(b), 1e-12);
+  EXPECT_NEAR(oracle.EpisodeCovariance({false, ExactBaseline::kOptimal, 0, 3.0})->trace(), trace(b),
+              1e-12);
   EXPECT_LT(trace(b), trace(b + 0.01));
   EXPECT_LT(trace(b), trace(b - 0.01));
 }

@@ -161,7 +161,7 @@ class CartpoleModel final : public EnvModelFor<CartpoleModel<Physics>> {
     return out;
   }
   // Every step pays 1, so no policy does better than lasting max_steps.
-  std::optional<double> BestObjective(std::string*) const override { return spec_.max_steps; }
+  Result<double> BestObjective() const override { return spec_.max_steps; }
   // The Gaussian's entropy, 1/2 log(2 pi e) + log_std, the same in every state; the softmax's
   // depends on the state, and only Evaluate() measures it.
   std::optional<double> PolicyEntropy() const override {

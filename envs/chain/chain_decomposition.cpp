@@ -20,11 +20,10 @@
 
 namespace pgvar {
 
-std::optional<VarianceDecomposition> ChainOracle::Decomposition(const EpisodeEstimator& e,
-                                                                Conditioning conditioning,
-                                                                std::string* why) const {
-  const std::optional<Eigen::MatrixXd> cov = EpisodeCovariance(e, why);
-  if (!cov) return std::nullopt;
+Result<VarianceDecomposition> ChainOracle::Decomposition(const EpisodeEstimator& e,
+                                                         Conditioning conditioning) const {
+  const Result<Eigen::MatrixXd> cov = EpisodeCovariance(e);
+  if (!cov) return Missing(cov.error());
   const double c = e.offset;
   const double f = e.reward_to_go ? 0.0 : 1.0;
   const Eigen::MatrixXd beta = BaselineTable(e);

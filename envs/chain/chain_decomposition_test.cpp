@@ -136,7 +136,7 @@ TEST(ChainDecomposition, MatchesBruteForceEnumeration) {
           const EpisodeEstimator e{
               .reward_to_go = rtg, .baseline = b, .constant = 2.5, .offset = c};
           const Terms want = BruteForce(def, oracle, e, cond);
-          const auto got = oracle.Decomposition(e, cond, nullptr);
+          const auto got = oracle.Decomposition(e, cond);
           ASSERT_TRUE(got.has_value());
           const double scale = std::abs(want.state) + std::abs(want.action) +
                                std::abs(want.trajectory) + std::abs(want.cross_time);
@@ -148,14 +148,14 @@ TEST(ChainDecomposition, MatchesBruteForceEnumeration) {
           EXPECT_NEAR(got->trajectory, want.trajectory, tol);
           EXPECT_NEAR(got->cross_time, want.cross_time, tol);
           // The four add up to the oracle's own exact total.
-          const double total = oracle.EpisodeCovariance(e, nullptr)->trace();
+          const double total = oracle.EpisodeCovariance(e)->trace();
           EXPECT_NEAR(got->Sum(), total, 1e-10 * scale);
           EXPECT_EQ(got->method, "exact");
         }
   // For reward-to-go the two conditionings agree (the past does not enter g_t).
   const EpisodeEstimator rtg{.reward_to_go = true, .baseline = ExactBaseline::kNone, .offset = 3.0};
-  EXPECT_NEAR(oracle.Decomposition(rtg, Conditioning::kState, nullptr)->action,
-              oracle.Decomposition(rtg, Conditioning::kHistory, nullptr)->action, 1e-9);
+  EXPECT_NEAR(oracle.Decomposition(rtg, Conditioning::kState)->action,
+              oracle.Decomposition(rtg, Conditioning::kHistory)->action, 1e-9);
 }
 
 TEST(ChainDecomposition, ExactAgreesWithNestedMonteCarloWithin4StandardErrors) {
@@ -189,7 +189,7 @@ TEST(ChainDecomposition, ExactAgreesWithNestedMonteCarloWithin4StandardErrors) {
                                 vs, &table, spec, {11, 22}, 2);
   for (size_t k = 0; k < es.size(); ++k) {
     const auto& n = nested[k];
-    const auto exact = oracle.Decomposition(es[k], n.conditioning, nullptr);
+    const auto exact = oracle.Decomposition(es[k], n.conditioning);
     ASSERT_TRUE(exact.has_value());
     SCOPED_TRACE(testing::Message() << "variant " << k);
     EXPECT_EQ(n.conditioning, es[k].reward_to_go ? Conditioning::kState : Conditioning::kHistory);

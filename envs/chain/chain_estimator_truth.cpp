@@ -130,21 +130,16 @@ Eigen::VectorXd ChainAllActionMean(const ChainDef& def) {
   return g;
 }
 
-std::optional<Eigen::VectorXd> ChainVariantMean(const ChainDef& def, const Variant& v, int n,
-                                                std::string* why) {
-  auto none = [&](const std::string& text) -> std::optional<Eigen::VectorXd> {
-    if (why) *why = text;
-    return std::nullopt;
-  };
+Result<Eigen::VectorXd> ChainVariantMean(const ChainDef& def, const Variant& v, int n) {
   if (v.estimator == EstimatorKind::kAllAction) return ChainAllActionMean(def);
   const BaselineKind k = v.baseline.kind;
   if (k == BaselineKind::kBatchMean || k == BaselineKind::kOptimalBatch ||
       k == BaselineKind::kFittedValueSameBatch)
-    return none(std::string(BaselineName(k)) +
-                " is built from the scored batch itself, the episode's own return included: its "
-                "mean has no recursion over one episode");
+    return Missing(std::string(BaselineName(k)) +
+                   " is built from the scored batch itself, the episode's own return included: its "
+                   "mean has no recursion over one episode");
   if (v.normalize_advantages)
-    return none(
+    return Missing(
         "normalize_advantages divides every weight by the batch's own spread: its mean "
         "has no recursion over one episode");
   ChainEstimatorSpec spec{.offset = v.offset,

@@ -18,12 +18,12 @@
 #pragma once
 
 #include <Eigen/Core>
-#include <optional>
 #include <string>
 
 #include "core/baseline.h"
 #include "core/batch_sums.h"
 #include "envs/chain/chain.h"
+#include "model/result.h"
 
 namespace pgvar {
 
@@ -50,10 +50,9 @@ Eigen::VectorXd ChainAllActionMean(const ChainDef& def);
 
 // E[g] of one batch estimate of sweep variant `v` at batch size n (the batch mean of episodes'
 // estimates, whose mean is one episode's, except where the baseline's own expectation depends
-// on n), or nullopt with `why` where it is not computed: baselines built from the scored batch
-// itself (batch_mean, optimal_batch, fitted_value_same_batch), and normalize_advantages (the
-// batch's own spread divides every weight).
-std::optional<Eigen::VectorXd> ChainVariantMean(const ChainDef& def, const Variant& v, int n,
-                                                std::string* why);
+// on n), or the reason where it is not computed: baselines built from the scored batch itself
+// (batch_mean, optimal_batch, fitted_value_same_batch), and normalize_advantages (the batch's
+// own spread divides every weight).
+Result<Eigen::VectorXd> ChainVariantMean(const ChainDef& def, const Variant& v, int n);
 
 }  // namespace pgvar

@@ -182,28 +182,28 @@ TEST(ChainEstimatorTruth, IndependentRandomBaselinesEnterThroughTheirMean) {
                 .offset = c,
                 .gae_lambda = lambda,
                 .estimator_discount = gp};
-      std::string why;
-      const auto f = ChainVariantMean(def, v, 1, &why);
-      ASSERT_TRUE(f) << why;
+      const auto f = ChainVariantMean(def, v, 1);
+      ASSERT_TRUE(f) << f.error();
       EXPECT_LT((*f - fitted).norm(), 1e-12 * (1 + fitted.norm())) << gp << " " << lambda;
       v.baseline = {BaselineKind::kTime};
-      const auto m = ChainVariantMean(def, v, 2, &why);
-      ASSERT_TRUE(m) << why;
+      const auto m = ChainVariantMean(def, v, 2);
+      ASSERT_TRUE(m) << m.error();
       EXPECT_LT((*m - time).norm(), 1e-12 * (1 + time.norm())) << gp << " " << lambda;
     }
 }
 
 TEST(ChainEstimatorTruth, SaysWhyItHasNoMean) {
-  std::string why;
   Variant v{.baseline = {BaselineKind::kValue},
             .reward_to_go = true,
             .offset = 0,
             .normalize_advantages = true};
-  EXPECT_FALSE(ChainVariantMean(Tiny(1.0), v, 4, &why));
-  EXPECT_NE(why.find("normalize_advantages"), std::string::npos);
+  const auto normalized = ChainVariantMean(Tiny(1.0), v, 4);
+  ASSERT_FALSE(normalized);
+  EXPECT_NE(normalized.error().find("normalize_advantages"), std::string::npos);
   v = {.baseline = {BaselineKind::kFittedValueSameBatch}, .reward_to_go = true};
-  EXPECT_FALSE(ChainVariantMean(Tiny(1.0), v, 4, &why));
-  EXPECT_NE(why.find("scored batch"), std::string::npos);
+  const auto same_batch = ChainVariantMean(Tiny(1.0), v, 4);
+  ASSERT_FALSE(same_batch);
+  EXPECT_NE(same_batch.error().find("scored batch"), std::string::npos);
 }
 
 }  // namespace

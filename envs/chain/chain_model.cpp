@@ -62,7 +62,7 @@ class ChainModel final : public EnvModelFor<ChainModel> {
   // bound the policy class may not reach (on the default chain 62.57 against 60.43: near the end
   // of the horizon, going back for the small reward beats going forward).
   static constexpr int kMaxSearchStates = 16;
-  std::optional<double> BestObjective(std::string*) const override {
+  Result<double> BestObjective() const override {
     if (def_.states > kMaxSearchStates) return TimeDependentOptimum();
     double best = -INFINITY;
     std::vector<double> d(def_.states), next(def_.states);
@@ -117,9 +117,8 @@ class ChainModel final : public EnvModelFor<ChainModel> {
     return h / def_.horizon;
   }
   std::optional<ActionValueTable> ActionValues() const override { return ChainActionValues(def_); }
-  std::optional<Eigen::VectorXd> EstimatorMean(const Variant& v, int n,
-                                               std::string* why) const override {
-    return ChainVariantMean(def_, v, n, why);
+  Result<Eigen::VectorXd> EstimatorMean(const Variant& v, int n) const override {
+    return ChainVariantMean(def_, v, n);
   }
   // The policy at `params` (the logits table row by row) and the env factory, for EnvModelFor.
   template <class F>

@@ -121,11 +121,12 @@ TEST(ChainSweep, TablesPastTheLimitAreRejectedBeforeAllocating) {
 
 // Past the second-moment limits b* cannot be computed; the oracle says so, for the config to ask.
 TEST(ChainSweep, OracleSaysWhetherItCanComputeTheOptimalBaseline) {
-  std::string why;
-  EXPECT_TRUE(ChainOracle(ChainDef{}).HasOptimalBaseline(&why));
+  EXPECT_TRUE(ChainOracle(ChainDef{}).HasOptimalBaseline());
   const ChainOracle big(ChainDef{.states = 80});
-  EXPECT_FALSE(big.HasOptimalBaseline(&why));
-  EXPECT_NE(why.find("exceeds the exact second-moment limits"), std::string::npos) << why;
+  const Result<void> b = big.HasOptimalBaseline();
+  ASSERT_FALSE(b);
+  EXPECT_NE(b.error().find("exceeds the exact second-moment limits"), std::string::npos)
+      << b.error();
   EXPECT_THROW(big.OptimalBaseline(false, 0.0), std::length_error);
 }
 

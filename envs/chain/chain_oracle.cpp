@@ -35,10 +35,6 @@ namespace {
 // Probability that chosen action a is applied as `applied`.
 double ApplyProb(double slip, int a, int applied) { return applied == a ? 1.0 - slip : slip; }
 
-void SetWhy(std::string* why, const std::string& text) {
-  if (why != nullptr) *why = text;
-}
-
 }  // namespace
 
 ChainOracle::ChainOracle(const ChainDef& def)
@@ -123,9 +119,8 @@ double ChainOracle::StateProb(int t, int state) const {
 }
 
 double ChainOracle::OptimalBaseline(bool reward_to_go, double offset) const {
-  std::string why;
-  const auto m = RunMoments(reward_to_go, offset, Eigen::MatrixXd::Zero(horizon_, n_), &why);
-  if (!m) throw std::length_error("ChainOracle::OptimalBaseline: " + why);
+  const Result<Moments> m = RunMoments(reward_to_go, offset, Eigen::MatrixXd::Zero(horizon_, n_));
+  if (!m) throw std::length_error("ChainOracle::OptimalBaseline: " + m.error());
   return m->s_norm2 > 0.0 ? m->s_dot_g / m->s_norm2 : 0.0;
 }
 
@@ -150,22 +145,20 @@ Eigen::MatrixXd ChainOracle::BaselineTable(const EpisodeEstimator& e) const {
   return beta;
 }
 
-bool ChainOracle::WithinLimits(std::string* why) const {
+Result<void> ChainOracle::WithinLimits() const {
   const double p2 = static_cast<double>(NumParams()) * NumParams();
-  if (static_cast<double>(horizon_) * n_ * p2 <= kMaxWork && n_ * p2 <= kMaxMemory) return true;
+  if (static_cast<double>(horizon_) * n_ * p2 <= kMaxWork && n_ * p2 <= kMaxMemory) return {};
   char text[256];
   std::snprintf(text, sizeof text,
                 "chain with %d states and horizon %d exceeds the exact second-moment limits "
                 "(horizon * states * (2 states)^2 <= %g, states * (2 states)^2 <= %g)",
                 n_, horizon_, kMaxWork, kMaxMemory);
-  SetWhy(why, text);
-  return false;
+  return Missing(text);
 }
 
-std::optional<ChainOracle::Moments> ChainOracle::RunMoments(bool reward_to_go, double offset,
-                                                            const Eigen::MatrixXd& beta,
-                                                            std::string* why) const {
-  if (!WithinLimits(why)) return std::nullopt;
+Result<ChainOracle::Moments> ChainOracle::RunMoments(bool reward_to_go, double offset,
+                                                     const Eigen::MatrixXd& beta) const {
+  if (const Result<void> within = WithinLimits(); !within) return Missing(within.error());
   const int P = NumParams();
   const double f = reward_to_go ? 0.0 : 1.0;
 
@@ -275,19 +268,19 @@ std::optional<ChainOracle::Moments> ChainOracle::RunMoments(bool reward_to_go, d
   return m;
 }
 
-std::optional<Eigen::VectorXd> ChainOracle::EpisodeMean(const EpisodeEstimator& e,
-                                                        std::string* why) const {
-  if (!WithinLimits(why)) return std::nullopt;  // before BaselineTable, which may need b*
-  auto m = RunMoments(e.reward_to_go, e.offset, BaselineTable(e), why);
-  if (!m) return std::nullopt;
+Result<Eigen::VectorXd> ChainOracle::EpisodeMean(const EpisodeEstimator& e) const {
+  // Before BaselineTable, which may need b*.
+  if (const Result<void> within = WithinLimits(); !within) return Missing(within.error());
+  auto m = RunMoments(e.reward_to_go, e.offset, BaselineTable(e));
+  if (!m) return Missing(m.error());
   return m->mean;
 }
 
-std::optional<Eigen::MatrixXd> ChainOracle::EpisodeCovariance(const EpisodeEstimator& e,
-                                                              std::string* why) const {
-  if (!WithinLimits(why)) return std::nullopt;  // before BaselineTable, which may need b*
-  auto m = RunMoments(e.reward_to_go, e.offset, BaselineTable(e), why);
-  if (!m) return std::nullopt;
+Result<Eigen::MatrixXd> ChainOracle::EpisodeCovariance(const EpisodeEstimator& e) const {
+  // Before BaselineTable, which may need b*.
+  if (const Result<void> within = WithinLimits(); !within) return Missing(within.error());
+  auto m = RunMoments(e.reward_to_go, e.offset, BaselineTable(e));
+  if (!m) return Missing(m.error());
   Eigen::MatrixXd cov = m->second - m->mean * m->mean.transpose();
   return (0.5 * (cov + cov.transpose())).eval();
 }

@@ -8,7 +8,6 @@
 #pragma once
 
 #include <Eigen/Core>
-#include <optional>
 #include <string>
 
 #include "envs/chain/chain.h"
@@ -32,25 +31,22 @@ class ChainOracle : public ExactOracle {
   // the work limit (where EpisodeCovariance returns nullopt).
   double OptimalBaseline(bool reward_to_go, double offset) const override;
   // Whether the problem is within the work limits of the second-moment program.
-  bool HasOptimalBaseline(std::string* why) const override { return WithinLimits(why); }
-  // Exact Cov(g). nullopt with `why` when the problem exceeds the work limit (kMaxWork).
-  std::optional<Eigen::MatrixXd> EpisodeCovariance(const EpisodeEstimator& e,
-                                                   std::string* why) const override;
+  Result<void> HasOptimalBaseline() const override { return WithinLimits(); }
+  // Exact Cov(g), or the reason when the problem exceeds the work limit (kMaxWork).
+  Result<Eigen::MatrixXd> EpisodeCovariance(const EpisodeEstimator& e) const override;
 
   // Exact E[g] from the same dynamic program as the covariance (equals Gradient() for every
-  // baseline here, all being unbiased); nullopt with `why` as for EpisodeCovariance.
-  std::optional<Eigen::VectorXd> EpisodeMean(const EpisodeEstimator& e, std::string* why) const;
+  // baseline here, all being unbiased), or the reason as for EpisodeCovariance.
+  Result<Eigen::VectorXd> EpisodeMean(const EpisodeEstimator& e) const;
   // The exact variance decomposition (envs/chain/chain_decomposition.cpp), conditioning on the
   // state.
-  std::optional<VarianceDecomposition> EpisodeDecomposition(const EpisodeEstimator& e,
-                                                            std::string* why) const override {
-    return Decomposition(e, Conditioning::kState, why);
+  Result<VarianceDecomposition> EpisodeDecomposition(const EpisodeEstimator& e) const override {
+    return Decomposition(e, Conditioning::kState);
   }
   // The same conditioning on the state or on the whole history up to s_t (decomposition.h);
-  // nullopt with `why` past the work limit, as EpisodeCovariance.
-  std::optional<VarianceDecomposition> Decomposition(const EpisodeEstimator& e,
-                                                     Conditioning conditioning,
-                                                     std::string* why) const;
+  // the reason past the work limit, as EpisodeCovariance.
+  Result<VarianceDecomposition> Decomposition(const EpisodeEstimator& e,
+                                              Conditioning conditioning) const;
   // d_t(s) = P(s_t = s) for 0 <= t <= horizon; throws std::out_of_range.
   double StateProb(int t, int state) const;
   // The policy's parameter count, 2 * states.
@@ -76,11 +72,10 @@ class ChainOracle : public ExactOracle {
     double s_norm2;          // E[|S|^2]
   };
   // The forward moment program for g = sum_t s_t (u_t - beta(t, s_t)) with beta given as an
-  // (horizon x n) table; nullopt past the work limit.
-  std::optional<Moments> RunMoments(bool reward_to_go, double offset, const Eigen::MatrixXd& beta,
-                                    std::string* why) const;
-  // Whether the second-moment program fits kMaxWork and kMaxMemory; sets `why` if not.
-  bool WithinLimits(std::string* why) const;
+  // (horizon x n) table; the reason past the work limit.
+  Result<Moments> RunMoments(bool reward_to_go, double offset, const Eigen::MatrixXd& beta) const;
+  // Whether the second-moment program fits kMaxWork and kMaxMemory, or the reason not.
+  Result<void> WithinLimits() const;
   // The baseline table beta(t, s) of estimator `e`.
   Eigen::MatrixXd BaselineTable(const EpisodeEstimator& e) const;
   // Sum_{j < m} gamma^j: what offset c adds to a value with m steps to go.

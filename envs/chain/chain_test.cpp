@@ -118,9 +118,8 @@ double ZLimit(int m, double alpha = 1e-3) {
 double Trace(const Eigen::MatrixXd& m) { return m.trace(); }
 
 Eigen::MatrixXd Cov(const ChainOracle& o, const EpisodeEstimator& e) {
-  std::string why;
-  auto c = o.EpisodeCovariance(e, &why);
-  EXPECT_TRUE(c.has_value()) << why;
+  auto c = o.EpisodeCovariance(e);
+  EXPECT_TRUE(c.has_value()) << c.error();
   return c ? *c : Eigen::MatrixXd();
 }
 
@@ -333,9 +332,8 @@ TEST(ChainOracle, MatchesEnumeration) {
       });
       const Eigen::MatrixXd cov = m2 - m1 * m1.transpose();
       const Eigen::MatrixXd exact = Cov(o, e);
-      std::string why;
-      const auto mean = o.EpisodeMean(e, &why);
-      ASSERT_TRUE(mean.has_value()) << why;
+      const auto mean = o.EpisodeMean(e);
+      ASSERT_TRUE(mean.has_value()) << mean.error();
       const double scale = 1 + cov.cwiseAbs().maxCoeff();
       EXPECT_LE((exact - cov).cwiseAbs().maxCoeff(), 1e-11 * scale) << Describe(e);
       EXPECT_LE((*mean - m1).cwiseAbs().maxCoeff(), 1e-11 * (1 + m1.cwiseAbs().maxCoeff()))
@@ -352,9 +350,8 @@ TEST(ChainOracle, EpisodeMeanEqualsGradient) {
     const Eigen::VectorXd grad = o.Gradient(0.0);
     EXPECT_LE((o.Gradient(10.0) - grad).cwiseAbs().maxCoeff(), 1e-10);
     for (const EpisodeEstimator& e : AllEstimators({0.0, 10.0})) {
-      std::string why;
-      const auto m = o.EpisodeMean(e, &why);
-      ASSERT_TRUE(m.has_value()) << why;
+      const auto m = o.EpisodeMean(e);
+      ASSERT_TRUE(m.has_value()) << m.error();
       EXPECT_LE((*m - grad).cwiseAbs().maxCoeff(), 1e-9 * (1 + grad.cwiseAbs().maxCoeff()))
           << Describe(e);
     }
@@ -385,15 +382,14 @@ TEST(ChainOracle, OptimalBaselineMinimisesTrace) {
 
 TEST(ChainOracle, BeyondLimitIsNulloptNotError) {
   const ChainOracle o({.states = 200, .horizon = 20});
-  std::string why;
-  EXPECT_FALSE(o.EpisodeCovariance({}, &why).has_value());
-  EXPECT_FALSE(why.empty());
-  why.clear();
-  EXPECT_FALSE(o.EpisodeCovariance({.baseline = ExactBaseline::kOptimal}, &why).has_value());
-  EXPECT_FALSE(why.empty());
-  EXPECT_FALSE(o.EpisodeCovariance({}, nullptr).has_value());
+  const auto none = o.EpisodeCovariance({});
+  ASSERT_FALSE(none.has_value());
+  EXPECT_FALSE(none.error().empty());
+  const auto optimal = o.EpisodeCovariance({.baseline = ExactBaseline::kOptimal});
+  ASSERT_FALSE(optimal.has_value());
+  EXPECT_FALSE(optimal.error().empty());
   EXPECT_NO_THROW(o.Gradient(0.0));
-  std::cout << "why: " << why << "\n";
+  std::cout << "why: " << optimal.error() << "\n";
 }
 
 // ---------------------------------------------------------------------------------------------

@@ -113,7 +113,7 @@ class LqrModel final : public EnvModelFor<LqrModel> {
   // recursion, with the terminal cost in the last reward (envs/lqr/LQR_NOTES.md): N_{H-1} =
   // Q_final, N_t = gamma P_{t+1}, P_t = Q + A'N_t A - A'N_t B (R + B'N_t B)^-1 B'N_t A, and the
   // noise W costs tr(N_t W) at each step. No stationary K reaches it exactly.
-  std::optional<double> BestObjective(std::string*) const override {
+  Result<double> BestObjective() const override {
     const LqrDef d = WithLqrDefaults(def_);
     const Eigen::MatrixXd &A = d.A, &B = d.B;
     Eigen::MatrixXd P = d.Q_final;

@@ -27,14 +27,6 @@
 #include "stats/gaussian_moments.h"
 
 namespace pgvar {
-namespace {
-
-void SetWhy(std::string* why, const std::string& text) {
-  if (why != nullptr) *why = text;
-}
-
-}  // namespace
-
 LqrOracle::LqrOracle(const LqrDef& def) : def_(WithLqrDefaults(def)) {
   ValidateLqrDef(def_);
   def_ = Symmetrized(std::move(def_));
@@ -519,35 +511,32 @@ LqrOracle::Cost LqrOracle::SecondMomentCost() const {
       .memory = H * d * N + 5 * R * R};
 }
 
-bool LqrOracle::WithinLimits(std::string* why) const {
+Result<void> LqrOracle::WithinLimits() const {
   const Cost c = SecondMomentCost();
-  if (c.memory <= kMaxMemory && c.work <= kMaxWork) return true;
+  if (c.memory <= kMaxMemory && c.work <= kMaxWork) return {};
   char text[320];
   std::snprintf(text, sizeof text,
                 "lqr with %d states, %d actions and horizon %d exceeds the exact second-moment "
                 "limits (estimated work %.3g of at most %.3g, memory %.3g of at most %.3g doubles)",
                 n_, m_, horizon_, c.work, kMaxWork, c.memory, kMaxMemory);
-  SetWhy(why, text);
-  return false;
+  return Missing(text);
 }
 
-bool LqrOracle::HasOptimalBaseline(std::string* why) const { return WithinLimits(why); }
+Result<void> LqrOracle::HasOptimalBaseline() const { return WithinLimits(); }
 
 double LqrOracle::OptimalBaseline(bool reward_to_go, double offset) const {
-  std::string why;
-  if (!WithinLimits(&why)) throw std::length_error("LqrOracle::OptimalBaseline: " + why);
+  if (const Result<void> within = WithinLimits(); !within)
+    throw std::length_error("LqrOracle::OptimalBaseline: " + within.error());
   return SecondMoments(*this).OptimalBaseline(reward_to_go, offset);
 }
 
-std::optional<Eigen::VectorXd> LqrOracle::EpisodeMean(const EpisodeEstimator& e,
-                                                      std::string* why) const {
-  if (!WithinLimits(why)) return std::nullopt;
+Result<Eigen::VectorXd> LqrOracle::EpisodeMean(const EpisodeEstimator& e) const {
+  if (const Result<void> within = WithinLimits(); !within) return Missing(within.error());
   return SecondMoments(*this).Moments(e, false).first;
 }
 
-std::optional<Eigen::MatrixXd> LqrOracle::EpisodeCovariance(const EpisodeEstimator& e,
-                                                            std::string* why) const {
-  if (!WithinLimits(why)) return std::nullopt;
+Result<Eigen::MatrixXd> LqrOracle::EpisodeCovariance(const EpisodeEstimator& e) const {
+  if (const Result<void> within = WithinLimits(); !within) return Missing(within.error());
   const auto [mean, second] = SecondMoments(*this).Moments(e, true);
   Eigen::MatrixXd cov = second - mean * mean.transpose();
   return (0.5 * (cov + cov.transpose())).eval();

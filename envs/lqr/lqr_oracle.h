@@ -10,7 +10,6 @@
 #pragma once
 
 #include <Eigen/Core>
-#include <optional>
 #include <string>
 #include <vector>
 
@@ -38,12 +37,11 @@ class LqrOracle : public ExactOracle {
   double ValueConstant(int t, double offset) const;
   // b* for the full return or reward-to-go estimator at offset c (0 if E[|S|^2] = 0).
   double OptimalBaseline(bool reward_to_go, double offset) const override;
-  bool HasOptimalBaseline(std::string* why) const override;
-  // Exact Cov(g); nullopt with `why` past the work limit.
-  std::optional<Eigen::MatrixXd> EpisodeCovariance(const EpisodeEstimator& e,
-                                                   std::string* why) const override;
+  Result<void> HasOptimalBaseline() const override;
+  // Exact Cov(g), or the reason past the work limit.
+  Result<Eigen::MatrixXd> EpisodeCovariance(const EpisodeEstimator& e) const override;
   // Exact E[g] from the same moment computation as the covariance (equals Gradient()).
-  std::optional<Eigen::VectorXd> EpisodeMean(const EpisodeEstimator& e, std::string* why) const;
+  Result<Eigen::VectorXd> EpisodeMean(const EpisodeEstimator& e) const;
 
   const LqrDef& Def() const { return def_; }
 
@@ -61,8 +59,8 @@ class LqrOracle : public ExactOracle {
   Cost SecondMomentCost() const;
 
  private:
-  // Whether the second-moment computation fits kMaxWork and kMaxMemory; sets `why` if not.
-  bool WithinLimits(std::string* why) const;
+  // Whether the second-moment computation fits kMaxWork and kMaxMemory, or the reason not.
+  Result<void> WithinLimits() const;
 
   LqrDef def_;
   int n_ = 0, m_ = 0, horizon_ = 0;

@@ -268,10 +268,9 @@ TEST(LqrOracle, MatchesQuadratureOnAScalarSystem) {
         }
         const EpisodeEstimator e{
             .reward_to_go = rtg, .baseline = kind, .constant = -2.5, .offset = c};
-        std::string why;
-        const auto exact = oracle.EpisodeCovariance(e, &why);
-        ASSERT_TRUE(exact) << why;
-        const auto exact_mean = oracle.EpisodeMean(e, &why);
+        const auto exact = oracle.EpisodeCovariance(e);
+        ASSERT_TRUE(exact) << exact.error();
+        const auto exact_mean = oracle.EpisodeMean(e);
         const double scale = cov.cwiseAbs().maxCoeff();
         const double err = (*exact - cov).cwiseAbs().maxCoeff() / scale;
         std::cout << "quadrature vs oracle, c = " << c << (rtg ? " rtg " : " full ") << int(kind)
@@ -458,10 +457,9 @@ void CheckAgainstQuadrature(const LqrDef& def, const std::string& name) {
         else
           cov = block_cov(qb, qb) - bb * (block_cov(qb, 0) + block_cov(0, qb)) +
                 bb * bb * block_cov(0, 0);
-        std::string why;
         const auto exact = oracle.EpisodeCovariance(
-            {.reward_to_go = rtg, .baseline = kind, .constant = 1.5, .offset = c}, &why);
-        ASSERT_TRUE(exact) << why;
+            {.reward_to_go = rtg, .baseline = kind, .constant = 1.5, .offset = c});
+        ASSERT_TRUE(exact) << exact.error();
         const double err = (*exact - cov).cwiseAbs().maxCoeff() / cov.cwiseAbs().maxCoeff();
         std::cout << name << " quadrature vs oracle, c = " << c << (rtg ? " rtg " : " full ")
                   << int(kind) << ": covariance max rel diff " << err << "\n";
@@ -587,8 +585,7 @@ TEST(LqrOracle, MonteCarloMeanAndTotalVariance) {
       std::vector<Eigen::MatrixXd> cov;
       for (const auto& e : es) {
         b_star.push_back(oracle.OptimalBaseline(e.reward_to_go, c));
-        std::string why;
-        cov.push_back(oracle.EpisodeCovariance(e, &why).value());
+        cov.push_back(oracle.EpisodeCovariance(e).value());
       }
       const int reps = 40000;
       Simulator sim(def, 1000 + batch * 10 + static_cast<uint64_t>(c));
@@ -649,16 +646,17 @@ TEST(LqrOracle, PastTheWorkLimitTheCovarianceIsNullWithAReason) {
   LqrDef def = DoubleIntegratorDef();
   def.horizon = 100000;
   const LqrOracle oracle(def);
-  std::string why;
-  EXPECT_FALSE(oracle.EpisodeCovariance({.reward_to_go = true}, &why));
-  EXPECT_NE(why.find("exceeds the exact second-moment limits"), std::string::npos) << why;
-  std::string why_b;
-  EXPECT_FALSE(oracle.HasOptimalBaseline(&why_b));
-  EXPECT_EQ(why_b, why);
+  const Result<Eigen::MatrixXd> cov = oracle.EpisodeCovariance({.reward_to_go = true});
+  ASSERT_FALSE(cov);
+  EXPECT_NE(cov.error().find("exceeds the exact second-moment limits"), std::string::npos)
+      << cov.error();
+  const Result<void> b = oracle.HasOptimalBaseline();
+  ASSERT_FALSE(b);
+  EXPECT_EQ(b.error(), cov.error());
   EXPECT_THROW(oracle.OptimalBaseline(false, 0.0), std::length_error);
-  std::string ok;
   def.horizon = 80;
-  EXPECT_TRUE(LqrOracle(def).HasOptimalBaseline(&ok)) << ok;
+  const Result<void> ok = LqrOracle(def).HasOptimalBaseline();
+  EXPECT_TRUE(ok) << ok.error();
 }
 
 }  // namespace

@@ -99,8 +99,12 @@ DecomposeSpec ParseDecompose(const nlohmann::json& j, const std::string& path,
   }
   if (!d.on) return d;
   std::string why;
-  const bool exact = env.Oracle() != nullptr &&
-                     env.Oracle()->EpisodeDecomposition(EpisodeEstimator{}, &why).has_value();
+  bool exact = false;
+  if (env.Oracle() != nullptr) {
+    const Result<VarianceDecomposition> d = env.Oracle()->EpisodeDecomposition(EpisodeEstimator{});
+    exact = d.has_value();
+    why = ReasonOf(d);
+  }
   const bool nested = env.SupportsNestedDecomposition();
   if (method == "exact" && !exact)
     throw ConfigError(Join(path, "method"),
@@ -230,13 +234,16 @@ void CheckBaselinesFor(const EnvModel& env, const std::vector<Baseline>& baselin
       throw ConfigError(
           at, fmt::format("\"{}\" needs an exact oracle, which env \"{}\" ({}) does not have",
                           spec.name, env.Label(), env_path));
-    std::string why;
-    if (spec.available && !spec.available(env, &why))
+    if (!spec.available) continue;
+    const Result<void> available = spec.available(env);
+    if (!available) {
+      const std::string& why = available.error();
       throw ConfigError(
           at, why.empty() ? fmt::format("\"{}\" needs {}, which env \"{}\" ({}) does not have",
                                         spec.name, spec.requirement, env.Label(), env_path)
                           : fmt::format("\"{}\" needs {}, which env \"{}\" ({}) cannot compute: {}",
                                         spec.name, spec.requirement, env.Label(), env_path, why));
+    }
   }
 }
 

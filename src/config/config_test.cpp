@@ -20,9 +20,8 @@ class AnyOracle : public ExactOracle {
   Eigen::VectorXd Gradient(double) const override { return Eigen::VectorXd::Zero(1); }
   double StateValue(int, int, double) const override { return 0.0; }
   double OptimalBaseline(bool, double) const override { return 0.0; }
-  std::optional<Eigen::MatrixXd> EpisodeCovariance(const EpisodeEstimator&,
-                                                   std::string*) const override {
-    return std::nullopt;
+  Result<Eigen::MatrixXd> EpisodeCovariance(const EpisodeEstimator&) const override {
+    return Missing("");
   }
 };
 

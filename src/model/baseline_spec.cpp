@@ -63,11 +63,12 @@ void FittedSameBatch(const BatchSums& b, const Variant&, const EstimateTerms& t,
   q -= b.fitsb0 + t.offset * b.fitsb1;
 }
 
-bool HasValue(const EnvModel& env, std::string*) { return env.SupportsValue(); }
-bool HasOptimal(const EnvModel& env, std::string* why) {
-  return env.Oracle()->HasOptimalBaseline(why);
-}
-bool HasFit(const EnvModel& env, std::string*) { return env.SupportsFittedValue(); }
+// A test with no reason of its own: the config's message says what is missing.
+Result<void> Unless(bool ok) { return ok ? Result<void>() : Missing(""); }
+
+Result<void> HasValue(const EnvModel& env) { return Unless(env.SupportsValue()); }
+Result<void> HasOptimal(const EnvModel& env) { return env.Oracle()->HasOptimalBaseline(); }
+Result<void> HasFit(const EnvModel& env) { return Unless(env.SupportsFittedValue()); }
 
 constexpr std::string_view kFitRequirement = "tabular states or dense value features";
 

@@ -14,6 +14,7 @@
 #include "core/baseline.h"
 #include "core/batch_sums.h"
 #include "model/oracle.h"
+#include "model/result.h"
 
 namespace pgvar {
 
@@ -36,9 +37,10 @@ struct BaselineSpec {
   bool needs_oracle = false;  // the env's exact oracle
   bool per_step = false;      // a different number at each step (needs the stored steps)
   // Beyond the oracle: what the env must provide, for the message when it does not, and the
-  // test of it (why: the env's own reason, when it gives one). nullptr: nothing more.
+  // test of it (its error: the env's own reason, or "" when it gives none). nullptr: nothing
+  // more.
   std::string_view requirement{};
-  bool (*available)(const EnvModel& env, std::string* why) = nullptr;
+  Result<void> (*available)(const EnvModel& env) = nullptr;
   // The oracle's closed form of the estimator's covariance with this baseline, if any.
   std::optional<ExactBaseline> exact{};
   // q holds sum_i Q_i (the unbaselined estimate times N); subtracts the baseline's part.

@@ -15,6 +15,7 @@
 
 #include "core/group.h"
 #include "model/oracle.h"
+#include "model/result.h"
 #include "stats/decomposition.h"
 
 namespace pgvar {
@@ -83,11 +84,9 @@ class EnvModel {
   // the env has none (only tabular envs with an exact oracle have one).
   virtual std::optional<ActionValueTable> ActionValues() const { return std::nullopt; }
   // The exact mean E[g] of one batch estimate of variant `v` at batch size n (truth_of_estimator),
-  // or nullopt with `why` set where it is not computed.
-  virtual std::optional<Eigen::VectorXd> EstimatorMean(const Variant& /*v*/, int /*n*/,
-                                                       std::string* why) const {
-    if (why) *why = "no exact estimator mean is implemented for this env (the chain has one)";
-    return std::nullopt;
+  // or the reason it is not computed.
+  virtual Result<Eigen::VectorXd> EstimatorMean(const Variant& /*v*/, int /*n*/) const {
+    return Missing("no exact estimator mean is implemented for this env (the chain has one)");
   }
   // The truth at reward offset c.
   virtual Truth TruthAt(double offset) const = 0;
@@ -120,11 +119,10 @@ class EnvModel {
     return nullptr;
   }
   // J* at offset 0: the best objective any policy attains (bandit: the best arm; chain: dynamic
-  // programming; cart-pole: max_steps); nullopt, with `why`, where pgvar does not know it.
-  virtual std::optional<double> BestObjective(std::string* why) const {
-    if (why)
-      *why = "pgvar does not know the best attainable objective of env " + std::string(Name());
-    return std::nullopt;
+  // programming; cart-pole: max_steps), or the reason pgvar does not know it.
+  virtual Result<double> BestObjective() const {
+    return Missing("pgvar does not know the best attainable objective of env " +
+                   std::string(Name()));
   }
   // The policy's entropy where it is known without sampling (tabular: exact; Gaussian: from
   // log_std); nullopt where only Evaluate() measures it.

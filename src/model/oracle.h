@@ -15,6 +15,7 @@
 #include <optional>
 #include <string>
 
+#include "model/result.h"
 #include "stats/decomposition.h"
 
 namespace pgvar {
@@ -43,19 +44,16 @@ class ExactOracle {
   // b* for the full return or reward-to-go estimator at offset c.
   // REQUIRES: HasOptimalBaseline().
   virtual double OptimalBaseline(bool reward_to_go, double offset) const = 0;
-  // Whether OptimalBaseline can be computed (within the oracle's work limits); `why` says why
+  // Whether OptimalBaseline can be computed (within the oracle's work limits), or the reason
   // not. The config asks, so that `optimal` past a limit is a config error, not a mid-sweep one.
-  virtual bool HasOptimalBaseline(std::string* /*why*/) const { return true; }
+  virtual Result<void> HasOptimalBaseline() const { return {}; }
   // The exact covariance of the single-episode estimator g (so a batch of N independent
-  // episodes has covariance Cov / N). nullopt, with `why` set, where no closed form is done.
-  virtual std::optional<Eigen::MatrixXd> EpisodeCovariance(const EpisodeEstimator& e,
-                                                           std::string* why) const = 0;
+  // episodes has covariance Cov / N), or the reason there is none (no closed form done).
+  virtual Result<Eigen::MatrixXd> EpisodeCovariance(const EpisodeEstimator& e) const = 0;
   // The exact variance decomposition of g (decomposition.h): state, action, trajectory and
-  // cross-time terms of tr Cov(g). nullopt, with `why` set, where none is derived.
-  virtual std::optional<VarianceDecomposition> EpisodeDecomposition(const EpisodeEstimator& /*e*/,
-                                                                    std::string* why) const {
-    if (why) *why = "no closed form of the variance decomposition is derived for this env";
-    return std::nullopt;
+  // cross-time terms of tr Cov(g), or the reason there is none (none derived).
+  virtual Result<VarianceDecomposition> EpisodeDecomposition(const EpisodeEstimator& /*e*/) const {
+    return Missing("no closed form of the variance decomposition is derived for this env");
   }
 };
 

@@ -166,7 +166,7 @@ TEST(NestedDecomposition, LqrTermsAddUpToTheExactTotalAndAgreeWithALargerRun) {
   const auto b = env->NestedDecomposition(vs, large, {7, 9}, 2);
   for (size_t k = 0; k < vs.size(); ++k) {
     SCOPED_TRACE(k);
-    const double exact = env->Oracle()->EpisodeCovariance(es[k], nullptr)->trace();
+    const double exact = env->Oracle()->EpisodeCovariance(es[k])->trace();
     EXPECT_LE(std::abs(a[k].Sum() - exact), 4 * a[k].sum_se) << a[k].Sum() << " vs " << exact;
     EXPECT_LE(std::abs(b[k].Sum() - exact), 4 * b[k].sum_se) << b[k].Sum() << " vs " << exact;
     EXPECT_LE(std::abs(a[k].state - b[k].state), 4 * std::hypot(a[k].state_se, b[k].state_se));

@@ -33,23 +33,20 @@ double EnvTruths::OptimalBaseline(bool reward_to_go, double offset) {
   return it->second;
 }
 
-const std::optional<Eigen::MatrixXd>& EnvTruths::EpisodeCovariance(const EpisodeEstimator& e,
-                                                                   std::string* why) {
+const Result<Eigen::MatrixXd>& EnvTruths::EpisodeCovariance(const EpisodeEstimator& e) {
   auto it = std::find_if(covariances_.begin(), covariances_.end(),
                          [&](const Cov& c) { return c.e == e; });
   if (it == covariances_.end()) {
-    Cov c{.e = e, .cov = std::nullopt, .why = {}};
-    c.cov = OnOneEigenThread([&] { return env_.Oracle()->EpisodeCovariance(e, &c.why); });
-    covariances_.push_back(std::move(c));
+    covariances_.push_back(
+        {.e = e, .cov = OnOneEigenThread([&] { return env_.Oracle()->EpisodeCovariance(e); })});
     it = covariances_.end() - 1;
   }
-  if (why) *why = it->why;
   return it->cov;
 }
 
-std::vector<std::optional<VarianceDecomposition>> EnvTruths::Decompositions(
-    const std::vector<EpisodeEstimator>& es, const DecomposeSpec& spec, uint64_t seed, int threads,
-    std::vector<std::string>* why) {
+std::vector<Result<VarianceDecomposition>> EnvTruths::Decompositions(
+    const std::vector<EpisodeEstimator>& es, const DecomposeSpec& spec, uint64_t seed,
+    int threads) {
   auto find = [&](const EpisodeEstimator& e) {
     return std::find_if(decompositions_.begin(), decompositions_.end(),
                         [&](const Decomp& d) { return d.e == e; });
@@ -59,10 +56,10 @@ std::vector<std::optional<VarianceDecomposition>> EnvTruths::Decompositions(
     if (find(e) != decompositions_.end() ||
         std::find(nested.begin(), nested.end(), e) != nested.end())
       continue;
-    Decomp d{.e = e, .d = std::nullopt, .why = {}};
+    Decomp d{.e = e, .d = Missing("")};
     if (!spec.force_nested && env_.Oracle() != nullptr) {
       const auto start = std::chrono::steady_clock::now();
-      d.d = OnOneEigenThread([&] { return env_.Oracle()->EpisodeDecomposition(e, &d.why); });
+      d.d = OnOneEigenThread([&] { return env_.Oracle()->EpisodeDecomposition(e); });
       if (d.d)
         d.d->seconds =
             std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
@@ -88,15 +85,10 @@ std::vector<std::optional<VarianceDecomposition>> EnvTruths::Decompositions(
     const std::vector<VarianceDecomposition> ds =
         OnOneEigenThread([&] { return env_.NestedDecomposition(variants, spec, key, threads); });
     for (size_t k = 0; k < nested.size(); ++k)
-      decompositions_.push_back({.e = nested[k], .d = ds[k], .why = {}});
+      decompositions_.push_back({.e = nested[k], .d = ds[k]});
   }
-  std::vector<std::optional<VarianceDecomposition>> out;
-  if (why) why->clear();
-  for (const EpisodeEstimator& e : es) {
-    const auto it = find(e);
-    out.push_back(it->d);
-    if (why) why->push_back(it->why);
-  }
+  std::vector<Result<VarianceDecomposition>> out;
+  for (const EpisodeEstimator& e : es) out.push_back(find(e)->d);
   return out;
 }
 
@@ -131,12 +123,13 @@ void AddDecompositions(const EnvModel& /*env*/, EnvTruths& truths, const Decompo
     which.push_back(i);
   }
   if (es.empty()) return;
-  std::vector<std::string> why;
-  const std::vector<std::optional<VarianceDecomposition>> ds =
-      truths.Decompositions(es, spec, seed, threads, &why);
+  const std::vector<Result<VarianceDecomposition>> ds =
+      truths.Decompositions(es, spec, seed, threads);
   for (size_t k = 0; k < which.size(); ++k) {
-    cells[which[k]].decomposition = ds[k];
-    if (!ds[k]) cells[which[k]].decomposition_note = why[k];
+    if (ds[k])
+      cells[which[k]].decomposition = *ds[k];
+    else
+      cells[which[k]].decomposition_note = ds[k].error();
   }
 }
 

@@ -109,13 +109,12 @@ std::vector<CellMeasurement> MeasureGroup(const EnvModel& env, EnvTruths& truths
                                .baseline = *ek,
                                .constant = v.baseline.value,
                                .offset = v.offset};
-      std::string why;
-      const std::optional<Eigen::MatrixXd>& cov = truths.EpisodeCovariance(e, &why);
+      const Result<Eigen::MatrixXd>& cov = truths.EpisodeCovariance(e);
       if (cov) {
         m.exact_covariance = *cov / n;  // episodes are independent: Cov_N = Cov_1 / N
         m.exact_total = m.exact_covariance->trace();
       } else {
-        m.exact_note = why;
+        m.exact_note = cov.error();
       }
     }
     const RawScale& raw = v.reward_to_go ? run.raw_rtg : run.raw_full;
@@ -130,8 +129,11 @@ std::vector<CellMeasurement> MeasureGroup(const EnvModel& env, EnvTruths& truths
     m.deterministic =
         v.OnSumsPath() && IdenticallyZero(v.baseline.kind, n, !v.reward_to_go || env.Horizon() == 1,
                                           v.reward_to_go, env.TabularStates() > 0);
-    m.estimator_mean =
-        OnOneEigenThread([&] { return env.EstimatorMean(v, n, &m.estimator_mean_note); });
+    Result<Eigen::VectorXd> mean = OnOneEigenThread([&] { return env.EstimatorMean(v, n); });
+    if (mean)
+      m.estimator_mean = std::move(*mean);
+    else
+      m.estimator_mean_note = std::move(mean.error());
     m.seconds = run.seconds;
     m.episodes = run.episodes;
     m.steps = run.steps;

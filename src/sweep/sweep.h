@@ -69,22 +69,20 @@ class EnvTruths {
   explicit EnvTruths(const EnvModel& env) : env_(env) {}
   const Truth& At(double offset);
   double OptimalBaseline(bool reward_to_go, double offset);
-  // The oracle's Cov of one episode's estimate, or nullopt with the reason in `why`.
-  const std::optional<Eigen::MatrixXd>& EpisodeCovariance(const EpisodeEstimator& e,
-                                                          std::string* why);
+  // The oracle's Cov of one episode's estimate, or the reason there is none.
+  const Result<Eigen::MatrixXd>& EpisodeCovariance(const EpisodeEstimator& e);
   // One episode's variance decomposition of each estimator (decomposition.h): the oracle's closed
   // form, or else (or with spec.force_nested) the nested Monte Carlo, run once for every estimator
   // not yet known, on streams keyed by the seed and the env alone: not by N, since a batch's
-  // terms are one episode's over N. nullopt, with the reason in (*why)[k], where neither exists.
-  std::vector<std::optional<VarianceDecomposition>> Decompositions(
-      const std::vector<EpisodeEstimator>& es, const DecomposeSpec& spec, uint64_t seed,
-      int threads, std::vector<std::string>* why);
+  // terms are one episode's over N. The reason, where neither exists.
+  std::vector<Result<VarianceDecomposition>> Decompositions(const std::vector<EpisodeEstimator>& es,
+                                                            const DecomposeSpec& spec,
+                                                            uint64_t seed, int threads);
 
  private:
   struct Cov {
     EpisodeEstimator e;
-    std::optional<Eigen::MatrixXd> cov;
-    std::string why;
+    Result<Eigen::MatrixXd> cov;
   };
   const EnvModel& env_;
   std::map<double, Truth> truths_;
@@ -92,8 +90,7 @@ class EnvTruths {
   std::vector<Cov> covariances_;
   struct Decomp {
     EpisodeEstimator e;
-    std::optional<VarianceDecomposition> d;
-    std::string why;
+    Result<VarianceDecomposition> d;
   };
   std::vector<Decomp> decompositions_;
 };

@@ -63,12 +63,11 @@ double ExactNoiseScale(const EnvModel& env, const Variant& v) {
   const ExactOracle* oracle = env.Oracle();
   const std::optional<ExactBaseline> exact = SpecOf(v.baseline.kind).exact;
   if (!oracle || !exact) return NAN;
-  std::string why;
   const EpisodeEstimator e{.reward_to_go = v.reward_to_go,
                            .baseline = *exact,
                            .constant = v.baseline.value,
                            .offset = v.offset};
-  const std::optional<Eigen::MatrixXd> cov = oracle->EpisodeCovariance(e, &why);
+  const Result<Eigen::MatrixXd> cov = oracle->EpisodeCovariance(e);
   if (!cov) return NAN;
   return cov->trace() / oracle->Gradient(v.offset).squaredNorm();
 }

@@ -224,9 +224,11 @@ nlohmann::json TrainReport(const TrainConfig& config, const std::vector<TrainRun
     for (const TrainCurve& c : curves[r]) j0.push_back(c.objective[0]);
     EnvTarget& t = targets[e];
     t.start = MeanAndCi(j0).mean;
-    if (const std::optional<double> best = config.sweep.envs[e]->BestObjective(&t.why)) {
+    if (const Result<double> best = config.sweep.envs[e]->BestObjective()) {
       t.best = *best;
       t.value = t.start + ts.target * (t.best - t.start);
+    } else {
+      t.why = best.error();
     }
   }
   nlohmann::json envs = nlohmann::json::array();

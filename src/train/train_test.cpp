@@ -160,26 +160,25 @@ TEST(TrainHooks, PolicyParamsAreTheGradientsLayout) {
 }
 
 TEST(TrainHooks, BestObjectives) {
-  std::string why;
   const auto bandit = MakeEnv(nlohmann::json::parse(kBanditEnv), "e");
-  EXPECT_EQ(*bandit->BestObjective(&why), 1.0);
+  EXPECT_EQ(*bandit->BestObjective(), 1.0);
   // The chain's J* is the best deterministic stationary policy's: with these rewards (large 10 at
   // the end, small 2 back) always forward (logits +-40 make it deterministic in double precision).
   const auto chain = MakeEnv(nlohmann::json::parse(R"({"name": "chain"})"), "e");
-  const double best = *chain->BestObjective(&why);
+  const double best = *chain->BestObjective();
   Eigen::VectorXd forward(10);
   for (int s = 0; s < 5; ++s) forward[2 * s] = -40, forward[2 * s + 1] = 40;
   EXPECT_NEAR(chain->WithPolicyParams(forward)->Oracle()->Objective(0), best, 1e-9 * best);
   EXPECT_GT(best, chain->Oracle()->Objective(0));
   const auto cart = MakeEnv(nlohmann::json::parse(R"({"name": "cartpole", "max_steps": 80})"), "e");
-  EXPECT_EQ(*cart->BestObjective(&why), 80);
+  EXPECT_EQ(*cart->BestObjective(), 80);
   // The Riccati optimum bounds every stationary linear Gaussian policy.
   const auto lqr =
       MakeEnv(nlohmann::json::parse(R"({"name": "lqr", "horizon": 20, "A": [[1, 0.1], [0, 1]],
       "B": [[0], [0.1]], "Q": [[1, 0], [0, 0.1]], "R": [[0.01]], "W": [[1e-3, 0], [0, 1e-3]],
       "x0_mean": [1, 0], "x0_cov": [[0.1, 0], [0, 0.1]], "K": [[0.8, 1.2]], "log_std": -1})"),
               "e");
-  const double lqr_best = *lqr->BestObjective(&why);
+  const double lqr_best = *lqr->BestObjective();
   for (const Eigen::Vector3d& theta : {Eigen::Vector3d(0.8, 1.2, -1), Eigen::Vector3d(5, 3, -6),
                                        Eigen::Vector3d(10, 4.5, -8), Eigen::Vector3d(2, 2, -3)})
     EXPECT_LT(lqr->WithPolicyParams(theta)->Oracle()->Objective(0), lqr_best);
