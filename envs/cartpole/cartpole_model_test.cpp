@@ -517,7 +517,7 @@ TEST(DenseValueFit, TheRolloutAllocatesNothingOnceWarm) {
   const LinearSoftmaxPolicy policy;
   Cartpole env;
   BatchNeeds needs;
-  needs.norms = needs.time = needs.fitted = needs.fitted_same = true;
+  needs.norms = needs.time = needs.fitted = needs.fitted_same_batch = true;
   const BatchRollout<Cartpole, LinearSoftmaxPolicy> rollout(policy, needs, nullptr, 0);
   RolloutScratch<CartpoleObs, int> scratch;
   BatchSums sums;

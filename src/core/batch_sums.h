@@ -18,13 +18,13 @@ namespace pgvar {
 
 // What a batch must gather beyond the basic sums.
 struct BatchNeeds {
-  bool norms = false;        // per-episode |S|^2 products (optimal_batch)
-  bool time = false;         // the time baseline
-  bool value = false;        // the oracle value baseline
-  bool fitted = false;       // fitted_value: a fit on an independent batch
-  bool fitted_same = false;  // fitted_value_same_batch
-  bool direct = false;       // estimators computed from the stored steps (DirectEstimator)
-  bool Steps() const { return time || value || fitted || fitted_same || direct; }
+  bool norms = false;              // per-episode |S|^2 products (optimal_batch)
+  bool time = false;               // the time baseline
+  bool value = false;              // the oracle value baseline
+  bool fitted = false;             // fitted_value: a fit on an independent batch
+  bool fitted_same_batch = false;  // fitted_value_same_batch
+  bool direct = false;             // estimators computed from the stored steps (DirectEstimator)
+  bool Steps() const { return time || value || fitted || fitted_same_batch || direct; }
 };
 
 // The oracle's action values for the all-action estimator: gamma^t Q_t(s, a) at offset 0 (the
@@ -78,15 +78,15 @@ struct BatchSums {
   double nn = 0, nn_r = 0, nn_d = 0;  // sum_i |S_i|^2 {1, R_i, D_i}
   double sx = 0, sy = 0;              // sum_i S_i.X_i, sum_i S_i.Y_i
   // Per-step baselines: sum_{i,t} s_t beta_t, at offset 0 (first) and the offset coefficient.
-  Eigen::VectorXd time0, time1;         // beta_t = M_t, the batch total of reward-to-go at step t
-  Eigen::VectorXd value0, value1;       // beta_t = gamma^t V_t(s_t)
-  Eigen::VectorXd fit0, fit1;           // beta_t = fitted value, independent batch
-  Eigen::VectorXd fitsb0, fitsb1;       // beta_t = fitted value, same batch
+  Eigen::VectorXd time0, time1;      // beta_t = M_t, the batch total of reward-to-go at step t
+  Eigen::VectorXd value0, value1;    // beta_t = gamma^t V_t(s_t)
+  Eigen::VectorXd fitted0, fitted1;  // beta_t = fitted value, independent batch
+  Eigen::VectorXd fitted_same_batch0, fitted_same_batch1;  // beta_t = fitted value, same batch
   std::vector<Eigen::VectorXd> direct;  // per DirectEstimator: sum_{i,t} s_t weight_t
 
   void Resize(int params) {
-    for (Eigen::VectorXd* v : {&a1, &a_r, &a_d, &x, &y, &time0, &time1, &value0, &value1, &fit0,
-                               &fit1, &fitsb0, &fitsb1})
+    for (Eigen::VectorXd* v : {&a1, &a_r, &a_d, &x, &y, &time0, &time1, &value0, &value1, &fitted0,
+                               &fitted1, &fitted_same_batch0, &fitted_same_batch1})
       v->setZero(params);
     episodes = 0;
     steps = sum_r = sum_d = nn = nn_r = nn_d = sx = sy = 0;

@@ -65,13 +65,13 @@ class BatchRollout {
       needs_.direct = true;
       for (const DirectEstimator& d : *direct_) {
         record_value_ |= d.baseline == BaselineKind::kValue;
-        record_fit_ |= d.baseline == BaselineKind::kFittedValue;
-        record_fit_same_ |= d.baseline == BaselineKind::kFittedValueSameBatch;
+        record_fitted_ |= d.baseline == BaselineKind::kFittedValue;
+        record_fitted_same_batch_ |= d.baseline == BaselineKind::kFittedValueSameBatch;
         if (d.all_action && !(kAllAction && q_ != nullptr))
           throw std::logic_error("BatchRollout: all_action needs a tabular softmax and Q_t(s, a)");
       }
-      if ((record_value_ && !needs.value) || (record_fit_ && !needs.fitted) ||
-          (record_fit_same_ && !needs.fitted_same))
+      if ((record_value_ && !needs.value) || (record_fitted_ && !needs.fitted) ||
+          (record_fitted_same_batch_ && !needs.fitted_same_batch))
         throw std::logic_error("BatchRollout: a direct estimator's baseline is not in the needs");
     }
     if (needs.value && !(value != nullptr && ((kSupport.state_tables && value->states > 0) ||
@@ -81,7 +81,7 @@ class BatchRollout {
           "BatchRollout: the value baseline needs integer observations and a value table, or "
           "vector "
           "observations and a quadratic one");
-    if ((needs.fitted || needs.fitted_same) &&
+    if ((needs.fitted || needs.fitted_same_batch) &&
         !(kSupport.dense_fit || (kSupport.state_tables && fit_states > 0)))
       throw std::logic_error(
           "BatchRollout: the fitted value baselines need integer observations with a state count "
@@ -196,16 +196,16 @@ class BatchRollout {
   void Channel(RolloutScratch<Obs, Action>& sc, Eigen::VectorXd& out0, Eigen::VectorXd& out1,
                Beta beta) const {
     if constexpr (kTabular) {
-      sc.c0.setZero(out0.size());
-      sc.c1.setZero(out0.size());
+      sc.channel0.setZero(out0.size());
+      sc.channel1.setZero(out0.size());
       for (const auto& st : sc.steps) {
         const auto [b0, b1] = beta(st);
         const int idx = policy_.Index(st.obs, st.action);
-        sc.c0[idx] += b0;
-        sc.c1[idx] += b1;
+        sc.channel0[idx] += b0;
+        sc.channel1[idx] += b1;
       }
-      policy_.ScatterToGradient(sc.c0, out0);
-      policy_.ScatterToGradient(sc.c1, out1);
+      policy_.ScatterToGradient(sc.channel0, out0);
+      policy_.ScatterToGradient(sc.channel1, out1);
     } else {
       for (const auto& st : sc.steps) {
         const auto [b0, b1] = beta(st);
@@ -225,21 +225,22 @@ class BatchRollout {
     };
     if (needs_.time) {
       const int horizon = env.MaxSteps();
-      sc.m0.assign(horizon, 0.0);
-      sc.m1.assign(horizon, 0.0);
+      sc.time_total0.assign(horizon, 0.0);
+      sc.time_total1.assign(horizon, 0.0);
       for_each_step([&](const detail::EpisodeRecord& ep, const auto& st) {
-        sc.m0[st.t] += ep.r - st.rb;
-        sc.m1[st.t] += ep.d - st.db;
+        sc.time_total0[st.t] += ep.r - st.rb;
+        sc.time_total1[st.t] += ep.d - st.db;
       });
       Channel(sc, out.time0, out.time1, [&](const auto& st) {
-        return std::pair{sc.m0[st.t], sc.m1[st.t]};
+        return std::pair{sc.time_total0[st.t], sc.time_total1[st.t]};
       });
     }
     if (direct_ != nullptr) {
       const size_t n_steps = steps.size();
-      if (record_value_) sc.dv0.resize(n_steps), sc.dv1.resize(n_steps);
-      if (record_fit_) sc.df0.resize(n_steps), sc.df1.resize(n_steps);
-      if (record_fit_same_) sc.dfs0.resize(n_steps), sc.dfs1.resize(n_steps);
+      if (record_value_) sc.value_b0.resize(n_steps), sc.value_b1.resize(n_steps);
+      if (record_fitted_) sc.fitted_b0.resize(n_steps), sc.fitted_b1.resize(n_steps);
+      if (record_fitted_same_batch_)
+        sc.fitted_same_batch_b0.resize(n_steps), sc.fitted_same_batch_b1.resize(n_steps);
     }
     // Keeps a channel's {b0, b1} of each step for the direct path, when it asks for them.
     auto keep = [&](bool on, std::vector<double>& k0, std::vector<double>& k1, const auto& st,
@@ -256,22 +257,23 @@ class BatchRollout {
         const ValueTable& v = *value_;
         Channel(sc, out.value0, out.value1, [&](const auto& st) {
           const int cell = st.t * v.states + st.obs;
-          return keep(record_value_, sc.dv0, sc.dv1, st, std::pair{v.v0[cell], v.v1[cell]});
+          return keep(record_value_, sc.value_b0, sc.value_b1, st,
+                      std::pair{v.v0[cell], v.v1[cell]});
         });
       }
-      if (needs_.fitted_same) {
+      if (needs_.fitted_same_batch) {
         FitOn(sc, fit_states_, env.MaxSteps());
-        Channel(sc, out.fitsb0, out.fitsb1, [&](const auto& st) {
+        Channel(sc, out.fitted_same_batch0, out.fitted_same_batch1, [&](const auto& st) {
           const int cell = st.t * fit_states_ + st.obs;
-          return keep(record_fit_same_, sc.dfs0, sc.dfs1, st,
-                      std::pair{sc.fit.Fit0(cell), sc.fit.Fit1(cell)});
+          return keep(record_fitted_same_batch_, sc.fitted_same_batch_b0, sc.fitted_same_batch_b1,
+                      st, std::pair{sc.fit.Fit0(cell), sc.fit.Fit1(cell)});
         });
       }
       if (needs_.fitted) {
         FitOnIndependentBatch(env, policy_, fit_states_, key, replicate, n, sc);
-        Channel(sc, out.fit0, out.fit1, [&](const auto& st) {
+        Channel(sc, out.fitted0, out.fitted1, [&](const auto& st) {
           const int cell = st.t * fit_states_ + st.obs;
-          return keep(record_fit_, sc.df0, sc.df1, st,
+          return keep(record_fitted_, sc.fitted_b0, sc.fitted_b1, st,
                       std::pair{sc.fit.Fit0(cell), sc.fit.Fit1(cell)});
         });
       }
@@ -287,7 +289,7 @@ class BatchRollout {
               for (Eigen::Index j = 0; j < q.cols(); ++j) row += q(i, j) * st.obs[j];
               x_qx += st.obs[i] * row;
             }
-            return keep(record_value_, sc.dv0, sc.dv1, st,
+            return keep(record_value_, sc.value_b0, sc.value_b1, st,
                         std::pair{x_qx + v.v0[st.t], v.v1[st.t]});
           });
         }
@@ -313,7 +315,7 @@ class BatchRollout {
         continue;
       }
       DirectAdvantages(d, n, horizon, sc);
-      AddWeighted(sc, sc.adv, acc);
+      AddWeighted(sc, sc.advantage, acc);
     }
   }
 
@@ -321,10 +323,10 @@ class BatchRollout {
   void AddWeighted(RolloutScratch<Obs, Action>& sc, const std::vector<double>& w,
                    Eigen::VectorXd& acc) const {
     if constexpr (kTabular) {
-      sc.c0.setZero(acc.size());
+      sc.channel0.setZero(acc.size());
       for (size_t k = 0; k < sc.steps.size(); ++k)
-        sc.c0[policy_.Index(sc.steps[k].obs, sc.steps[k].action)] += w[k];
-      policy_.ScatterToGradient(sc.c0, acc);
+        sc.channel0[policy_.Index(sc.steps[k].obs, sc.steps[k].action)] += w[k];
+      policy_.ScatterToGradient(sc.channel0, acc);
     } else {
       for (size_t k = 0; k < sc.steps.size(); ++k)
         policy_.AddScore(sc.steps[k].obs, sc.steps[k].action, w[k], acc);
@@ -368,7 +370,7 @@ class BatchRollout {
         return b;
       };
     };
-    if (needs_.fitted_same) {
+    if (needs_.fitted_same_batch) {
       fit.Clear();
       for (const auto& ep : sc.episodes)
         for (int k = ep.begin; k < ep.end; ++k) {
@@ -377,11 +379,14 @@ class BatchRollout {
           fit.Add(fit.phi, ep.r - st.rb, ep.d - st.db);
         }
       fit.Solve();
-      Channel(sc, out.fitsb0, out.fitsb1, fitted_kept(record_fit_same_, sc.dfs0, sc.dfs1));
+      Channel(
+          sc, out.fitted_same_batch0, out.fitted_same_batch1,
+          fitted_kept(record_fitted_same_batch_, sc.fitted_same_batch_b0, sc.fitted_same_batch_b1));
     }
     if (needs_.fitted) {
       DenseFitOnIndependentBatch(env, policy_, key, replicate, n, sc);
-      Channel(sc, out.fit0, out.fit1, fitted_kept(record_fit_, sc.df0, sc.df1));
+      Channel(sc, out.fitted0, out.fitted1,
+              fitted_kept(record_fitted_, sc.fitted_b0, sc.fitted_b1));
     }
   }
 
@@ -397,7 +402,7 @@ class BatchRollout {
   Purpose purpose_;
   const std::vector<DirectEstimator>* direct_;
   const ActionValueTable* q_;
-  bool record_value_ = false, record_fit_ = false, record_fit_same_ = false;
+  bool record_value_ = false, record_fitted_ = false, record_fitted_same_batch_ = false;
 };
 
 }  // namespace pgvar

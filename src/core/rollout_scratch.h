@@ -30,11 +30,12 @@ template <class Obs, class Action>
 struct RolloutScratch {
   Eigen::VectorXd s, xi, yi;           // per-episode S_i, X_i, Y_i (dense policies)
   Eigen::VectorXd w1, wr, wd, wx, wy;  // per-index weight tables (tabular policies)
-  Eigen::VectorXd c0, c1;              // per-step channels
+  Eigen::VectorXd channel0, channel1;  // per-step channels: sum s_t b0, sum s_t b1 (tabular)
   std::vector<int> visits;             // indices visited this episode (tabular)
   std::vector<detail::StepRecord<Obs, Action>> steps;
   std::vector<detail::EpisodeRecord> episodes;
-  std::vector<double> m0, m1;  // time baseline: sum_j w_t^j and its offset part
+  // The time baseline's M_t = sum_j w_t^j at offset 0 and its offset part, per step t.
+  std::vector<double> time_total0, time_total1;
   detail::OneHotFit fit;
   struct FitVisit {
     int cell;
@@ -42,10 +43,15 @@ struct RolloutScratch {
   };
   std::vector<FitVisit> fit_visits;
   detail::DenseFitFor<Obs> dense;  // the dense value fit (vector observations)
-  // The direct path (DirectEstimates), per stored step: the per-step baselines' {b0, b1} as the
-  // channels computed them (value, fitted, fitted same batch), the reward, gamma^t, and scratch.
-  std::vector<double> dv0, dv1, df0, df1, dfs0, dfs1;
-  std::vector<double> rew, disc, g, b, adv, mt;
+  // The direct path (DirectEstimates), per stored step: the per-step baselines' b_t = b0 + c b1
+  // as the channels computed them (value, fitted, fitted same batch), gamma^t scaled.
+  std::vector<double> value_b0, value_b1, fitted_b0, fitted_b1, fitted_same_batch_b0,
+      fitted_same_batch_b1;
+  // Per stored step: the reward r_t and gamma^t (StepRewards); the estimator's return G_t, its
+  // baseline b_t and its weight (DirectAdvantages). Per step t: the batch total of G_t (the time
+  // baseline's).
+  std::vector<double> reward, discount, return_from_t, baseline, advantage;
+  std::vector<double> time_return_total;
 };
 
 }  // namespace pgvar

@@ -55,12 +55,12 @@ void Value(const BatchSums& b, const Variant&, const EstimateTerms& t, Eigen::Ve
 }
 
 void Fitted(const BatchSums& b, const Variant&, const EstimateTerms& t, Eigen::VectorXd& q) {
-  q -= b.fit0 + t.offset * b.fit1;
+  q -= b.fitted0 + t.offset * b.fitted1;
 }
 
 void FittedSameBatch(const BatchSums& b, const Variant&, const EstimateTerms& t,
                      Eigen::VectorXd& q) {
-  q -= b.fitsb0 + t.offset * b.fitsb1;
+  q -= b.fitted_same_batch0 + t.offset * b.fitted_same_batch1;
 }
 
 // A test with no reason of its own: the config's message says what is missing.
@@ -119,7 +119,7 @@ const std::array<BaselineSpec, 10> kBaselines = {{
      .subtract = Fitted},
     {.kind = BaselineKind::kFittedValueSameBatch,
      .name = "fitted_value_same_batch",
-     .need = &BatchNeeds::fitted_same,
+     .need = &BatchNeeds::fitted_same_batch,
      .per_step = true,
      .requirement = kFitRequirement,
      .available = HasFit,

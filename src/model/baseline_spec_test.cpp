@@ -34,7 +34,7 @@ TEST(BaselineSpec, NeedsFollowTheRows) {
   for (const BaselineSpec& s : Baselines()) {
     const BatchNeeds n =
         NeedsOf({Variant{.baseline = {s.kind}, .reward_to_go = true, .offset = 0}});
-    const int set = n.norms + n.time + n.value + n.fitted + n.fitted_same;
+    const int set = n.norms + n.time + n.value + n.fitted + n.fitted_same_batch;
     EXPECT_EQ(set, s.need ? 1 : 0) << s.name;
     if (s.need) {
       EXPECT_TRUE(n.*s.need) << s.name;
