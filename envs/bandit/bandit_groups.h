@@ -1,5 +1,6 @@
 // The bandit's group runner, instantiated once, in envs/bandit/bandit_groups.cpp, for the sweep
-// (envs/bandit/bandit.cpp) and the benchmarks (bandit_bench.cpp) alike (PGVAR_GROUP_INSTANCES, core/group.h).
+// (envs/bandit/bandit.cpp) and the benchmarks (bandit_bench.cpp) alike (PGVAR_GROUP_INSTANCES,
+// core/group.h).
 #pragma once
 
 #include <functional>

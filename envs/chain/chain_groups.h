@@ -1,5 +1,6 @@
 // The chain's group runner, instantiated once, in envs/chain/chain_groups.cpp, for the sweep
-// (envs/chain/chain_model.cpp) and the benchmarks (chain_bench.cpp) alike (PGVAR_GROUP_INSTANCES, core/group.h).
+// (envs/chain/chain_model.cpp) and the benchmarks (chain_bench.cpp) alike (PGVAR_GROUP_INSTANCES,
+// core/group.h).
 #pragma once
 
 #include <functional>

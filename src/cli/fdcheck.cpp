@@ -10,6 +10,7 @@
 #include "core/group.h"
 #include "model/stream_key.h"
 #include "report/json_num.h"
+#include "report/markdown_table.h"
 #include "stats/stats.h"
 
 namespace pgvar {
@@ -152,14 +153,19 @@ std::string FdCheckText(const std::vector<FdCheckEnv>& envs, const FdCheckOption
         "finite differences: eps = {:g}, {} episodes per side (common random numbers); "
         "score function: reward-to-go + time baseline, {} episodes; {:.1f} s\n\n",
         o.eps, e.fd_episodes, e.score_episodes, e.seconds);
-    s += fmt::format("| {:<14} | {:>9} | {:>11} | {:>9} | {:>11} | {:>9} | {:>6} |\n", "param",
-                     "theta", "finite diff", "± se", "score fn", "± se", "z");
-    s += "|----------------|-----------|-------------|-----------|-------------|-----------|-------"
-         "-|\n";
+    using Align = MarkdownTable::Align;
+    MarkdownTable table({{"param", Align::kLeft},
+                         {"theta"},
+                         {"finite diff"},
+                         {"± se"},
+                         {"score fn"},
+                         {"± se"},
+                         {"z"}});
     for (const FdCheckComponent& c : e.components)
-      s += fmt::format(
-          "| {:<14} | {:>9.4g} | {:>11.4g} | {:>9.2g} | {:>11.4g} | {:>9.2g} | {:>6.2f} |\n",
-          c.name, c.theta, c.fd, c.fd_stderr, c.score, c.score_stderr, c.z);
+      table.AddRow({c.name, fmt::format("{:.4g}", c.theta), fmt::format("{:.4g}", c.fd),
+                    fmt::format("{:.2g}", c.fd_stderr), fmt::format("{:.4g}", c.score),
+                    fmt::format("{:.2g}", c.score_stderr), fmt::format("{:.2f}", c.z)});
+    s += table.Render(MarkdownTable::Layout::kPadded);
     s += fmt::format(
         "\nmax |z| = {:.2f} over {} components: {}\n\n", e.max_abs_z, e.components.size(),
         e.max_abs_z <= o.z_limit ? "agree" : fmt::format("DISAGREE (|z| > {:g})", o.z_limit));

@@ -7,6 +7,7 @@
 #include <vector>
 
 #include "config/json_check.h"
+#include "report/markdown_table.h"
 
 namespace pgvar {
 
@@ -97,17 +98,22 @@ std::string RenderDecompositionTable(const nlohmann::json& report, const TableOp
   if (o.format == "md") {
     std::string out;
     for (const auto& b : blocks) {
-      out += fmt::format(
-          "### {} · offset {:g} · decomposition\n\n"
-          "| N | variant | state | action | trajectory | cross_time | sum | measured total | "
-          "method |\n"
-          "|---:|---|---:|---:|---:|---:|---:|---:|---|\n",
-          b.first, b.second);
+      out += fmt::format("### {} · offset {:g} · decomposition\n\n", b.first, b.second);
+      using Align = MarkdownTable::Align;
+      MarkdownTable table({{"N"},
+                           {"variant", Align::kLeft},
+                           {"state"},
+                           {"action"},
+                           {"trajectory"},
+                           {"cross_time"},
+                           {"sum"},
+                           {"measured total"},
+                           {"method", Align::kLeft}});
       for (const Row& r : in_block(b))
-        out += fmt::format("| {} | {} | {} | {} | {} | {} | {} | {} | {} |\n", r.n, r.column,
-                           Share(r.state), Share(r.action), Share(r.trajectory),
-                           Share(r.cross_time), Num(r.sum), Num(r.total), r.method);
-      out += "\n";
+        table.AddRow({std::to_string(r.n), r.column, Share(r.state), Share(r.action),
+                      Share(r.trajectory), Share(r.cross_time), Num(r.sum), Num(r.total),
+                      r.method});
+      out += table.Render() + "\n";
     }
     out +=
         "Shares of each term in their sum (state + action + trajectory + cross_time = tr Cov of "

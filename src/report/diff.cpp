@@ -8,6 +8,7 @@
 #include <utility>
 #include <vector>
 
+#include "report/markdown_table.h"
 #include "report/table.h"
 
 namespace pgvar {
@@ -73,10 +74,20 @@ DiffResult DiffReports(const nlohmann::json& a, const nlohmann::json& b, double 
   for (const auto& c : b.at("cells")) in_b[KeyOf(c)] = &c;
   DiffResult r;
   std::string& out = r.text;
-  out += fmt::format(
-      "| label | N | offset | variant | variance A | variance B | change | z | bias A | bias B | "
-      "bias z | verdict | |\n");
-  out += "|---|---:|---:|---|---:|---:|---:|---:|---:|---:|---:|---|---|\n";
+  using Align = MarkdownTable::Align;
+  MarkdownTable table({{"label", Align::kLeft},
+                       {"N"},
+                       {"offset"},
+                       {"variant", Align::kLeft},
+                       {"variance A"},
+                       {"variance B"},
+                       {"change"},
+                       {"z"},
+                       {"bias A"},
+                       {"bias B"},
+                       {"bias z"},
+                       {"verdict", Align::kLeft},
+                       {"", Align::kLeft}});
   for (const auto& [key, ca] : in_a) {
     const auto it = in_b.find(key);
     if (it == in_b.end()) continue;
@@ -90,12 +101,13 @@ DiffResult DiffReports(const nlohmann::json& a, const nlohmann::json& b, double 
     const auto& [label, n, offset, column] = key;
     const std::string verdict = verdict_a == verdict_b ? verdict_a : verdict_a + " → " + verdict_b;
     const std::string change = va > 0 ? fmt::format("{:+.1f}%", 100.0 * (vb - va) / va) : "—";
-    out += fmt::format(
-        "| {} | {} | {:g} | {} | {:.4g} | {:.4g} | {} | {:+.2f} | {:.3g} | {:.3g} | {:.2f} | {} | "
-        "{} |\n",
-        label, n, offset, column, va, vb, change, zv, Num((*ca)["bias"]["norm"]),
-        Num(cb["bias"]["norm"]), zb, verdict, sig ? "**changed**" : "");
+    table.AddRow({label, std::to_string(n), fmt::format("{:g}", offset), column,
+                  fmt::format("{:.4g}", va), fmt::format("{:.4g}", vb), change,
+                  fmt::format("{:+.2f}", zv), fmt::format("{:.3g}", Num((*ca)["bias"]["norm"])),
+                  fmt::format("{:.3g}", Num(cb["bias"]["norm"])), fmt::format("{:.2f}", zb),
+                  verdict, sig ? "**changed**" : ""});
   }
+  out += table.Render();
   // The cells of one report only, by their keys, so that a reader can find them.
   auto only = [](const std::map<Key, const nlohmann::json*>& here,
                  const std::map<Key, const nlohmann::json*>& there) {

@@ -10,6 +10,7 @@
 #include "config/json_check.h"
 #include "model/estimator_axes.h"
 #include "report/decomposition_report.h"
+#include "report/markdown_table.h"
 #include "stats/stats.h"
 
 namespace pgvar {
@@ -246,17 +247,16 @@ std::string Markdown(const std::vector<Block>& blocks, const Metric& metric, boo
   show_ci = show_ci || std::string(metric.name) == "variance_ratio";
   std::string out;
   for (const Block& b : blocks) {
-    out += fmt::format("### {} · offset {:g} · {}\n\nJ = {} · ‖∇J‖ = {} ({} truth)\n\n| N |",
-                       b.label, b.offset, metric.name, Format(b.objective), Format(b.gradient_norm),
+    out += fmt::format("### {} · offset {:g} · {}\n\nJ = {} · ‖∇J‖ = {} ({} truth)\n\n", b.label,
+                       b.offset, metric.name, Format(b.objective), Format(b.gradient_norm),
                        b.truth_source);
-    for (const auto& col : b.columns) out += " " + col + " |";
-    out += "\n|---:|";
-    for (size_t k = 0; k < b.columns.size(); ++k) out += "---:|";
-    out += "\n";
+    std::vector<MarkdownTable::Column> columns{{"N"}};
+    for (const auto& col : b.columns) columns.push_back({col});
+    MarkdownTable table(std::move(columns));
     for (const auto& [n, entries] : b.rows) {
       const std::string best = (metric.ranks ? b.Best(n, metric.higher_is_better) : std::string());
       const std::vector<std::string> tied = b.TiedWith(n, best, metric.variance_like);
-      out += fmt::format("| {} |", n);
+      std::vector<std::string> row{std::to_string(n)};
       for (const auto& col : b.columns) {
         const auto it = entries.find(col);
         std::string text;
@@ -273,16 +273,19 @@ std::string Markdown(const std::vector<Block>& blocks, const Metric& metric, boo
           else if (col == best)
             text = "**" + text + "**";
         }
-        out += " " + text + " |";
+        row.push_back(std::move(text));
       }
-      out += "\n";
+      table.AddRow(std::move(row));
     }
-    out += "| slope |";
+    std::vector<std::string> slopes{"slope"};
     for (const auto& col : b.columns) {
-      const auto s = b.VarianceSlope(col);
-      out += s ? fmt::format(" {:.3f} ± {:.3f} ({}) |", s->slope, s->se, s->points) : " |";
+      const auto slope = b.VarianceSlope(col);
+      slopes.push_back(
+          slope ? fmt::format("{:.3f} ± {:.3f} ({})", slope->slope, slope->se, slope->points) : "");
     }
-    out += "\n\n";
+    table.AddRow(std::move(slopes));
+    out += table.Render();
+    out += "\n";
   }
   out +=
       "**bold**: best in the row among cells not flagged, and not tied · ≈: tied for the best "

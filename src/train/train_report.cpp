@@ -8,6 +8,7 @@
 #include <map>
 
 #include "config/json_check.h"
+#include "report/markdown_table.h"
 #include "stats/stats.h"
 
 namespace pgvar {
@@ -454,20 +455,18 @@ std::string RenderTrainTable(const nlohmann::json& report, const std::string& fo
             out += fmt::format(" · target {:.4g}", e["target_value"].get<double>());
           out += fmt::format(" ({} J, at offset 0)\n\n", e.value("evaluation", "?"));
         }
-    out += "| N |";
-    for (const auto& c : b.columns) out += " " + c + " |";
-    out += "\n|---:|";
-    for (size_t k = 0; k < b.columns.size(); ++k) out += "---:|";
-    out += "\n";
+    std::vector<MarkdownTable::Column> columns{{"N"}};
+    for (const auto& c : b.columns) columns.push_back({c});
+    MarkdownTable table(std::move(columns));
     for (const auto& [n, entries] : b.rows) {
-      out += fmt::format("| {} |", n);
+      std::vector<std::string> row{std::to_string(n)};
       for (const auto& c : b.columns) {
         const auto e = entries.find(c);
-        out += " " + (e != entries.end() ? e->second : std::string()) + " |";
+        row.push_back(e != entries.end() ? e->second : std::string());
       }
-      out += "\n";
+      table.AddRow(std::move(row));
     }
-    out += "\n";
+    out += table.Render() + "\n";
   }
   out +=
       "k/S: seeds that reached the target of S; median: iterations to target over all S seeds, "
