@@ -52,9 +52,10 @@ endif()
 string(TOUPPER "${CMAKE_BUILD_TYPE}" _pgvar_bt)
 
 # The core library: everything in src/ and envs/ but the tests, the benchmarks, the command-line
-# front end (src/cli/main.cpp), the MPI executor (linked into pgvar only) and the fuzz targets.
+# front end (src/cli/main.cpp and its commands), the MPI executor (linked into pgvar only) and the
+# fuzz targets.
 file(GLOB_RECURSE PGVAR_CORE_SOURCES CONFIGURE_DEPENDS src/*.cpp envs/*.cpp)
-list(FILTER PGVAR_CORE_SOURCES EXCLUDE REGEX "_test\\.cpp$|_bench\\.cpp$|/cli/main\\.cpp$|/sweep/mpi/|/fuzz/")
+list(FILTER PGVAR_CORE_SOURCES EXCLUDE REGEX "_test\\.cpp$|_bench\\.cpp$|/cli/main\\.cpp$|/cli/commands/|/sweep/mpi/|/fuzz/")
 add_library(pgvar_core STATIC ${PGVAR_CORE_SOURCES})
 add_library(pgvar::core ALIAS pgvar_core)
 # The report schema (src/report/report_schema.json) compiled in: one description for the writer and the
@@ -93,7 +94,8 @@ target_compile_definitions(pgvar_core PRIVATE
   PGVAR_COMPILER="${CMAKE_CXX_COMPILER_ID} ${CMAKE_CXX_COMPILER_VERSION}"
   PGVAR_FLAGS="${CMAKE_CXX_FLAGS} ${CMAKE_CXX_FLAGS_${_pgvar_bt}} -ffp-contract=off$<$<BOOL:${PGVAR_NATIVE}>: -march=native>")
 
-add_executable(pgvar src/cli/main.cpp)
+file(GLOB PGVAR_COMMAND_SOURCES CONFIGURE_DEPENDS src/cli/commands/*.cpp)
+add_executable(pgvar src/cli/main.cpp ${PGVAR_COMMAND_SOURCES})
 target_link_libraries(pgvar PRIVATE pgvar::core CLI11::CLI11)
 
 # MPI (Debian libopenmpi-dev): `mpirun -n R pgvar sweep` spreads the groups over ranks. On when
