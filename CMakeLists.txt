@@ -183,6 +183,19 @@ if(PGVAR_BUILD_BENCH)
   file(GLOB PGVAR_BENCH_SOURCES CONFIGURE_DEPENDS bench/*.cpp envs/*/*_bench.cpp)
   add_executable(pgvar_bench ${PGVAR_BENCH_SOURCES})
   target_link_libraries(pgvar_bench PRIVATE pgvar::core benchmark::benchmark)
+  # Each env's bench manifest (envs/<env>/bench.json), compiled in: BM_Sweep runs their sweep cases.
+  file(GLOB PGVAR_BENCH_MANIFESTS CONFIGURE_DEPENDS envs/*/bench.json)
+  set(PGVAR_BENCH_MANIFESTS_TEXT "")
+  foreach(manifest ${PGVAR_BENCH_MANIFESTS})
+    set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS ${manifest})
+    file(READ ${manifest} manifest_text)
+    file(RELATIVE_PATH manifest_path ${CMAKE_SOURCE_DIR} ${manifest})
+    string(APPEND PGVAR_BENCH_MANIFESTS_TEXT
+           "    {\"${manifest_path}\", R\"pgvar_manifest(${manifest_text})pgvar_manifest\"},\n")
+  endforeach()
+  configure_file(bench/bench_manifests_text.h.in
+                 ${CMAKE_BINARY_DIR}/generated/bench_manifests_text.h @ONLY)
+  target_include_directories(pgvar_bench PRIVATE ${CMAKE_BINARY_DIR}/generated)
 endif()
 
 if(PGVAR_FUZZ)

@@ -1,9 +1,9 @@
 // BM_Sweep/env:<name>/threads:<T>: the whole `pgvar sweep` path, from the config's JSON text to
 // the in-memory report (ParseJsonText, ParseConfig, RunSweep: truths, the cell group, the cell's
-// JSON, the family verdicts), without writing a file. One small fixed config per env, one cell
-// each, sized for ~10-100 ms an iteration on one thread; the same cells scripts/sweep-vs-bench
-// runs through `pgvar sweep` at a larger R. So the regression gate guards what users run, not
-// only the layers below it.
+// JSON, the family verdicts), without writing a file. One config per sweep case of each env's
+// manifest (envs/<env>/bench.json), one cell each, sized for ~10-100 ms an iteration on one thread;
+// the same cells scripts/sweep-vs-bench runs through `pgvar sweep` at a larger R. So the regression
+// gate guards what users run, not only the layers below it.
 //
 // Rates come from the report itself: items_per_second = env steps/s and samples_per_second =
 // episodes/s, both summed over the report's cells (throughput.steps_per_second x seconds, over
@@ -19,6 +19,7 @@
 #include <benchmark/benchmark.h>
 #include <fmt/format.h>
 
+#include <algorithm>
 #include <cstdlib>
 #include <filesystem>
 #include <nlohmann/json.hpp>
@@ -27,8 +28,11 @@
 #include <stdexcept>
 #include <string>
 #include <system_error>
+#include <utility>
+#include <vector>
 
 #include "bench/bench_common.h"
+#include "bench_manifests_text.h"
 #include "config/config.h"
 #include "sweep/sweep.h"
 
@@ -36,27 +40,31 @@ namespace pgvar::bench {
 namespace {
 
 struct SweepCase {
-  const char* env;
-  const char* config;  // the sweep config, JSON text
+  std::string env;     // the case's name in its manifest
+  std::string config;  // the sweep config, JSON text
 };
 
-// One cell each: bandit K = 10 (means 0 .. 0.9, stddev 1) N = 64 loo; the default chain
-// (n = 5, H = 20) N = 64 none; the default cart-pole (Box2D, linear softmax, W = 0) N = 64 loo;
-// the double integrator (H = 20) N = 64 loo (loo has no exact covariance: the cell
-// times the sweep, not the oracle).
-constexpr SweepCase kCases[] = {
-    {"bandit", R"({"seed": 7, "replicates": 16384, "batch_sizes": [64], "baselines": ["loo"],
-        "envs": [{"name": "bandit", "means": [0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9],
-                  "stddev": 1.0}]})"},
-    {"chain", R"({"seed": 7, "replicates": 1024, "batch_sizes": [64], "baselines": ["none"],
-        "envs": [{"name": "chain"}]})"},
-    {"cartpole", R"({"seed": 7, "replicates": 128, "batch_sizes": [64], "baselines": ["loo"],
-        "envs": [{"name": "cartpole", "policy": "softmax"}]})"},
-    {"lqr", R"({"seed": 7, "replicates": 1024, "batch_sizes": [64], "baselines": ["loo"],
-        "envs": [{"name": "lqr", "A": [[1, 0.1], [0, 1]], "B": [[0], [0.1]], "Q": [[1, 0], [0, 0.1]],
-                  "R": [[0.01]], "W": [[1e-3, 0], [0, 1e-3]], "x0_mean": [1, 0],
-                  "x0_cov": [[0.1, 0], [0, 0.1]], "horizon": 20, "K": [[0.8, 1.2]], "log_std": -1}]})"},
-};
+// One cell each, from every env's manifest (envs/<env>/bench.json, sweep_cases), in the manifests'
+// rank order: the config scripts/sweep-vs-bench runs through `pgvar sweep`, at the manifest's
+// bench_replicates (sized for ~10-100 ms an iteration on one thread) instead of its R.
+std::vector<SweepCase> SweepCases() {
+  std::vector<std::pair<int, nlohmann::json>> manifests;
+  for (const detail::ManifestText& m : detail::kBenchManifests) {
+    nlohmann::json j = ParseJsonText(m.text, m.path);
+    const int rank = j.at("rank").get<int>();
+    manifests.emplace_back(rank, std::move(j));
+  }
+  std::stable_sort(manifests.begin(), manifests.end(),
+                   [](const auto& a, const auto& b) { return a.first < b.first; });
+  std::vector<SweepCase> cases;
+  for (const auto& [rank, m] : manifests)
+    for (const nlohmann::json& c : m.at("sweep_cases")) {
+      nlohmann::json config = c.at("config");
+      config["replicates"] = c.at("bench_replicates");
+      cases.push_back({c.at("name").get<std::string>(), config.dump()});
+    }
+  return cases;
+}
 
 // A temporary directory for this process's reference cache, removed at exit: the first
 // BM_Sweep that needs a reference computes it there, every later run (Google Benchmark calls a
@@ -135,7 +143,8 @@ void BM_Sweep(benchmark::State& state, const SweepCase& c) {
 }  // namespace
 
 void RegisterSweepBenchmarks(const Options& o) {
-  for (const SweepCase& c : kCases)
+  static const std::vector<SweepCase> cases = SweepCases();
+  for (const SweepCase& c : cases)
     Iters(benchmark::RegisterBenchmark(fmt::format("BM_Sweep/env:{}", c.env).c_str(), BM_Sweep, c),
           o, 1)
         ->ArgName("threads")
