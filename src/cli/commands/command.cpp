@@ -1,12 +1,11 @@
 #include "cli/commands/command.h"
 
+#include <fmt/format.h>
 #include <omp.h>
 
 #include <fstream>
 #include <sstream>
 #include <stdexcept>
-
-#include <fmt/format.h>
 
 #include "cli/quiet.h"
 #include "config/json_check.h"

@@ -39,7 +39,8 @@ Command AddFdCheckCommand(CLI::App& app) {
   return {cmd, [a] {
             FdCheckOptions o = a->options;
             o.threads = a->run.threads;
-            SweepConfig config = ParseConfig(ParseJsonText(ReadText(a->config_path), a->config_path));
+            SweepConfig config =
+                ParseConfig(ParseJsonText(ReadText(a->config_path), a->config_path));
             if (a->run.seed) config.OverrideSeed(static_cast<uint64_t>(*a->run.seed));
             const std::string& out = a->run.out;
             if (!out.empty()) CheckWritable(out);

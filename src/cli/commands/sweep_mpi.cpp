@@ -29,7 +29,7 @@ std::optional<int> RunUnderMpi(const SweepConfig& config, SweepOptions& options,
   // for it forever.
   const int status = RunReportingErrors([&] {
     const std::string fingerprint = FingerprintHash(RunFingerprint(config));
-    if (mpi.Rank() > 0) {          // a worker: no progress, no files; rank 0 reports
+    if (mpi.Rank() > 0) {            // a worker: no progress, no files; rank 0 reports
       omp_set_num_threads(threads);  // for its truths, e.g. a reference
       SweepGroups groups(config, threads);
       RunMpiWorker([&](size_t g) { return groups.Run(g); }, fingerprint);

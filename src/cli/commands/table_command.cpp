@@ -22,9 +22,9 @@ Command AddTableCommand(CLI::App& app) {
   };
   auto a = std::make_shared<Args>();
   cmd->add_option("REPORT", a->report_path, "Report file written by `pgvar sweep`")->required();
-  auto* metric = cmd->add_option("--metric", a->options.metric,
-                                 std::string("One of: ") + TableMetrics())
-                     ->capture_default_str();
+  auto* metric =
+      cmd->add_option("--metric", a->options.metric, std::string("One of: ") + TableMetrics())
+          ->capture_default_str();
   cmd->add_option("--format", a->options.format, "md, csv or json")->capture_default_str();
   auto* env = cmd->add_option("--env", a->env, "Only the env with this label");
   auto* offset = cmd->add_option("--offset", a->offset, "Only this reward offset");
