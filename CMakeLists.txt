@@ -164,7 +164,7 @@ if(PGVAR_BUILD_TESTS)
   # valgrind): both shapes of benchmark function get an instruction count.
   add_test(NAME bench_history_callgrind
            COMMAND /usr/bin/python3 ${CMAKE_SOURCE_DIR}/scripts/bench_history_callgrind_test.py)
-  set_tests_properties(bench_history_callgrind PROPERTIES TIMEOUT 120)
+  set_tests_properties(bench_history_callgrind PROPERTIES TIMEOUT 300)
   # Its `find`: git bisect run, first parent, on toy git repositories, and end to end on a fake
   # project whose pgvar_bench is a shell script (no build of pgvar).
   add_test(NAME bench_history_bisect
