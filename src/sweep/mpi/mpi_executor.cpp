@@ -105,7 +105,8 @@ bool MpiExecutor::RunAll(const std::vector<size_t>& todo,
   int workers = size_ - 1;
   std::string buffer;
   // Anything thrown here (a checkpoint write, a worker of another run) stops the queue and waits
-  // for rank 0's own group before it leaves: the caller then aborts every rank (main.cpp).
+  // for rank 0's own group before it leaves: the caller then aborts every rank (RunUnderMpi,
+  // src/cli/commands/sweep_mpi.cpp).
   try {
     for (;;) {
       bool busy = false;
@@ -118,7 +119,7 @@ bool MpiExecutor::RunAll(const std::vector<size_t>& todo,
         local_over = local_finished;
         failure = local_failure;
       }
-      if (failure) {  // the caller then aborts every rank (main.cpp)
+      if (failure) {  // the caller then aborts every rank (sweep_mpi.cpp)
         local.join();
         std::rethrow_exception(failure);
       }
