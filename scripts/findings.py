@@ -611,7 +611,7 @@ def main():
         "their bias is below what this R detects (next bullets). %d cells have no p-value (inconclusive)."
         % (bt["tests"], bt["alpha"], len(flagged), len(flagged) - len(false), ", ".join(known_biased),
            len(false), len(unflagged_biased), len(inconclusive)))
-    for env in ("bandit", "chain", "cartpole", "lqr"):
+    for env in dict.fromkeys(c["env"] for c in r.cells):  # in the report's order
         d = sorted(c["bias"]["detectable"] for c in r.cells
                    if c["env"] == env and c["bias"]["detectable"] is not None and not c["bias"]["significant"])
         if not d:

@@ -174,10 +174,9 @@ GroupResult RunGroup(const GroupPlan& plan, const P& policy, const std::function
 // in its <env>_groups.cpp: the env's group runner and batch rollout, instantiated once for the
 // sweep (the env's model) and the benchmarks alike.
 //
-// Why: RunGroup and BatchRollout::Run are templates, and each translation unit that used them
-// made its own copy with its own inlining; the linker kept one copy per binary, the benchmark's in
-// pgvar_bench and the model's in pgvar. They differed (the sweep ran the bandit at half the
-// benchmark's speed on the same work), so the benchmark did not time the code `pgvar sweep` runs.
+// Why: RunGroup and BatchRollout::Run are templates, and each translation unit that uses them
+// makes its own copy with its own inlining; the linker keeps one copy per binary, and pgvar_bench's
+// could differ from pgvar's, so that the benchmark would not time the code `pgvar sweep` runs.
 // With the extern declarations there is one copy.
 #define PGVAR_GROUP_INSTANCES(PREFIX, E, P)                                                        \
   PREFIX template void BatchRollout<E, P>::Run(                                                    \

@@ -88,9 +88,9 @@ class BatchRollout {
           "or DenseValueFeatures");
   }
 
-  // Never inlined: inlined into RunGroup's OpenMP region, GCC's choices there depended on the
-  // translation unit that instantiated it, and the sweep (envs/*.cpp) ran the bandit at half the
-  // speed of the benchmark (bench/*.cpp), which had its own instantiation.
+  // Never inlined: inlined into RunGroup's OpenMP region, GCC's choices there depend on the
+  // translation unit that instantiates it, and the sweep would not run the code the benchmark
+  // times (PGVAR_GROUP_INSTANCES, core/group.h).
   [[gnu::noinline]] void Run(E& env, StreamKey key, uint64_t replicate, int n,
                              RolloutScratch<Obs, Action>& sc, BatchSums& out) const {
     const int p = policy_.NumParams();

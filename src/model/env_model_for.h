@@ -44,6 +44,9 @@ class EnvModelFor : public EnvModel {
     });
   }
 
+  // Every run above is at these parameters: an env must say what its policy's are (no default).
+  Eigen::VectorXd PolicyParams() const override = 0;
+
   bool SupportsNestedDecomposition() const override { return true; }
   std::vector<VarianceDecomposition> NestedDecomposition(const std::vector<NestedVariant>& variants,
                                                          const DecomposeSpec& spec, StreamKey key,

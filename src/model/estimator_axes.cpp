@@ -210,10 +210,12 @@ void CheckAxesFor(const EnvModel& env, AxisValues& values,
   const size_t est = AxisIndex("estimators"), disc = AxisIndex("estimator_discount");
   for (size_t i = 0; i < values[est].size(); ++i)
     if (values[est][i] == "all_action" && !env.ActionValues())
-      throw ConfigError(Index(axis_paths[est], i),
-                        fmt::format("\"all_action\" needs the oracle's Q_t(s, a) (bandit, chain), "
-                                    "which env \"{}\" ({}) does not have",
-                                    env.Label(), env_path));
+      throw ConfigError(
+          Index(axis_paths[est], i),
+          fmt::format("\"all_action\" needs the oracle's Q_t(s, a) ({}), "
+                      "which env \"{}\" ({}) does not have",
+                      EnvNamesWhere([](const EnvModel& e) { return e.ActionValues().has_value(); }),
+                      env.Label(), env_path));
   bool null_listed = false;
   for (const auto& x : values[disc]) null_listed |= x.is_null();
   for (size_t i = 0; i < values[disc].size(); ++i)
