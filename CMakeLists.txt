@@ -150,31 +150,27 @@ if(PGVAR_BUILD_TESTS)
   add_test(NAME readme_examples_run
            COMMAND /usr/bin/python3 ${CMAKE_SOURCE_DIR}/scripts/readme_examples_test.py $<TARGET_FILE:pgvar>)
   set_tests_properties(readme_examples_run PROPERTIES TIMEOUT 300)
+  # The bench tooling's Python tests (Debian's python3, with numpy and scipy): NAME runs SCRIPT,
+  # killed after TIMEOUT seconds.
+  function(pgvar_add_python_test name script timeout)
+    add_test(NAME ${name} COMMAND /usr/bin/python3 ${CMAKE_SOURCE_DIR}/scripts/${script})
+    set_tests_properties(${name} PROPERTIES TIMEOUT ${timeout})
+  endfunction()
   # scripts/bench-history's change-point detector on synthetic histories: detection and
   # false-alarm rates against their bounds (Debian's python3 with numpy and scipy).
-  add_test(NAME bench_history_detector
-           COMMAND /usr/bin/python3 ${CMAKE_SOURCE_DIR}/scripts/bench_history_test.py)
-  set_tests_properties(bench_history_detector PROPERTIES TIMEOUT 120)
+  pgvar_add_python_test(bench_history_detector bench_history_test.py 120)
   # Its `run` bookkeeping (skip, --force, failed builds, whole lines after a crash) on a
   # throwaway git repository with a fake pgvar_bench: no build of pgvar.
-  add_test(NAME bench_history_run
-           COMMAND /usr/bin/python3 ${CMAKE_SOURCE_DIR}/scripts/bench_history_run_test.py)
-  set_tests_properties(bench_history_run PROPERTIES TIMEOUT 120)
+  pgvar_add_python_test(bench_history_run bench_history_run_test.py 120)
   # Its callgrind_counts under valgrind on a tiny Google Benchmark binary (skipped without
   # valgrind): both shapes of benchmark function get an instruction count.
-  add_test(NAME bench_history_callgrind
-           COMMAND /usr/bin/python3 ${CMAKE_SOURCE_DIR}/scripts/bench_history_callgrind_test.py)
-  set_tests_properties(bench_history_callgrind PROPERTIES TIMEOUT 300)
+  pgvar_add_python_test(bench_history_callgrind bench_history_callgrind_test.py 300)
   # Its `find`: git bisect run, first parent, on toy git repositories, and end to end on a fake
   # project whose pgvar_bench is a shell script (no build of pgvar).
-  add_test(NAME bench_history_bisect
-           COMMAND /usr/bin/python3 ${CMAKE_SOURCE_DIR}/scripts/bench_history_bisect_test.py)
-  set_tests_properties(bench_history_bisect PROPERTIES TIMEOUT 300)
+  pgvar_add_python_test(bench_history_bisect bench_history_bisect_test.py 300)
   # The bench tooling's package (scripts/pgvar_tools): the env manifests, the selection, the
   # gate's decision statistics, the worktree builder's command lines, the tables, the report check.
-  add_test(NAME bench_tools_unit
-           COMMAND /usr/bin/python3 ${CMAKE_SOURCE_DIR}/scripts/bench_tools_test.py)
-  set_tests_properties(bench_tools_unit PROPERTIES TIMEOUT 120)
+  pgvar_add_python_test(bench_tools_unit bench_tools_test.py 120)
 endif()
 
 if(PGVAR_BUILD_BENCH)

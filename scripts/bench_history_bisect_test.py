@@ -21,6 +21,7 @@ import unittest
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
+from fake_project import CMAKE_BROKEN, CMAKE_OK  # noqa: E402
 from pgvar_tools import bisect, gate, history  # noqa: E402
 
 STEP = r"""
@@ -145,13 +146,6 @@ for n in BM_FakeStep BM_Other; do
 done
 echo ']}'
 """
-CMAKE_OK = """cmake_minimum_required(VERSION 3.16)
-project(fake NONE)
-file(COPY bench/pgvar_bench DESTINATION ${CMAKE_BINARY_DIR}
-     FILE_PERMISSIONS OWNER_READ OWNER_WRITE OWNER_EXECUTE)
-add_custom_target(pgvar_bench)
-"""
-CMAKE_BROKEN = CMAKE_OK.replace("project(fake NONE)", 'project(fake NONE)\nmessage(FATAL_ERROR "broken")')
 
 
 class FindEndToEnd(unittest.TestCase):

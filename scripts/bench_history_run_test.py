@@ -30,6 +30,8 @@ import tempfile
 import time
 
 HERE = os.path.dirname(os.path.abspath(__file__))
+sys.path.insert(0, HERE)
+from fake_project import CMAKE_BROKEN, CMAKE_NO_BENCH, CMAKE_OK  # noqa: E402
 SCRIPT = os.path.join(HERE, "bench-history")
 
 FAKE_NAMES = ["BM_BanditEnvStep", "BM_ChainEnvStep", "BM_BanditGroup/rtg:0/baseline:0/batch:64/threads:2/real_time"]
@@ -53,14 +55,6 @@ done
 echo "{\"benchmarks\": [$out]}"
 """
 
-CMAKE_OK = """cmake_minimum_required(VERSION 3.16)
-project(fake NONE)
-file(COPY bench/pgvar_bench DESTINATION ${CMAKE_BINARY_DIR}
-     FILE_PERMISSIONS OWNER_READ OWNER_WRITE OWNER_EXECUTE)
-add_custom_target(pgvar_bench)
-"""
-CMAKE_BROKEN = CMAKE_OK.replace("project(fake NONE)", 'project(fake NONE)\nmessage(FATAL_ERROR "broken")')
-CMAKE_NO_BENCH = "cmake_minimum_required(VERSION 3.16)\nproject(fake NONE)\n"
 
 REF_CPP = r"""#include <cstdio>
 int main() {
