@@ -27,12 +27,15 @@ struct BatchNeeds {
   bool Steps() const { return time || value || fitted || fitted_same_batch || direct; }
 };
 
-// The oracle's action values for the all-action estimator: gamma^t Q_t(s, a) at offset 0 (the
-// offset adds the same number to every action's Q, which sum_a grad pi(a|s) cancels), indexed
-// (t * states + s) * actions + a.
+// The oracle's action values for the all-action estimator: gamma^t Q_t(s, a) at offset 0, indexed
+// (t * states + s) * actions + a, and, where episodes can end early, the offset's coefficient q1
+// (the same index): the offset then adds more to an action that keeps the episode going. Without
+// early termination q1 is empty: c adds the same number to every action's Q, which
+// sum_a grad pi(a|s) cancels.
 struct ActionValueTable {
   int states = 0, actions = 0;
   std::vector<double> q;
+  std::vector<double> q1{};
 };
 
 // An estimator variant off the sums path (a Variant with an estimator axis away from its

@@ -311,7 +311,7 @@ class BatchRollout {
       const DirectEstimator& d = (*direct_)[j];
       Eigen::VectorXd& acc = out.direct[j];
       if (d.all_action) {
-        AllAction(sc, acc);
+        AllAction(sc, d.offset, acc);
         continue;
       }
       DirectAdvantages(d, n, horizon, sc);
@@ -335,13 +335,17 @@ class BatchRollout {
 
   // acc += sum_t sum_a grad pi(a|s_t) gamma^t Q_t(s_t, a): for a tabular softmax, entry (s, b) of
   // sum_a grad pi(a|s) Q(a) is pi(b|s) (Q(b) - sum_a pi(a|s) Q(a)).
-  void AllAction(RolloutScratch<Obs, Action>& sc, Eigen::VectorXd& acc) const {
+  void AllAction(RolloutScratch<Obs, Action>& sc, double offset, Eigen::VectorXd& acc) const {
     if constexpr (kAllAction) {
       const ActionValueTable& q = *q_;
       const int na = policy_.Actions();
+      std::vector<double>& row = sc.action_row;
+      row.resize(na);
       for (const auto& st : sc.steps) {
         const int s = st.obs;
-        const double* row = &q.q[static_cast<size_t>(st.t * q.states + s) * q.actions];
+        const size_t first = static_cast<size_t>(st.t * q.states + s) * q.actions;
+        for (int a = 0; a < na; ++a)
+          row[a] = q.q1.empty() ? q.q[first + a] : q.q[first + a] + offset * q.q1[first + a];
         double v = 0.0;
         for (int a = 0; a < na; ++a) v += policy_.Prob(s, a) * row[a];
         for (int a = 0; a < na; ++a) acc[policy_.Index(s, a)] += policy_.Prob(s, a) * (row[a] - v);

@@ -51,6 +51,7 @@ struct RolloutScratch {
   // baseline b_t and its weight (DirectAdvantages). Per step t: the batch total of G_t (the time
   // baseline's).
   std::vector<double> reward, discount, return_from_t, baseline, advantage;
+  std::vector<double> action_row;  // all_action: one step's gamma^t Q_t(s, .) at the offset
   std::vector<double> time_return_total;
 };
 

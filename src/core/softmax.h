@@ -7,6 +7,7 @@
 #include <stdexcept>
 #include <vector>
 
+#include "core/alias_table.h"
 #include "core/rng.h"
 
 namespace pgvar {
@@ -38,7 +39,7 @@ class TabularSoftmax {
     for (int s = 0; s < states_; ++s) {
       const Eigen::VectorXd p = Softmax(logits.row(s).transpose());
       for (int a = 0; a < actions_; ++a) probs_[s * actions_ + a] = p[a];
-      BuildAliasTable(p, &threshold_[s * actions_], &alias_[s * actions_]);
+      BuildAliasTable(p.data(), actions_, &threshold_[s * actions_], &alias_[s * actions_]);
     }
   }
 
@@ -52,7 +53,7 @@ class TabularSoftmax {
   // probabilities are exact to about 2^-32 (far below any Monte Carlo error here).
   int Sample(int s, Stream& rng) const {
     const uint64_t bits = rng.Bits();
-    const int column = static_cast<int>(((bits >> 32) * static_cast<uint64_t>(actions_)) >> 32);
+    const int column = AliasColumn(bits, actions_);
     const int k = s * actions_ + column;
     return static_cast<uint32_t>(bits) < threshold_[k] ? column : alias_[k];
   }
@@ -78,34 +79,6 @@ class TabularSoftmax {
  private:
   int states_;
   int actions_;
-  // Vose's construction of an alias table: column a keeps itself with probability
-  // threshold[a] / 2^32 and gives alias[a] otherwise.
-  static void BuildAliasTable(const Eigen::VectorXd& p, uint32_t* threshold, int* alias) {
-    const int n = static_cast<int>(p.size());
-    std::vector<double> scaled(n);
-    std::vector<int> small, large;
-    for (int a = 0; a < n; ++a) {
-      scaled[a] = p[a] * n;
-      (scaled[a] < 1.0 ? small : large).push_back(a);
-    }
-    auto set = [&](int a, double keep, int other) {
-      threshold[a] = keep >= 1.0 ? UINT32_MAX : static_cast<uint32_t>(std::ldexp(keep, 32));
-      alias[a] = keep >= 1.0 ? a : other;
-    };
-    while (!small.empty() && !large.empty()) {
-      const int lo = small.back(), hi = large.back();
-      small.pop_back();
-      set(lo, scaled[lo], hi);
-      scaled[hi] -= 1.0 - scaled[lo];
-      if (scaled[hi] < 1.0) {
-        large.pop_back();
-        small.push_back(hi);
-      }
-    }
-    for (int a : large) set(a, 1.0, a);
-    for (int a : small) set(a, 1.0, a);  // only rounding leaves a column here
-  }
-
   std::vector<double> probs_;
   std::vector<uint32_t> threshold_;
   std::vector<int> alias_;

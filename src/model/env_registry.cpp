@@ -13,6 +13,7 @@ std::unique_ptr<EnvModel> ParseChain(const nlohmann::json& j, const std::string&
 std::unique_ptr<EnvModel> ParseCartpole(const nlohmann::json& j, const std::string& path);
 std::unique_ptr<EnvModel> ParseCartpoleAnalytic(const nlohmann::json& j, const std::string& path);
 std::unique_ptr<EnvModel> ParseLqr(const nlohmann::json& j, const std::string& path);
+std::unique_ptr<EnvModel> ParseTabular(const nlohmann::json& j, const std::string& path);
 
 namespace {
 
@@ -30,6 +31,7 @@ constexpr Registration kEnvs[] = {
     {"cartpole", &ParseCartpole, "{}"},
     {"cartpole_analytic", &ParseCartpoleAnalytic, "{}"},
     {"lqr", &ParseLqr, R"({"A": [[1]], "B": [[1]], "Q": [[1]], "R": [[1]]})"},
+    {"tabular", &ParseTabular, R"({"preset": "FrozenLake-v1"})"},
 };
 
 std::string Join(const std::vector<std::string>& names) {

@@ -1,0 +1,102 @@
+// The exact oracle of any finite MDP given as a table (tabular_def.h) under its tabular softmax
+// policy, early termination included.
+//
+// First moments come from forward alive-state distributions d_t and backward values V_t, Q_t.
+// The offset enters linearly, V^c = V + c L with L the expected discounted number of steps still
+// to be taken: with early termination that depends on the policy, so c moves J and grad J.
+// Second moments of the single-episode estimator g come from a forward dynamic program over the
+// Markov chain that carries, per state, the joint moments (up to order two) of the running
+// accumulators S (score sum), R (return so far) and G (the estimator so far); an episode that
+// terminates moves its moments to an absorbing "done" set that nothing updates again (see the
+// .cpp). Everything is exact up to floating-point rounding; cost O(H * D * P^2) with P = S * A
+// parameters and D the distinct (next state, reward, terminated) destinations summed over states.
+#pragma once
+
+#include <Eigen/Core>
+#include <string>
+#include <vector>
+
+#include "envs/tabular/tabular_def.h"
+#include "model/oracle.h"
+
+namespace pgvar {
+
+// Throws std::invalid_argument naming the first inconsistency of `def` (sizes, probabilities,
+// next states, the initial distribution, horizon, discount, logits). The config parser names
+// JSON paths itself; this guards every other caller.
+void ValidateTabularDef(const TabularDef& def);
+
+class TabularOracle : public ExactOracle {
+ public:
+  // Validates `def` and precomputes d_t, V_t, Q_t and their offset coefficients. Throws
+  // std::length_error, before allocating, past kMaxTableCells.
+  explicit TabularOracle(const TabularDef& def);
+
+  double Objective(double offset) const override;
+  // grad J(c) = sum_t gamma^t sum_s d_t(s) sum_b grad pi(b|s) Q^c_t(s, b).
+  Eigen::VectorXd Gradient(double offset) const override;
+  // V^c_t(s) for 0 <= t <= horizon (V_horizon = 0); throws std::out_of_range.
+  double StateValue(int t, int state, double offset) const override;
+  // Q^c_t(s, a) for 0 <= t < horizon; throws std::out_of_range.
+  double ActionValue(int t, int state, int action, double offset) const;
+  // E[sum_{t<T} gamma^t]: what the offset c adds to J per unit (J_c = J_0 + c ExpectedSteps()).
+  double ExpectedSteps() const;
+  double OptimalBaseline(bool reward_to_go, double offset) const override;
+  Result<void> HasOptimalBaseline() const override { return WithinLimits(); }
+  Result<Eigen::MatrixXd> EpisodeCovariance(const EpisodeEstimator& e) const override;
+  // Exact E[g] from the same program as the covariance (equals Gradient() for every baseline
+  // here, all being unbiased), or the reason as for EpisodeCovariance.
+  Result<Eigen::VectorXd> EpisodeMean(const EpisodeEstimator& e) const;
+  Result<VarianceDecomposition> EpisodeDecomposition(const EpisodeEstimator& e) const override {
+    return Decomposition(e, Conditioning::kState);
+  }
+  // The exact decomposition (tabular_decomposition.cpp), conditioning on the state or on the
+  // whole history up to s_t; the reason past the work limit, as EpisodeCovariance.
+  Result<VarianceDecomposition> Decomposition(const EpisodeEstimator& e,
+                                              Conditioning conditioning) const;
+  // d_t(s) = P(s_t = s, the episode still running) for 0 <= t <= horizon.
+  double StateProb(int t, int state) const;
+  double PolicyProb(int state, int action) const { return pi_(state, action); }
+  int NumParams() const { return n_ * na_; }
+  const TabularDef& Def() const { return def_; }
+
+  // Work limit of the second-moment program: horizon * destinations * P^2 (about 1.5e9 a
+  // second here). FrozenLake 8x8 at horizon 200 is 200 * 172 * 256^2 = 2.3e9.
+  static constexpr double kMaxWork = 2e10;
+  // Memory limit: states * P^2 doubles, held about four times (1 GB at the limit).
+  static constexpr double kMaxMemory = 3e7;
+  // Limit on states * actions * horizon for the first-moment tables (32 bytes each), checked
+  // before anything is allocated.
+  static constexpr double kMaxTableCells = 1e7;
+
+ private:
+  struct Moments {
+    Eigen::VectorXd mean;    // E[g]
+    Eigen::MatrixXd second;  // E[g g^T]
+    double s_dot_g;          // E[S . g]
+    double s_norm2;          // E[|S|^2]
+  };
+  // Where the probability mass of state x goes, whatever the action: one entry per distinct
+  // (next, reward, terminated), weight sum_a pi(a|x) p.
+  struct Destination {
+    int next;
+    double reward;
+    bool terminated;
+    double weight;
+  };
+  Result<Moments> RunMoments(bool reward_to_go, double offset, const Eigen::MatrixXd& beta) const;
+  Result<void> WithinLimits() const;
+  Eigen::MatrixXd BaselineTable(const EpisodeEstimator& e) const;
+  double Work() const;
+
+  TabularDef def_;
+  int n_, na_, horizon_;
+  double gamma_;
+  Eigen::MatrixXd pi_;           // n x A
+  Eigen::MatrixXd d_;            // (horizon + 1) x n
+  Eigen::MatrixXd v0_, v1_;      // (horizon + 1) x n: V_t(s) at offset 0, its offset coefficient
+  Eigen::MatrixXd q0_, q1_;      // horizon x (n A), column s * A + a
+  std::vector<std::vector<Destination>> destinations_;  // per state
+};
+
+}  // namespace pgvar
