@@ -28,8 +28,8 @@ struct TabularDef {
   // Branches of (s, a) are branches[first[s * actions + a] .. first[s * actions + a + 1]).
   std::vector<int> first;
   std::vector<TabularBranch> branches;
-  Eigen::VectorXd initial;   // P(s_0 = s), sums to 1
-  int horizon = 100;         // the time limit
+  Eigen::VectorXd initial;  // P(s_0 = s), sums to 1
+  int horizon = 100;        // the time limit
   double discount = 1.0;
   Eigen::MatrixXd logits{};  // states x actions; empty means all zero
 

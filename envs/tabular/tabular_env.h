@@ -49,8 +49,7 @@ class TabularSampler {
     } else {
       start_threshold_.resize(def.states);
       start_alias_.resize(def.states);
-      BuildAliasTable(def.initial.data(), def.states, start_threshold_.data(),
-                      start_alias_.data());
+      BuildAliasTable(def.initial.data(), def.states, start_threshold_.data(), start_alias_.data());
     }
   }
 

@@ -1,5 +1,6 @@
 #include "envs/tabular/tabular_estimator_truth.h"
 
+#include <algorithm>
 #include <cmath>
 #include <string>
 #include <vector>
@@ -104,11 +105,14 @@ ActionValueTable TabularActionValues(const TabularDef& def) {
   const Eigen::MatrixXd q0 = QTable(def, pi, def.discount, 0.0, v);
   const Eigen::MatrixXd q1 = QTable(def, pi, def.discount, 1.0, v) - q0;
   ActionValueTable out{.states = def.states, .actions = def.actions, .q = {}, .q1 = {}};
+  // Without a terminal branch every episode runs H steps and c adds the same to every action.
+  const bool ends_early = std::any_of(def.branches.begin(), def.branches.end(),
+                                      [](const TabularBranch& b) { return b.terminated; });
   double gt = 1.0;
   for (int t = 0; t < def.horizon; ++t, gt *= def.discount)
     for (int k = 0; k < def.states * def.actions; ++k) {
       out.q.push_back(gt * q0(t, k));
-      out.q1.push_back(gt * q1(t, k));
+      if (ends_early) out.q1.push_back(gt * q1(t, k));
     }
   return out;
 }

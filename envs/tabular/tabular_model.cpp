@@ -9,9 +9,9 @@
 #include "envs/tabular/tabular_env.h"
 #include "envs/tabular/tabular_estimator_truth.h"
 #include "envs/tabular/tabular_groups.h"
+#include "envs/tabular/tabular_optimum.h"
 #include "envs/tabular/tabular_oracle.h"
 #include "envs/tabular/tabular_parse.h"
-#include "envs/tabular/tabular_optimum.h"
 #include "model/env_model_for.h"
 
 namespace pgvar {

@@ -50,7 +50,8 @@ void ValidateTabularDef(const TabularDef& def) {
         if (b.next < 0 || b.next >= def.states)
           bad(fmt::format("state {} action {}: next state {} outside 0..{}", s, a, b.next,
                           def.states - 1));
-        if (!std::isfinite(b.reward)) bad(fmt::format("state {} action {}: reward not finite", s, a));
+        if (!std::isfinite(b.reward))
+          bad(fmt::format("state {} action {}: reward not finite", s, a));
         sum += b.prob;
       }
       if (std::abs(sum - 1) > 1e-9)
@@ -64,14 +65,18 @@ void ValidateTabularDef(const TabularDef& def) {
   if (def.horizon < 1) bad(fmt::format("horizon must be >= 1, got {}", def.horizon));
   if (!(def.discount > 0 && def.discount <= 1))
     bad(fmt::format("discount must be in (0, 1], got {}", def.discount));
-  if (def.logits.size() != 0 &&
-      (def.logits.rows() != def.states || def.logits.cols() != def.actions ||
-       !def.logits.allFinite()))
+  if (def.logits.size() != 0 && (def.logits.rows() != def.states ||
+                                 def.logits.cols() != def.actions || !def.logits.allFinite()))
     bad(fmt::format("logits must be finite, states x actions ({} x {})", def.states, def.actions));
 }
 
-TabularOracle::TabularOracle(const TabularDef& def)
-    : def_(def), n_(def.states), na_(def.actions), horizon_(def.horizon), gamma_(def.discount) {
+TabularOracle::TabularOracle(const TabularDef& def, Limits limits)
+    : def_(def),
+      limits_(limits),
+      n_(def.states),
+      na_(def.actions),
+      horizon_(def.horizon),
+      gamma_(def.discount) {
   ValidateTabularDef(def_);
   const double cells = static_cast<double>(n_) * na_ * horizon_;
   if (cells > kMaxTableCells)
@@ -209,16 +214,15 @@ double TabularOracle::Work() const {
 Result<void> TabularOracle::WithinLimits() const {
   const double p2 = static_cast<double>(NumParams()) * NumParams();
   const double work = Work(), memory = n_ * p2;
-  if (work <= kMaxWork && memory <= kMaxMemory) return {};
+  if (work <= limits_.work && memory <= limits_.memory) return {};
+  // What would fit: memory n (n A)^2 and work about H (3 n) (n A)^2 (three destinations a state).
+  const double fits = std::floor(std::min(std::cbrt(limits_.memory / (na_ * na_)),
+                                          std::cbrt(limits_.work / (3.0 * horizon_ * na_ * na_))));
   return Missing(fmt::format(
-      "a table of {} states x {} actions at horizon {} is past the exact second-moment limits: "
+      "a table of {} states x {} actions at horizon {} exceeds the exact second-moment limits: "
       "horizon * destinations * parameters^2 = {:.3g} (limit {:g}), states * parameters^2 = "
       "{:.3g} (limit {:g}); about {} states with {} actions fit at this horizon",
-      n_, na_, horizon_, work, kMaxWork, memory, kMaxMemory,
-      static_cast<int>(std::floor(std::min(std::cbrt(kMaxMemory / (na_ * na_)),
-                                           std::pow(kMaxWork / (horizon_ * na_ * na_ * 3.0),
-                                                    1.0 / 3.0)))),
-      na_));
+      n_, na_, horizon_, work, limits_.work, memory, limits_.memory, static_cast<int>(fits), na_));
 }
 
 Result<TabularOracle::Moments> TabularOracle::RunMoments(bool reward_to_go, double offset,
@@ -317,8 +321,7 @@ Result<TabularOracle::Moments> TabularOracle::RunMoments(bool reward_to_go, doub
     std::swap(cur, next);
   }
 
-  Moments m{.mean = done.g1, .second = gg, .s_dot_g = done.gs.trace(),
-            .s_norm2 = done.ss.trace()};
+  Moments m{.mean = done.g1, .second = gg, .s_dot_g = done.gs.trace(), .s_norm2 = done.ss.trace()};
   for (const Acc& M : cur) {
     m.mean += M.g1;
     m.s_dot_g += M.gs.trace();

@@ -26,11 +26,28 @@ namespace pgvar {
 // JSON paths itself; this guards every other caller.
 void ValidateTabularDef(const TabularDef& def);
 
+// Past these the second moments are not computed (EpisodeCovariance returns the reason); the
+// defaults are TabularOracle::kMaxWork and kMaxMemory.
+struct TabularOracleLimits {
+  double work = 2e10;
+  double memory = 3e7;
+};
+
 class TabularOracle : public ExactOracle {
  public:
+  // Work limit of the second-moment program: horizon * destinations * P^2 (about 1.5e9 a
+  // second here). FrozenLake 8x8 at horizon 200 is 200 * 172 * 256^2 = 2.3e9.
+  static constexpr double kMaxWork = TabularOracleLimits{}.work;
+  // Memory limit: states * P^2 doubles, held about four times (1 GB at the limit).
+  static constexpr double kMaxMemory = TabularOracleLimits{}.memory;
+  // Limit on states * actions * horizon for the first-moment tables (32 bytes each), checked
+  // before anything is allocated.
+  static constexpr double kMaxTableCells = 1e7;
+  using Limits = TabularOracleLimits;
+
   // Validates `def` and precomputes d_t, V_t, Q_t and their offset coefficients. Throws
   // std::length_error, before allocating, past kMaxTableCells.
-  explicit TabularOracle(const TabularDef& def);
+  explicit TabularOracle(const TabularDef& def, Limits limits = {});
 
   double Objective(double offset) const override;
   // grad J(c) = sum_t gamma^t sum_s d_t(s) sum_b grad pi(b|s) Q^c_t(s, b).
@@ -60,15 +77,6 @@ class TabularOracle : public ExactOracle {
   int NumParams() const { return n_ * na_; }
   const TabularDef& Def() const { return def_; }
 
-  // Work limit of the second-moment program: horizon * destinations * P^2 (about 1.5e9 a
-  // second here). FrozenLake 8x8 at horizon 200 is 200 * 172 * 256^2 = 2.3e9.
-  static constexpr double kMaxWork = 2e10;
-  // Memory limit: states * P^2 doubles, held about four times (1 GB at the limit).
-  static constexpr double kMaxMemory = 3e7;
-  // Limit on states * actions * horizon for the first-moment tables (32 bytes each), checked
-  // before anything is allocated.
-  static constexpr double kMaxTableCells = 1e7;
-
  private:
   struct Moments {
     Eigen::VectorXd mean;    // E[g]
@@ -90,12 +98,13 @@ class TabularOracle : public ExactOracle {
   double Work() const;
 
   TabularDef def_;
+  Limits limits_;
   int n_, na_, horizon_;
   double gamma_;
-  Eigen::MatrixXd pi_;           // n x A
-  Eigen::MatrixXd d_;            // (horizon + 1) x n
-  Eigen::MatrixXd v0_, v1_;      // (horizon + 1) x n: V_t(s) at offset 0, its offset coefficient
-  Eigen::MatrixXd q0_, q1_;      // horizon x (n A), column s * A + a
+  Eigen::MatrixXd pi_;       // n x A
+  Eigen::MatrixXd d_;        // (horizon + 1) x n
+  Eigen::MatrixXd v0_, v1_;  // (horizon + 1) x n: V_t(s) at offset 0, its offset coefficient
+  Eigen::MatrixXd q0_, q1_;  // horizon x (n A), column s * A + a
   std::vector<std::vector<Destination>> destinations_;  // per state
 };
 

@@ -28,8 +28,10 @@ TabularDef RandomTable(int states, int actions, int horizon, double discount, ui
     std::vector<TabularBranch> list;
     double total = 0;
     for (int j = 0; j < n; ++j) {
-      TabularBranch b{.prob = 0.2 + u(rng), .next = static_cast<int>(rng() % states),
-                      .reward = -1 + 3 * u(rng), .terminated = u(rng) < 0.25};
+      TabularBranch b{.prob = 0.2 + u(rng),
+                      .next = static_cast<int>(rng() % states),
+                      .reward = -1 + 3 * u(rng),
+                      .terminated = u(rng) < 0.25};
       total += b.prob;
       list.push_back(b);
     }
@@ -59,7 +61,7 @@ std::vector<Path> Enumerate(const TabularDef& def) {
   const TabularSoftmax pi(TabularLogits(def));
   std::vector<Path> out;
   std::function<void(int, double, std::vector<Step>&)> go = [&](int s, double p,
-                                                               std::vector<Step>& steps) {
+                                                                std::vector<Step>& steps) {
     if (static_cast<int>(steps.size()) == def.horizon) {
       out.push_back({p, steps});
       return;
@@ -95,7 +97,8 @@ std::vector<double> Weights(const TabularDef& def, const Path& path, const Episo
   const int n = static_cast<int>(path.steps.size());
   std::vector<double> rho(n), w(n);
   double disc = 1, total = 0;
-  for (int t = 0; t < n; ++t, disc *= def.discount) total += rho[t] = disc * (path.steps[t].r + e.offset);
+  for (int t = 0; t < n; ++t, disc *= def.discount)
+    total += rho[t] = disc * (path.steps[t].r + e.offset);
   double tail = total, gt = 1;
   for (int t = 0; t < n; ++t, gt *= def.discount) {
     const double u = e.reward_to_go ? tail : total;
@@ -103,7 +106,8 @@ std::vector<double> Weights(const TabularDef& def, const Path& path, const Episo
     double b = 0;
     if (e.baseline == ExactBaseline::kConstant) b = e.constant;
     if (e.baseline == ExactBaseline::kOptimal) b = b_star;
-    if (e.baseline == ExactBaseline::kValue) b = gt * oracle.StateValue(t, path.steps[t].s, e.offset);
+    if (e.baseline == ExactBaseline::kValue)
+      b = gt * oracle.StateValue(t, path.steps[t].s, e.offset);
     w[t] = u - b;
   }
   return w;
@@ -198,8 +202,8 @@ TEST_P(TabularOracleBrute, DecompositionMatchesEnumeration) {
   for (const EpisodeEstimator& e :
        {EpisodeEstimator{.reward_to_go = false, .offset = 2.0},
         EpisodeEstimator{.reward_to_go = true, .baseline = ExactBaseline::kValue, .offset = 2.0},
-        EpisodeEstimator{.reward_to_go = false, .baseline = ExactBaseline::kConstant,
-                         .constant = 1.0}}) {
+        EpisodeEstimator{
+            .reward_to_go = false, .baseline = ExactBaseline::kConstant, .constant = 1.0}}) {
     double state = 0, action = 0, trajectory = 0;
     for (int t = 0; t < def.horizon; ++t) {
       // Sums of prob, prob g_t, prob |g_t|^2 per (s, a) group; the ended group has g_t = 0.
@@ -261,12 +265,12 @@ TEST_P(TabularOracleBrute, EstimatorTruthMatchesEnumeration) {
   for (int t = 0; t < def.horizon; ++t)
     for (int s = 0; s < def.states; ++s) table(t, s) = std::uniform_real_distribution<>(-2, 2)(rng);
   for (const TabularEstimatorSpec& spec :
-       {TabularEstimatorSpec{.offset = 1, .gamma = 0.8, .textbook = true, .lambda = 0.5,
-                             .baseline = table},
-        TabularEstimatorSpec{.offset = -2, .gamma = 0.9, .textbook = false, .lambda = 1,
-                             .baseline = {}},
-        TabularEstimatorSpec{.offset = 0, .gamma = 1, .textbook = true, .lambda = 0.3,
-                             .baseline = table}}) {
+       {TabularEstimatorSpec{
+            .offset = 1, .gamma = 0.8, .textbook = true, .lambda = 0.5, .baseline = table},
+        TabularEstimatorSpec{
+            .offset = -2, .gamma = 0.9, .textbook = false, .lambda = 1, .baseline = {}},
+        TabularEstimatorSpec{
+            .offset = 0, .gamma = 1, .textbook = true, .lambda = 0.3, .baseline = table}}) {
     Eigen::VectorXd brute = Eigen::VectorXd::Zero(P);
     for (const Path& path : paths) {
       const int n = static_cast<int>(path.steps.size());

@@ -35,14 +35,14 @@ std::vector<const nlohmann::json*> Keyed(const nlohmann::json& j, const std::str
       char* end = nullptr;
       const long k = std::strtol(key.c_str(), &end, 10);
       if (key.empty() || *end != '\0' || k < 0 || k >= static_cast<long>(j.size()))
-        throw ConfigError(Join(path, key),
-                          fmt::format("expected {} keys \"0\" .. \"{}\", got \"{}\"", what,
-                                      j.size() - 1, key));
+        throw ConfigError(
+            Join(path, key),
+            fmt::format("expected {} keys \"0\" .. \"{}\", got \"{}\"", what, j.size() - 1, key));
       out[k] = &it.value();
     }
   } else {
-    throw ConfigError(path, fmt::format("expected an object or array of {}s, got {}", what,
-                                        Describe(j)));
+    throw ConfigError(path,
+                      fmt::format("expected an object or array of {}s, got {}", what, Describe(j)));
   }
   if (out.empty()) throw ConfigError(path, fmt::format("expected at least one {}", what));
   return out;
@@ -54,15 +54,15 @@ std::string Key(const nlohmann::json& j, const std::string& path, size_t k) {
 
 void CheckSum(double sum, const std::string& path, const char* what) {
   if (std::abs(sum - 1.0) > kSumTolerance)
-    throw ConfigError(path, fmt::format("{} sum to {:.17g}, not 1 (tolerance {:g})", what, sum,
-                                        kSumTolerance));
+    throw ConfigError(
+        path, fmt::format("{} sum to {:.17g}, not 1 (tolerance {:g})", what, sum, kSumTolerance));
 }
 
 TabularDef FromGymnasiumP(const nlohmann::json& j, const std::string& path) {
   const auto states = Keyed(j, path, "state");
   if (states.size() > kMaxStates)
-    throw ConfigError(path, fmt::format("{} states, past the limit of {}", states.size(),
-                                        kMaxStates));
+    throw ConfigError(path,
+                      fmt::format("{} states, past the limit of {}", states.size(), kMaxStates));
   TabularDef def;
   def.states = static_cast<int>(states.size());
   std::vector<std::vector<TabularBranch>> lists;
@@ -75,22 +75,24 @@ TabularDef FromGymnasiumP(const nlohmann::json& j, const std::string& path) {
                                         "same actions",
                                         actions.size(), def.actions));
     if (def.actions < 2 || def.actions > kMaxActions)
-      throw ConfigError(sp, fmt::format("expected 2 .. {} actions, got {}", kMaxActions,
-                                        def.actions));
+      throw ConfigError(sp,
+                        fmt::format("expected 2 .. {} actions, got {}", kMaxActions, def.actions));
     for (int a = 0; a < def.actions; ++a) {
       const std::string ap = Key(*states[s], sp, a);
       const nlohmann::json& list = *actions[a];
       if (!list.is_array() || list.empty())
-        throw ConfigError(ap, "expected a non-empty list of [probability, next_state, reward, "
-                              "terminated], got " + Describe(list));
+        throw ConfigError(ap,
+                          "expected a non-empty list of [probability, next_state, reward, "
+                          "terminated], got " +
+                              Describe(list));
       std::vector<TabularBranch> branches;
       double sum = 0;
       for (size_t k = 0; k < list.size(); ++k) {
         const std::string bp = Index(ap, k);
         const nlohmann::json& e = list[k];
         if (!e.is_array() || e.size() != 4)
-          throw ConfigError(bp, "expected [probability, next_state, reward, terminated], got " +
-                                    Describe(e));
+          throw ConfigError(
+              bp, "expected [probability, next_state, reward, terminated], got " + Describe(e));
         TabularBranch b;
         b.prob = Number(e[0], Index(bp, 0));
         if (b.prob < 0)
@@ -121,8 +123,8 @@ TabularDef FromDense(const nlohmann::json& j, const std::string& path) {
   if (def.states > kMaxStates)
     throw ConfigError(tp, fmt::format("{} states, past the limit of {}", def.states, kMaxStates));
   if (def.actions < 2 || def.actions > kMaxActions)
-    throw ConfigError(Index(tp, 0), fmt::format("expected 2 .. {} actions, got {}", kMaxActions,
-                                                def.actions));
+    throw ConfigError(Index(tp, 0),
+                      fmt::format("expected 2 .. {} actions, got {}", kMaxActions, def.actions));
   std::vector<bool> terminal(def.states, false);
   if (j.contains("terminal")) {
     const std::string kp = Join(path, "terminal");
@@ -158,7 +160,6 @@ TabularDef FromDense(const nlohmann::json& j, const std::string& path) {
   return def;
 }
 
-
 // A grid's table; the generator's std::invalid_argument becomes a ConfigError at `path`.
 template <class F>
 TabularDef Generated(const std::string& path, F&& make) {
@@ -175,8 +176,8 @@ FrozenLakeSpec ParseFrozenLake(const nlohmann::json& j, const std::string& path)
   if (j["map"].is_string()) {
     const std::string name = j["map"].get<std::string>();
     if (name != "4x4" && name != "8x8")
-      throw ConfigError(mp, "expected \"4x4\", \"8x8\" or a list of rows of S, F, H, G; got \"" +
-                                name + "\"");
+      throw ConfigError(
+          mp, "expected \"4x4\", \"8x8\" or a list of rows of S, F, H, G; got \"" + name + "\"");
     spec.map = FrozenLakeMap(name);
   } else {
     if (!j["map"].is_array() || j["map"].empty())
@@ -192,8 +193,8 @@ FrozenLakeSpec ParseFrozenLake(const nlohmann::json& j, const std::string& path)
                         fmt::format("expected a probability in [0, 1], got {}", spec.success_rate));
   }
   if (j.contains("reward_schedule")) {
-    const std::vector<double> r = NumberArray(j["reward_schedule"], Join(path, "reward_schedule"),
-                                              3, "goal, hole, frozen");
+    const std::vector<double> r =
+        NumberArray(j["reward_schedule"], Join(path, "reward_schedule"), 3, "goal, hole, frozen");
     spec.goal_reward = r[0], spec.hole_reward = r[1], spec.frozen_reward = r[2];
   }
   return spec;
@@ -202,8 +203,10 @@ FrozenLakeSpec ParseFrozenLake(const nlohmann::json& j, const std::string& path)
 CliffWalkingSpec ParseCliffWalking(const nlohmann::json& j, const std::string& path) {
   CheckObject(j, path, {"rows", "cols", "slippery"});
   CliffWalkingSpec spec;
-  if (j.contains("rows")) spec.rows = static_cast<int>(Integer(j["rows"], Join(path, "rows"), 2, 1000));
-  if (j.contains("cols")) spec.cols = static_cast<int>(Integer(j["cols"], Join(path, "cols"), 2, 1000));
+  if (j.contains("rows"))
+    spec.rows = static_cast<int>(Integer(j["rows"], Join(path, "rows"), 2, 1000));
+  if (j.contains("cols"))
+    spec.cols = static_cast<int>(Integer(j["cols"], Join(path, "cols"), 2, 1000));
   if (j.contains("slippery")) spec.slippery = Boolean(j["slippery"], Join(path, "slippery"));
   return spec;
 }
@@ -223,8 +226,7 @@ ParsedTabular ParseTabularDef(const nlohmann::json& j, const std::string& path) 
                                         "\"cliff_walking\" or \"preset\", got {}",
                                         sources));
   for (const char* k : {"slippery", "success_rate", "reward_schedule"})
-    if (j.contains(k) && !j.contains("map"))
-      throw ConfigError(Join(path, k), "only with \"map\"");
+    if (j.contains(k) && !j.contains("map")) throw ConfigError(Join(path, k), "only with \"map\"");
   for (const char* k : {"rewards", "terminal"})
     if (j.contains(k) && !j.contains("transitions"))
       throw ConfigError(Join(path, k), "only with \"transitions\"");
@@ -246,10 +248,11 @@ ParsedTabular ParseTabularDef(const nlohmann::json& j, const std::string& path) 
                   {"success_rate", spec.success_rate},
                   {"reward_schedule", {spec.goal_reward, spec.hole_reward, spec.frozen_reward}}};
   } else if (j.contains("cliff_walking")) {
-    const CliffWalkingSpec spec = ParseCliffWalking(j["cliff_walking"], Join(path, "cliff_walking"));
+    const CliffWalkingSpec spec =
+        ParseCliffWalking(j["cliff_walking"], Join(path, "cliff_walking"));
     def = Generated(path, [&] { return CliffWalkingTable(spec); });
-    out.source = {{"cliff_walking",
-                   {{"rows", spec.rows}, {"cols", spec.cols}, {"slippery", spec.slippery}}}};
+    out.source = {
+        {"cliff_walking", {{"rows", spec.rows}, {"cols", spec.cols}, {"slippery", spec.slippery}}}};
   } else {
     const std::string name = String(j["preset"], Join(path, "preset"));
     std::optional<TabularDef> preset = TabularPreset(name);
