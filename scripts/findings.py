@@ -13,6 +13,7 @@ import sys
 
 from report_columns import axis_tags, column
 from report_schema import load_report
+from tabular_findings import tabular_findings
 
 
 class Report:
@@ -177,7 +178,14 @@ def distinct(cells):
 
 
 def repeats_text(repeats):
-    return "; ".join("`%s` repeats %s" % (k, " and ".join("`%s`" % x for x in sorted(v))) for k, v in repeats.items())
+    def one(k, v):
+        others = sorted(x for x in v if x != k)
+        text = "`%s` repeats %s" % (k, " and ".join("`%s`" % x for x in others)) if others else ""
+        if k in v:  # within one label: two variants that are the same estimator on these episodes
+            text += ("%s`%s` repeats itself (at offset 0, where the only reward is the last step's, reward-to-go is the full "
+                     "return)" % ("; " if text else "", k))
+        return text
+    return "; ".join(one(k, v) for k, v in repeats.items())
 
 
 def span(lo, hi):
@@ -451,11 +459,15 @@ def estimator_findings(r, say):
         once, repeats = distinct(with_truth)
         z = [c["truth_of_estimator"]["max_z"] for c in once]
         biased = [c for c in with_truth if exactly_biased(c)]
-        say("**truth_of_estimator (chain, exact E[ĝ] by dynamic programming):** %d cells have it, %d of them "
+        envs = list(dict.fromkeys(c["env"] for c in with_truth))
+        sizes = sorted({len(c["mean_gradient"]) for c in with_truth})
+        say("**truth_of_estimator (%s, exact E[ĝ] by dynamic programming):** %d cells have it, %d of them "
             "exactly biased; of its %d distinct estimates (%s; common weighting at γ′ = 1 is the textbook "
             "estimator), the Monte Carlo mean is within 4 standard errors of it in every component in %d "
-            "(largest |z| over components %s, the largest of about 10 components a cell)."
-            % (len(with_truth), len(biased), len(z), repeats_text(repeats), sum(x <= 4 for x in z), fmt(max(z))))
+            "(largest |z| over components %s, the largest of %s components a cell)."
+            % (" and ".join(envs), len(with_truth), len(biased), len(z), repeats_text(repeats),
+               sum(x <= 4 for x in z), fmt(max(z)),
+               str(sizes[0]) if sizes[0] == sizes[-1] else "%d to %d" % (sizes[0], sizes[-1])))
 
 
 def main():
@@ -560,6 +572,7 @@ def main():
                        offsets[-1], k, offsets[0], fmt(k * k), len(scale),
                        fmt(max(abs(x / (k * k) - 1) for x in scale)), k, k))
 
+    tabular_findings(r, say, fmt, pct, share_pct)
     lqr_findings(r, say)
     decomposition_findings(r, say)
     estimator_findings(r, say)

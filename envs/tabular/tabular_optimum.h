@@ -60,6 +60,47 @@ inline double StationaryObjective(const TabularDef& def, const std::vector<int>&
   return j;
 }
 
+// A deterministic stationary policy found by coordinate ascent from the time-dependent optimum's
+// first actions: change one state's action while J improves. Its J is a lower bound on the best
+// stationary policy's (and the time-dependent J* an upper one): the bracket in which the best a
+// stationary softmax can approach lies, where the search below cannot enumerate.
+inline double StationaryLowerBound(const TabularDef& def) {
+  std::vector<double> next(def.states, 0.0), v(def.states);
+  std::vector<int> action(def.states, 0);
+  for (int t = def.horizon - 1; t >= 0; --t) {
+    for (int s = 0; s < def.states; ++s) {
+      double best = -INFINITY;
+      for (int a = 0; a < def.actions; ++a) {
+        double q = 0;
+        for (int k = def.BranchBegin(s, a); k < def.BranchEnd(s, a); ++k) {
+          const TabularBranch& b = def.branches[k];
+          q += b.prob * (b.reward + (b.terminated ? 0.0 : def.discount * next[b.next]));
+        }
+        if (q > best) best = q, action[s] = t == 0 ? a : action[s];
+      }
+      v[s] = best;
+    }
+    next.swap(v);
+  }
+  double j = StationaryObjective(def, action);
+  for (bool improved = true; improved;) {
+    improved = false;
+    for (int s = 0; s < def.states; ++s)
+      for (int a = 0; a < def.actions; ++a) {
+        if (a == action[s]) continue;
+        const int kept = action[s];
+        action[s] = a;
+        const double x = StationaryObjective(def, action);
+        if (x > j + 1e-15 * std::abs(j)) {
+          j = x, improved = true;
+        } else {
+          action[s] = kept;
+        }
+      }
+  }
+  return j;
+}
+
 inline constexpr double kMaxStationarySearch = 1 << 16;
 
 // The best deterministic stationary policy's J, or nullopt past kMaxStationarySearch policies.
