@@ -1,7 +1,7 @@
 // truth_of_estimator on the chain (chain_estimator_truth.h) against brute-force enumeration of
 // every trajectory of tiny chains (every chosen action and slip at every step), the estimator
 // computed on each path from its definition, A_t = sum_k kappa^k delta_{t+k}; and against the
-// moment recursion of chain_oracle.cpp (grad J, V_t).
+// moment recursion of envs/tabular/tabular_oracle.cpp (grad J, V_t).
 #include "envs/chain/chain_estimator_truth.h"
 
 #include <gtest/gtest.h>

@@ -70,7 +70,11 @@ void BM_TabularGroup(benchmark::State& state) {
   const TabularSoftmax policy(TabularLogits(def));
   const auto sampler = std::make_shared<const TabularSampler>(def);
   const Eigen::VectorXd truth = Eigen::VectorXd::Constant(policy.NumParams(), 0.01);
-  GroupBody(state, "tabular", kGroupEpisodes, truth, [&](const GroupPlan& plan) {
+  // 16x the usual episodes (4096 replicates at N = 64): FrozenLake's episodes are 7.6 steps and
+  // its 64 parameters make a group's fixed cost (accumulators of 64^2, their merge, warm-up) weigh
+  // more per step than the chain's; at 1024 replicates it cost 10% (the sweep at R = 1024 and at
+  // R = 16384: 25.1 and 27.4 M steps/s), so the iteration is as long as the sweep case's blocks.
+  GroupBody(state, "tabular", 16 * kGroupEpisodes, truth, [&](const GroupPlan& plan) {
     return RunGroup<TabularEnv>(plan, policy,
                                 std::function<TabularEnv()>([&] { return TabularEnv(sampler); }));
   });

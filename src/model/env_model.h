@@ -86,7 +86,9 @@ class EnvModel {
   // The exact mean E[g] of one batch estimate of variant `v` at batch size n (truth_of_estimator),
   // or the reason it is not computed.
   virtual Result<Eigen::VectorXd> EstimatorMean(const Variant& /*v*/, int /*n*/) const {
-    return Missing("no exact estimator mean is implemented for this env (the chain has one)");
+    return Missing(
+        "no exact estimator mean is implemented for this env (the chain and tabular envs have "
+        "one)");
   }
   // The truth at reward offset c.
   virtual Truth TruthAt(double offset) const = 0;
