@@ -122,7 +122,7 @@ TEST(ChainSweep, TablesPastTheLimitAreRejectedBeforeAllocating) {
 // Past the second-moment limits b* cannot be computed; the oracle says so, for the config to ask.
 TEST(ChainSweep, OracleSaysWhetherItCanComputeTheOptimalBaseline) {
   EXPECT_TRUE(ChainOracle(ChainDef{}).HasOptimalBaseline());
-  const ChainOracle big(ChainDef{.states = 80});
+  const ChainOracle big(ChainDef{.states = 1000, .horizon = 1000});
   const Result<void> b = big.HasOptimalBaseline();
   ASSERT_FALSE(b);
   EXPECT_NE(b.error().find("exceeds the exact second-moment limits"), std::string::npos)

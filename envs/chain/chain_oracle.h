@@ -4,8 +4,7 @@
 // Until the tabular env came, the chain had a moment program of its own, written for its two
 // actions and slip; the general one reproduced it to rounding on every quantity
 // (J, grad J, V, d, b*, the covariance of every estimator, both decompositions, the estimator
-// truth: within 1e-11 relative, scale of the plain estimator's covariance) and replaced it. The
-// chain keeps its own limits, in the general program's units (two destinations a state).
+// truth: within 1e-11 relative, scale of the plain estimator's covariance) and replaced it.
 #pragma once
 
 #include <cmath>
@@ -25,13 +24,9 @@ class ChainOracle : public TabularOracle {
   // states and horizon 100000, would take 10 GB), and the sweep's value table and one-hot fits
   // about as much again. The config (ParseChain) rejects a chain past it.
   static constexpr double kMaxTableCells = 1e6;
-  // The second-moment program's limits: horizon * 2 states * (2 states)^2 (about 0.1 s) and
-  // states * (2 states)^2.
-  static constexpr Limits kLimits{.work = 1e8, .memory = 2e6};
-
   // Validates `def` (ValidateChainDef). Throws std::length_error, before allocating, past
   // kMaxTableCells.
-  explicit ChainOracle(const ChainDef& def) : TabularOracle(Checked(def), kLimits) {}
+  explicit ChainOracle(const ChainDef& def) : TabularOracle(Checked(def)) {}
 
  private:
   static TabularDef Checked(const ChainDef& def) {

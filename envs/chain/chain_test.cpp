@@ -381,7 +381,7 @@ TEST(ChainOracle, OptimalBaselineMinimisesTrace) {
 }
 
 TEST(ChainOracle, BeyondLimitIsNulloptNotError) {
-  const ChainOracle o({.states = 200, .horizon = 20});
+  const ChainOracle o({.states = 1000, .horizon = 1000});  // 4e10 units of work, past 2e10
   const auto none = o.EpisodeCovariance({});
   ASSERT_FALSE(none.has_value());
   EXPECT_FALSE(none.error().empty());

@@ -17,8 +17,9 @@
 // kept as one total (its increments at every step of every running episode); it would also call
 // for E[1 G R], but only through E[G_t R_t psi_t^T], which is zero because E[psi_t | past] = 0.
 // The score psi_t is zero outside the A entries of state s_t, so only the psi-free terms are
-// dense, and those depend on a branch only through its destination (next, reward, terminated):
-// O(P^2) work per state and destination, O(P A) per branch.
+// dense, and those carry gs and ss forward with scalar weights: a backward pass of adjoints
+// (RunMoments) turns them into weights on the sparse injections, and no P x P matrix per state is
+// ever formed. O(P A) work per branch and step.
 #include "envs/tabular/tabular_oracle.h"
 
 #include <fmt/format.h>
@@ -205,40 +206,83 @@ Eigen::MatrixXd TabularOracle::BaselineTable(const EpisodeEstimator& e) const {
 }
 
 double TabularOracle::Work() const {
-  double destinations = 0;
-  for (const auto& list : destinations_) destinations += static_cast<double>(list.size());
-  const double p2 = static_cast<double>(NumParams()) * NumParams();
-  return horizon_ * destinations * p2;
+  double branches = 0;
+  for (const TabularBranch& b : def_.branches) branches += b.prob > 0 ? 1.0 : 0.0;
+  return horizon_ * branches * (na_ + 3.0) * NumParams();
+}
+
+double TabularOracle::Memory() const {
+  const double p = NumParams();
+  return 2.0 * p * p + 6.0 * n_ * p;  // the columns and E[G G^T]; three vectors per state, twice
 }
 
 Result<void> TabularOracle::WithinLimits() const {
-  const double p2 = static_cast<double>(NumParams()) * NumParams();
-  const double work = Work(), memory = n_ * p2;
+  const double work = Work(), memory = Memory();
   if (work <= limits_.work && memory <= limits_.memory) return {};
-  // What would fit: memory n (n A)^2 and work about H (3 n) (n A)^2 (three destinations a state).
-  const double fits = std::floor(std::min(std::cbrt(limits_.memory / (na_ * na_)),
-                                          std::cbrt(limits_.work / (3.0 * horizon_ * na_ * na_))));
+  // What would fit: memory about 2 (n A)^2 and work about H (3 n A) (A + 3) (n A) (three branches
+  // a state and action).
+  const double fits =
+      std::floor(std::min(std::sqrt(limits_.memory / 2) / na_,
+                          std::sqrt(limits_.work / (3.0 * horizon_ * (na_ + 3.0))) / na_));
   return Missing(fmt::format(
       "a table of {} states x {} actions at horizon {} exceeds the exact second-moment limits: "
-      "horizon * destinations * parameters^2 = {:.3g} (limit {:g}), states * parameters^2 = "
-      "{:.3g} (limit {:g}); about {} states with {} actions fit at this horizon",
+      "horizon * branches * (actions + 3) * parameters = {:.3g} (limit {:g}), 2 parameters^2 + 6 "
+      "states * parameters = {:.3g} doubles (limit {:g}); about {} states with {} actions fit at "
+      "this horizon",
       n_, na_, horizon_, work, limits_.work, memory, limits_.memory, static_cast<int>(fits), na_));
 }
 
+// Adjoints. The second moments gs = E[1 G S^T] and ss = E[1 S S^T] of a state are carried
+// forward with scalar weights only (the dense part of the update: N.gs += W (gs + rho ss),
+// N.ss += W ss per destination) and enter the outputs linearly:
+//   gg  += m1 (gs + gs^T) + m2 ss at every step (m1 = sum W rho, m2 = sum W rho^2),
+//   E[S . g] = sum of tr gs, E[|S|^2] = sum of tr ss over the episodes' ends.
+// So instead of carrying a P x P matrix per state, a backward pass gives, per (t, x), what a unit
+// of gs or ss there adds to each output (a = to gg from gs, b = to gg from ss, c = to E[S . g]
+// from gs, d = to E[|S|^2] from ss, e = to E[S . g] from ss), and the forward pass adds each
+// sparse injection (the psi terms, A rows and columns) times the adjoint where it lands:
+//   a_t(x) = m1 + sum W a_{t+1}(N),          b_t(x) = m2 + sum W (2 rho a_{t+1}(N) + b_{t+1}(N)),
+//   c_t(x) = sum W c_{t+1}(N),               d_t(x) = sum W d_{t+1}(N),
+//   e_t(x) = sum W (rho c_{t+1}(N) + e_{t+1}(N)),
+// with (a, b, c, d, e) = (0, 0, 1, 1, 0) at the horizon and for an ended episode (its G and S
+// are final). O(H * branches * A * P) time and O(P^2 + n P) memory instead of O(H * D * P^2)
+// and O(n P^2). FrozenLake 8x8 at H = 200: 0.07 s, against 9.3 s for the matrices per state.
 Result<TabularOracle::Moments> TabularOracle::RunMoments(bool reward_to_go, double offset,
                                                          const Eigen::MatrixXd& beta) const {
   if (const Result<void> within = WithinLimits(); !within) return Missing(within.error());
   const int P = NumParams(), A = na_;
   const double f = reward_to_go ? 0.0 : 1.0;
+  std::vector<double> gamma_t(horizon_ + 1, 1.0);
+  for (int t = 1; t <= horizon_; ++t) gamma_t[t] = gamma_t[t - 1] * gamma_;
 
+  struct Adjoint {
+    double a = 0, b = 0, c = 1, d = 1, e = 0;  // the horizon's, and an ended episode's
+  };
+  const Adjoint ended;
+  std::vector<Adjoint> adjoint(static_cast<size_t>(horizon_ + 1) * n_);
+  auto at = [&](int t, int x) -> Adjoint& { return adjoint[static_cast<size_t>(t) * n_ + x]; };
+  for (int t = horizon_ - 1; t >= 0; --t)
+    for (int x = 0; x < n_; ++x) {
+      Adjoint out{.a = 0, .b = 0, .c = 0, .d = 0, .e = 0};
+      for (const Destination& dest : destinations_[x]) {
+        const double W = dest.weight, rho = gamma_t[t] * (dest.reward + offset);
+        const Adjoint& n = dest.terminated ? ended : at(t + 1, dest.next);
+        out.a += W * (rho + n.a);
+        out.b += W * (rho * rho + 2 * rho * n.a + n.b);
+        out.c += W * n.c;
+        out.d += W * n.d;
+        out.e += W * (rho * n.c + n.e);
+      }
+      at(t, x) = out;
+    }
+
+  // Forward: the first moments E[1{s_t = x} m], m in {1, R, R^2, S, G, S R}, per state.
   struct Acc {
     double p = 0, r1 = 0, r2 = 0;
     Eigen::VectorXd s1, g1, sr;
-    Eigen::MatrixXd ss, gs;
     void Zero(int P) {
       p = r1 = r2 = 0.0;
       s1.setZero(P), g1.setZero(P), sr.setZero(P);
-      ss.setZero(P, P), gs.setZero(P, P);
     }
   };
   std::vector<Acc> cur(n_), next(n_);
@@ -247,66 +291,57 @@ Result<TabularOracle::Moments> TabularOracle::RunMoments(bool reward_to_go, doub
   for (auto& a : next) a.Zero(P);
   done.Zero(P);
   for (int x = 0; x < n_; ++x) cur[x].p = def_.initial[x];
-  Eigen::MatrixXd gg = Eigen::MatrixXd::Zero(P, P);  // E[G G^T]
+  // E[G G^T] = C + C^T + blocks: every injection adds a column and the matching row (its
+  // transpose), so only the columns are accumulated (contiguous in Eigen's column-major order),
+  // and the diagonal blocks, already symmetric, apart.
+  Eigen::MatrixXd cols = Eigen::MatrixXd::Zero(P, P);
+  std::vector<Eigen::MatrixXd> blocks(n_, Eigen::MatrixXd::Zero(A, A));
+  double s_dot_g = 0, s_norm2 = 0;
 
-  Eigen::VectorXd u(P), z(P), psi(A);
+  Eigen::VectorXd u(P), q(P), psi(A);
   Eigen::MatrixXd pp(A, A);
-  double gt = 1.0;
-  for (int t = 0; t < horizon_; ++t, gt *= gamma_) {
+  for (int t = 0; t < horizon_; ++t) {
     for (auto& a : next) a.Zero(P);
     for (int x = 0; x < n_; ++x) {
       const Acc& M = cur[x];
       if (M.p == 0.0) continue;  // every moment of an unreachable state is zero
       const double b = beta(t, x);
       const int i0 = x * A;
-
-      // Dense parts, per destination (weight W, the same rho whatever the action).
-      double m1 = 0.0, m2 = 0.0;  // sum W rho, sum W rho^2
-      for (const Destination& dest : destinations_[x]) {
-        const double W = dest.weight, rho = gt * (dest.reward + offset);
-        m1 += W * rho;
-        m2 += W * rho * rho;
-        Acc& N = dest.terminated ? done : next[dest.next];
-        N.gs.noalias() += W * M.gs + (W * rho) * M.ss;
-        N.ss.noalias() += W * M.ss;
-      }
-      gg.noalias() += m1 * (M.gs + M.gs.transpose()) + m2 * M.ss;
-
-      // Everything else, per branch (chosen action a, branch k).
       for (int a = 0; a < A; ++a) {
         for (int j = 0; j < A; ++j) psi[j] = (j == a ? 1.0 : 0.0) - pi_(x, j);
         pp.noalias() = psi * psi.transpose();
+        const double psi2 = psi.squaredNorm();
         for (int k = def_.BranchBegin(x, a); k < def_.BranchEnd(x, a); ++k) {
           const TabularBranch& br = def_.branches[k];
           const double w = pi_(x, a) * br.prob;
           if (w == 0.0) continue;
-          const double rho = gt * (br.reward + offset);
+          const double rho = gamma_t[t] * (br.reward + offset);
           const double al = rho - b;  // c = al + f R is the coefficient of psi in G's update
           Acc& N = br.terminated ? done : next[br.next];
+          const Adjoint& adj = br.terminated ? ended : at(t + 1, br.next);
           const double c1 = al * M.p + f * M.r1;                           // E[1 c]
           const double c2 = al * al * M.p + 2 * al * f * M.r1 + f * M.r2;  // E[1 c^2]
 
-          // gg += w (v psi^T + psi v^T + c2 psi psi^T), v = E[1 c (G + rho S)] less the
-          // f E[1 G R] part, whose psi terms average to zero over the chosen action.
-          u = al * (M.g1 + rho * M.s1) + f * rho * M.sr;
+          // What this branch injects, in expectation over the episodes in (t, x) taking it:
+          //   into gg directly: w (v psi^T + psi v^T + c2 psi psi^T), v = E[1 c (G + rho S)]
+          //     less the f E[1 G R] part, whose psi terms average to zero;
+          //   into N.gs: w ((G + rho S) psi^T + psi (al S + f S R)^T + c1 psi psi^T);
+          //   into N.ss: w (S psi^T + psi S^T + p psi psi^T);
+          // the last two reach gg through the adjoints a (symmetrised) and b, and the traces.
+          u = M.g1 + rho * M.s1;  // E[1 (G + rho S)]
+          q = al * u + f * rho * M.sr;
+          q += adj.a * (u + al * M.s1 + f * M.sr) + adj.b * M.s1;
+          for (int j = 0; j < A; ++j) cols.col(i0 + j) += (w * psi[j]) * q;
+          blocks[x] += (w * (c2 + 2 * adj.a * c1 + adj.b * M.p)) * pp;
+          double tr_gs = w * c1 * psi2, tr_ss = w * M.p * psi2;
           for (int j = 0; j < A; ++j) {
-            gg.col(i0 + j) += (w * psi[j]) * u;
-            gg.row(i0 + j) += (w * psi[j]) * u.transpose();
+            tr_gs += w * psi[j] * (u[i0 + j] + al * M.s1[i0 + j] + f * M.sr[i0 + j]);
+            tr_ss += 2 * w * psi[j] * M.s1[i0 + j];
           }
-          gg.block(i0, i0, A, A) += (w * c2) * pp;
-          // gs += w ((G + rho S) psi^T + psi (al S + f S R)^T + c1 psi psi^T), in expectation.
-          u = M.g1 + rho * M.s1;
-          z = al * M.s1 + f * M.sr;
-          for (int j = 0; j < A; ++j) {
-            N.gs.col(i0 + j) += (w * psi[j]) * u;
-            N.gs.row(i0 + j) += (w * psi[j]) * z.transpose();
-            N.ss.col(i0 + j) += (w * psi[j]) * M.s1;
-            N.ss.row(i0 + j) += (w * psi[j]) * M.s1.transpose();
-          }
-          N.gs.block(i0, i0, A, A) += (w * c1) * pp;
-          N.ss.block(i0, i0, A, A) += (w * M.p) * pp;
+          s_dot_g += adj.c * tr_gs + adj.e * tr_ss;
+          s_norm2 += adj.d * tr_ss;
 
-          N.g1 += w * (M.g1 + rho * M.s1);
+          N.g1 += w * u;
           N.g1.segment(i0, A) += (w * c1) * psi;
           N.sr += w * (M.sr + rho * M.s1);
           N.sr.segment(i0, A) += (w * (M.r1 + rho * M.p)) * psi;
@@ -321,12 +356,10 @@ Result<TabularOracle::Moments> TabularOracle::RunMoments(bool reward_to_go, doub
     std::swap(cur, next);
   }
 
-  Moments m{.mean = done.g1, .second = gg, .s_dot_g = done.gs.trace(), .s_norm2 = done.ss.trace()};
-  for (const Acc& M : cur) {
-    m.mean += M.g1;
-    m.s_dot_g += M.gs.trace();
-    m.s_norm2 += M.ss.trace();
-  }
+  Eigen::MatrixXd gg = cols + cols.transpose();
+  for (int x = 0; x < n_; ++x) gg.block(x * A, x * A, A, A) += blocks[x];
+  Moments m{.mean = done.g1, .second = gg, .s_dot_g = s_dot_g, .s_norm2 = s_norm2};
+  for (const Acc& M : cur) m.mean += M.g1;
   return m;
 }
 

@@ -8,8 +8,9 @@
 // Markov chain that carries, per state, the joint moments (up to order two) of the running
 // accumulators S (score sum), R (return so far) and G (the estimator so far); an episode that
 // terminates moves its moments to an absorbing "done" set that nothing updates again (see the
-// .cpp). Everything is exact up to floating-point rounding; cost O(H * D * P^2) with P = S * A
-// parameters and D the distinct (next state, reward, terminated) destinations summed over states.
+// .cpp), and the second moments of S and G reach the outputs through backward adjoints, so
+// that no P x P matrix per state is formed. Everything is exact up to floating-point rounding;
+// cost O(H * B * A * P) with P = S * A parameters and B the branches, memory O(P^2 + S * P).
 #pragma once
 
 #include <Eigen/Core>
@@ -29,16 +30,16 @@ void ValidateTabularDef(const TabularDef& def);
 // Past these the second moments are not computed (EpisodeCovariance returns the reason); the
 // defaults are TabularOracle::kMaxWork and kMaxMemory.
 struct TabularOracleLimits {
-  double work = 2e10;
-  double memory = 3e7;
+  double work = 2e10;   // about 5 s
+  double memory = 6e7;  // doubles: 480 MB, P up to about 5,000
 };
 
 class TabularOracle : public ExactOracle {
  public:
-  // Work limit of the second-moment program: horizon * destinations * P^2 (about 1.5e9 a
-  // second here). FrozenLake 8x8 at horizon 200 is 200 * 172 * 256^2 = 2.3e9.
+  // Work limit of the second-moment program: horizon * branches * (A + 3) * P (about 4e9 a
+  // second here). FrozenLake 8x8 at horizon 200 is 200 * 768 * 7 * 256 = 2.8e8: 0.07 s.
   static constexpr double kMaxWork = TabularOracleLimits{}.work;
-  // Memory limit: states * P^2 doubles, held about four times (1 GB at the limit).
+  // Memory limit, in doubles: 2 P^2 + 6 S P.
   static constexpr double kMaxMemory = TabularOracleLimits{}.memory;
   // Limit on states * actions * horizon for the first-moment tables (32 bytes each), checked
   // before anything is allocated.
@@ -96,6 +97,7 @@ class TabularOracle : public ExactOracle {
   Result<void> WithinLimits() const;
   Eigen::MatrixXd BaselineTable(const EpisodeEstimator& e) const;
   double Work() const;
+  double Memory() const;
 
   TabularDef def_;
   Limits limits_;

@@ -31,10 +31,13 @@ std::vector<const nlohmann::json*> Keyed(const nlohmann::json& j, const std::str
   } else if (j.is_object()) {
     out.resize(j.size(), nullptr);
     for (auto it = j.begin(); it != j.end(); ++it) {
+      // Only the spelling json.dump gives an int: "1", not "01", "+1" or " 1", which would name
+      // an entry twice and leave another out.
       const std::string& key = it.key();
       char* end = nullptr;
       const long k = std::strtol(key.c_str(), &end, 10);
-      if (key.empty() || *end != '\0' || k < 0 || k >= static_cast<long>(j.size()))
+      if (key.empty() || *end != '\0' || k < 0 || k >= static_cast<long>(j.size()) ||
+          std::to_string(k) != key)
         throw ConfigError(
             Join(path, key),
             fmt::format("expected {} keys \"0\" .. \"{}\", got \"{}\"", what, j.size() - 1, key));
@@ -242,7 +245,7 @@ ParsedTabular ParseTabularDef(const nlohmann::json& j, const std::string& path) 
     if (j.contains("terminal")) out.source["terminal"] = j["terminal"];
   } else if (j.contains("map")) {
     const FrozenLakeSpec spec = ParseFrozenLake(j, path);
-    def = Generated(path, [&] { return FrozenLakeTable(spec); });
+    def = Generated(Join(path, "map"), [&] { return FrozenLakeTable(spec); });
     out.source = {{"map", spec.map},
                   {"slippery", spec.slippery},
                   {"success_rate", spec.success_rate},
@@ -250,7 +253,7 @@ ParsedTabular ParseTabularDef(const nlohmann::json& j, const std::string& path) 
   } else if (j.contains("cliff_walking")) {
     const CliffWalkingSpec spec =
         ParseCliffWalking(j["cliff_walking"], Join(path, "cliff_walking"));
-    def = Generated(path, [&] { return CliffWalkingTable(spec); });
+    def = Generated(Join(path, "cliff_walking"), [&] { return CliffWalkingTable(spec); });
     out.source = {
         {"cliff_walking", {{"rows", spec.rows}, {"cols", spec.cols}, {"slippery", spec.slippery}}}};
   } else {
@@ -297,11 +300,15 @@ ParsedTabular ParseTabularDef(const nlohmann::json& j, const std::string& path) 
   if (j.contains("logits"))
     def.logits = NumberMatrix(j["logits"], Join(path, "logits"), def.states, def.actions);
 
+  // Named at the horizon if the config gives one, else at the table's source.
+  std::string source_key = "preset";
+  for (const char* k : {"P", "transitions", "map", "cliff_walking"})
+    if (j.contains(k)) source_key = k;
   // Before the oracle allocates its tables.
   const double cells = static_cast<double>(def.states) * def.actions * def.horizon;
   if (cells > TabularOracle::kMaxTableCells)
     throw ConfigError(
-        Join(path, j.contains("horizon") ? "horizon" : "states"),
+        Join(path, j.contains("horizon") ? "horizon" : source_key),
         fmt::format("states * actions * horizon = {} * {} * {} = {:.3g} is past the tabular "
                     "oracle's limit of {:g} (its tables take 32 bytes per state, action and "
                     "step): at this size a horizon up to {} fits",

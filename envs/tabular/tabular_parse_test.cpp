@@ -67,8 +67,8 @@ TEST(TabularParseP, NegativeProbability) {
   p["0"]["1"] = json::parse("[[-0.5, 0, 0, false], [1.5, 1, 0, false]]");
   ExpectRejected(WithP(p), "envs[0].P.0.1[0][0]", {"negative probability", "-0.5"});
   // In the list form the path has indices.
-  json list = json::array({json::array({p["0"]["0"], p["0"]["1"]}),
-                           json::array({p["1"]["0"], p["1"]["1"]})});
+  json list = json::array(
+      {json::array({p["0"]["0"], p["0"]["1"]}), json::array({p["1"]["0"], p["1"]["1"]})});
   ExpectRejected(WithP(list), "envs[0].P[0][1][0][0]", {"negative probability"});
 }
 
@@ -77,7 +77,7 @@ TEST(TabularParseP, ProbabilitiesNotSummingToOne) {
   p["1"]["1"][1][0] = 0.65;  // 0.25 + 0.65 = 0.9
   ExpectRejected(WithP(p), "envs[0].P.1.1", {"sum to 0.9", "not 1", "tolerance 1e-09"});
   p["1"]["1"][1][0] = 0.75 + 1e-8;  // past the tolerance
-  ExpectRejected(WithP(p), "envs[0].P.1.1", {"sum to 1.00000001", "tolerance 1e-09"});
+  ExpectRejected(WithP(p), "envs[0].P.1.1", {"sum to 1.00000000999", "tolerance 1e-09"});
   p["1"]["1"][1][0] = 0.75 + 1e-12;  // within it
   EXPECT_NO_THROW(MakeEnv(WithP(p), "envs[0]"));
 }
@@ -163,8 +163,8 @@ TEST(TabularParseP, NonIntegerOrUnknownKeys) {
   p = SmallP();
   p["1"]["left"] = p["1"]["1"];
   p["1"].erase("1");
-  ExpectRejected(WithP(p), "envs[0].P.1.left", {"expected action keys \"0\" .. \"1\"",
-                                                "got \"left\""});
+  ExpectRejected(WithP(p), "envs[0].P.1.left",
+                 {"expected action keys \"0\" .. \"1\"", "got \"left\""});
 }
 
 // Keys that strtol reads as a number but that are not the number's own spelling ("01", "+1",
@@ -172,7 +172,7 @@ TEST(TabularParseP, NonIntegerOrUnknownKeys) {
 // DISABLED: reading {"0", "1", "01"} dereferences a null entry (tabular_parse.cpp, Keyed(): the
 // third slot stays nullptr) and crashes; reported, not fixed here. Enable once Keyed() rejects
 // keys that are not "0" .. "n-1" exactly (or repeats).
-TEST(TabularParseP, DISABLED_RepeatedStateByAnotherSpelling) {
+TEST(TabularParseP, RepeatedStateByAnotherSpelling) {
   json p = SmallP();
   p["01"] = p["1"];  // states "0", "1" and "01": "01" is 1 again and state 2 has no entry
   ExpectRejected(WithP(p), "envs[0].P.01", {"state keys", "got \"01\""});
@@ -187,7 +187,8 @@ TEST(TabularParseP, DISABLED_RepeatedStateByAnotherSpelling) {
 TEST(TabularParse, InitialDistributionNotSummingToOne) {
   json spec = WithP(SmallP());
   spec["initial"] = {0.5, 0.3};
-  ExpectRejected(spec, "envs[0].initial", {"initial probabilities", "sum to 0.8", "tolerance 1e-09"});
+  ExpectRejected(spec, "envs[0].initial",
+                 {"initial probabilities", "sum to 0.8", "tolerance 1e-09"});
   spec["initial"] = {1.5, -0.5};
   ExpectRejected(spec, "envs[0].initial[1]", {"negative probability"});
   spec["initial"] = {0.5, 0.25, 0.25};
@@ -239,8 +240,8 @@ TEST(TabularParse, LogitsOfTheWrongShape) {
   ExpectRejected(spec, "envs[0].logits", {"expected 2 rows", "got 3"});
   spec["logits"] = {{0, 1}, {0, 1, 2}};
   ExpectRejected(spec, "envs[0].logits[1]", {"expected 2 numbers", "got 3"});
-  spec["logits"] = {0, 1, 0, 1};
-  ExpectRejected(spec, "envs[0].logits[0]", {"expected an array of numbers"});
+  spec["logits"] = {0, 1};
+  ExpectRejected(spec, "envs[0].logits[0]", {"expected an array of numbers", "a number"});
   spec = {{"name", "tabular"}, {"preset", "FrozenLake-v1"}, {"logits", json::array()}};
   ExpectRejected(spec, "envs[0].logits", {"expected 16 rows", "got 0"});
   spec["logits"] = json::array();
@@ -316,9 +317,8 @@ TEST(TabularParseMap, CliffWalkingErrors) {
 
 TEST(TabularParse, SizePastTheOracleTableLimit) {
   // 100 x 100 cells, 4 actions, horizon 1000: 4e7 table cells, past 1e7; 250 steps would fit.
-  json spec = {{"name", "tabular"},
-               {"cliff_walking", {{"rows", 100}, {"cols", 100}}},
-               {"horizon", 1000}};
+  json spec = {
+      {"name", "tabular"}, {"cliff_walking", {{"rows", 100}, {"cols", 100}}}, {"horizon", 1000}};
   ExpectRejected(spec, "envs[0].horizon",
                  {"states * actions * horizon = 10000 * 4 * 1000", "4e+07",
                   "past the tabular oracle's limit of 1e+07", "a horizon up to 250 fits"});
@@ -384,8 +384,7 @@ json PFromDense(const json& d, bool as_lists) {
       json list = json::array();
       for (int n = 0; n < states; ++n) {
         const double prob = d["transitions"][s][a][n];
-        if (prob > 0)
-          list.push_back({prob, n, d["rewards"][s][a][n], d["terminal"][n]});
+        if (prob > 0) list.push_back({prob, n, d["rewards"][s][a][n], d["terminal"][n]});
       }
       if (as_lists)
         actions.push_back(list);
@@ -474,8 +473,8 @@ TEST(TabularParseForms, GymnasiumFileAsObjectAndAsLists) {
 
 class TabularCli : public BinaryTest {
  protected:
-  // `pgvar sweep` of a one-env config: exit status 2, one line on stderr that starts with the
-  // path and has the words, nothing on stdout, and no report written (a new --out stays absent,
+  // `pgvar sweep` of a one-env config: exit status 2, one line on stderr, "pgvar: error: " then
+  // the path, with the words; nothing on stdout, and no report written (a new --out stays absent,
   // an existing one keeps its text).
   void ExpectRejectedByCli(const json& env, const std::string& path,
                            const std::vector<std::string>& words) {
@@ -484,7 +483,7 @@ class TabularCli : public BinaryTest {
     const std::string fresh = (dir_ / "new_report.json").string();
     Outcome o = Run("sweep " + file + " --quiet --out " + fresh);
     EXPECT_EQ(o.status, 2) << o.err;
-    EXPECT_EQ(o.err.rfind(path + ": ", 0), 0u) << "stderr was: " << o.err;
+    EXPECT_EQ(o.err.rfind("pgvar: error: " + path + ": ", 0), 0u) << "stderr was: " << o.err;
     for (const std::string& w : words)
       EXPECT_NE(o.err.find(w), std::string::npos) << "expected \"" << w << "\" in: " << o.err;
     EXPECT_EQ(std::count(o.err.begin(), o.err.end(), '\n'), 1) << "one message: " << o.err;

@@ -95,13 +95,14 @@ TEST_F(Cli, UnwritableOut) {
   EXPECT_NE(o.err.find("cannot write here"), std::string::npos) << o.err;
 }
 TEST_F(Cli, OptimalPastTheOracleLimitIsAConfigError) {
-  // 80 states: states * (2 states)^2 = 2.05e6 is past the second-moment program's memory limit,
-  // so b* cannot be computed; this used to pass validation and fail mid-sweep.
+  // 1000 states at horizon 1000: horizon * branches * (actions + 3) * parameters = 4e10 is past
+  // the second-moment program's work limit, so b* cannot be computed; this used to pass
+  // validation and fail mid-sweep.
   ExpectRejected(R"({"replicates": 2, "batch_sizes": [1],
-    "envs": [{"name": "chain", "states": 80, "baselines": ["none", "optimal"]}]})",
+    "envs": [{"name": "chain", "states": 1000, "horizon": 1000, "baselines": ["none", "optimal"]}]})",
                  "envs[0].baselines[1]: \"optimal\" needs the oracle's b*");
   ExpectRejected(R"({"replicates": 2, "batch_sizes": [1], "baselines": ["value", "optimal"],
-    "envs": [{"name": "chain", "states": 80}]})",
+    "envs": [{"name": "chain", "states": 1000, "horizon": 1000}]})",
                  "baselines[1]: \"optimal\" needs the oracle's b*");
 }
 TEST_F(Cli, ChainPastItsTableLimitIsAConfigError) {
