@@ -207,9 +207,9 @@ CliffWalkingSpec ParseCliffWalking(const nlohmann::json& j, const std::string& p
   CheckObject(j, path, {"rows", "cols", "slippery"});
   CliffWalkingSpec spec;
   if (j.contains("rows"))
-    spec.rows = static_cast<int>(Integer(j["rows"], Join(path, "rows"), 2, 1000));
+    spec.rows = static_cast<int>(Integer(j["rows"], Join(path, "rows"), 2, 100));
   if (j.contains("cols"))
-    spec.cols = static_cast<int>(Integer(j["cols"], Join(path, "cols"), 2, 1000));
+    spec.cols = static_cast<int>(Integer(j["cols"], Join(path, "cols"), 2, 100));
   if (j.contains("slippery")) spec.slippery = Boolean(j["slippery"], Join(path, "slippery"));
   return spec;
 }

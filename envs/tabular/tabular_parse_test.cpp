@@ -308,7 +308,7 @@ TEST(TabularParseMap, SuccessRateOutsideZeroOne) {
 
 TEST(TabularParseMap, CliffWalkingErrors) {
   ExpectRejected({{"name", "tabular"}, {"cliff_walking", {{"rows", 1}}}},
-                 "envs[0].cliff_walking.rows", {"expected an integer in [2, 1000]", "got 1"});
+                 "envs[0].cliff_walking.rows", {"expected an integer in [2, 100]", "got 1"});
   ExpectRejected({{"name", "tabular"}, {"cliff_walking", {{"width", 5}}}},
                  "envs[0].cliff_walking.width", {"unknown key"});
 }

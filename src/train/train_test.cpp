@@ -157,6 +157,9 @@ TEST(TrainHooks, PolicyParamsAreTheGradientsLayout) {
       R"({"name": "lqr", "horizon": 5, "A": [[1, 0.1], [0, 1]], "B": [[0], [0.1]],
       "Q": [[1, 0], [0, 0.1]], "R": [[0.01]], "W": [[1e-3, 0], [0, 1e-3]], "x0_mean": [1, 0],
       "x0_cov": [[0.1, 0], [0, 0.1]], "K": [[0.8, 1.2]], "log_std": -1})");
+  ExpectLayoutMatchesGradient(
+      R"({"name": "tabular", "map": ["SFH", "FFG"], "horizon": 8, "logits": [[0.1, -0.4, 0.2, 0],
+      [0.5, 0.2, 0, 0.3], [0, 0, 0, 0], [-0.3, 0.7, 0.1, 0], [0.2, 0.2, -0.5, 0], [0, 0, 0, 0]]})");
 }
 
 TEST(TrainHooks, BestObjectives) {
@@ -182,6 +185,33 @@ TEST(TrainHooks, BestObjectives) {
   for (const Eigen::Vector3d& theta : {Eigen::Vector3d(0.8, 1.2, -1), Eigen::Vector3d(5, 3, -6),
                                        Eigen::Vector3d(10, 4.5, -8), Eigen::Vector3d(2, 2, -3)})
     EXPECT_LT(lqr->WithPolicyParams(theta)->Oracle()->Objective(0), lqr_best);
+  // A table's J* is the time-dependent dynamic program's: on a non-slippery map the shortest path
+  // reaches the goal surely, and a near-deterministic policy along it attains it.
+  const auto grid = MakeEnv(
+      nlohmann::json::parse(R"({"name": "tabular", "map": ["SFF", "HFG"], "slippery": false})"),
+      "e");
+  EXPECT_NEAR(*grid->BestObjective(), 1.0, 1e-12);
+  Eigen::VectorXd path = Eigen::VectorXd::Constant(24, -40);  // RIGHT, RIGHT, DOWN
+  path[0 * 4 + 2] = path[1 * 4 + 2] = path[2 * 4 + 1] = 40;
+  EXPECT_NEAR(grid->WithPolicyParams(path)->Oracle()->Objective(0), 1.0, 1e-9);
+}
+
+// On FrozenLake-v1, SGD on the estimate raises the exact J along the way (the curve is the
+// oracle's J, not an estimate) above its start.
+TEST(Train, FrozenLakeLearnsWithTheExactObjectiveAlongTheWay) {
+  const TrainConfig c = ParseTrainConfig(
+      Config(R"({"name": "tabular", "label": "fl", "preset": "FrozenLake-v1"})",
+             R"("batch_sizes": [16], "baselines": ["value"], "reward_to_go": [true])",
+             R"({"iterations": 200, "learning_rates": [4], "seeds": 8, "eval_every": 10})"));
+  const std::vector<TrainRun> runs = PlanTraining(c);
+  const auto curves = TrainAll(c, runs, 2);
+  const nlohmann::json report = TrainReport(c, runs, curves, nlohmann::json::object());
+  const double j0 = report["envs"][0]["objective_start"];
+  EXPECT_NEAR(j0, c.sweep.envs[0]->Oracle()->Objective(0), 1e-15);
+  const nlohmann::json& r = report["runs"][0];
+  const double final_mean = r["final_objective"]["mean"], ci = r["final_objective"]["ci95"];
+  EXPECT_GT(final_mean - ci, j0);  // its 95% interval over the seeds above the start
+  EXPECT_LE(final_mean, *c.sweep.envs[0]->BestObjective());
 }
 
 TEST(TrainHooks, EntropyOfUniformPolicies) {
