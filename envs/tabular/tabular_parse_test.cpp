@@ -324,12 +324,14 @@ TEST(TabularParse, SizePastTheOracleTableLimit) {
                   "past the tabular oracle's limit of 1e+07", "a horizon up to 250 fits"});
   spec["horizon"] = 250;
   EXPECT_NO_THROW(MakeEnv(spec, "envs[0]"));
-  // With the default horizon (100) the size itself is too large.
-  spec = {{"name", "tabular"}, {"cliff_walking", {{"rows", 200}, {"cols", 200}}}};
+  // With the default horizon (100) the table itself is too large: the message names its source.
+  json big = json::array();
+  for (int k = 0; k < 50001; ++k) big.push_back({{{1.0, 0, 0.0, false}}, {{1.0, 0, 0.0, false}}});
+  spec = {{"name", "tabular"}, {"P", big}};
   const std::string m = Rejection(spec);
-  EXPECT_EQ(m.rfind("envs[0]", 0), 0u) << m;
-  for (const char* w : {"40000 * 4 * 100", "1.6e+07", "limit of 1e+07", "a horizon up to 62 fits"})
-    EXPECT_NE(m.find(w), std::string::npos) << w << " in: " << m;
+  EXPECT_EQ(m.rfind("envs[0].P: ", 0), 0u) << m.substr(0, 200);
+  for (const char* w : {"50001 * 2 * 100", "1e+07", "limit of 1e+07", "a horizon up to 99 fits"})
+    EXPECT_NE(m.find(w), std::string::npos) << w << " in: " << m.substr(0, 300);
 }
 
 // ---- dense arrays ----
