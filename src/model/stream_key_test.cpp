@@ -80,6 +80,7 @@ TEST(EnvStreamHash, IsPinnedForTheDefaultStudy) {
       {"di-H10", "52c7a93bd813df65"},
       {"di-H40", "e5b2e52b276e5203"},
       {"di-H5", "c4245f4879a357fc"},
+      {"frozenlake4x4", "3e51e724b100a7b2"},
   };
   const SweepConfig config = ParseConfig(ParseJsonText(DefaultSweepConfig(), "default config"));
   std::map<std::string, std::string> keys;
