@@ -371,6 +371,14 @@ Result<Eigen::VectorXd> TabularOracle::EpisodeMean(const EpisodeEstimator& e) co
   return m->mean;
 }
 
+Result<Eigen::MatrixXd> TabularOracle::TableCovariance(bool reward_to_go, double offset,
+                                                       const Eigen::MatrixXd& beta) const {
+  auto m = RunMoments(reward_to_go, offset, beta);
+  if (!m) return Missing(m.error());
+  Eigen::MatrixXd cov = m->second - m->mean * m->mean.transpose();
+  return (0.5 * (cov + cov.transpose())).eval();
+}
+
 Result<Eigen::MatrixXd> TabularOracle::EpisodeCovariance(const EpisodeEstimator& e) const {
   if (const Result<void> within = WithinLimits(); !within) return Missing(within.error());
   auto m = RunMoments(e.reward_to_go, e.offset, BaselineTable(e));

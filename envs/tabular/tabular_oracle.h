@@ -62,6 +62,20 @@ class TabularOracle : public ExactOracle {
   double OptimalBaseline(bool reward_to_go, double offset) const override;
   Result<void> HasOptimalBaseline() const override { return WithinLimits(); }
   Result<Eigen::MatrixXd> EpisodeCovariance(const EpisodeEstimator& e) const override;
+  // The covariance of g = sum_t s_t (u_t - beta(t, s_t)) for any (horizon x states) table beta,
+  // in the per-step baseline's units (the value baseline is gamma^t V^c_t(s)).
+  Result<Eigen::MatrixXd> TableCovariance(bool reward_to_go, double offset,
+                                          const Eigen::MatrixXd& beta) const;
+  // State-dependent baselines (tabular_optimal_state.cpp), horizon x states tables:
+  //   the exact minimiser of tr Cov over every table beta(t, s), beta* = N / D with
+  //   N(t, x) = E[1{s_t = x} psi_t . g_0] and D(t, x) = E[1{s_t = x} |psi_t|^2] (g_0 the estimator
+  //   with no baseline): tr Cov is separable in the table, the cross terms between steps being
+  //   zero since E[psi_k | s_k, past] = 0;
+  //   Greensmith, Bartlett & Baxter's (2004) per-step form E[|psi_t|^2 u_t | s_t] / E[|psi_t|^2 |
+  //   s_t], which leaves out the covariances of psi_t with the other steps' scores.
+  // Both 0 where the state is not reached at t.
+  Result<Eigen::MatrixXd> OptimalStateBaseline(bool reward_to_go, double offset) const;
+  Eigen::MatrixXd PerStepOptimalBaseline(bool reward_to_go, double offset) const;
   // Exact E[g] from the same program as the covariance (equals Gradient() for every baseline
   // here, all being unbiased), or the reason as for EpisodeCovariance.
   Result<Eigen::VectorXd> EpisodeMean(const EpisodeEstimator& e) const;

@@ -6,6 +6,7 @@
 
 #include <gtest/gtest.h>
 
+#include <Eigen/Dense>
 #include <functional>
 #include <random>
 
@@ -291,6 +292,67 @@ TEST_P(TabularOracleBrute, EstimatorTruthMatchesEnumeration) {
   const TabularOracle oracle(def);
   for (double c : {0.0, 4.0})
     EXPECT_LT((TabularAllActionMean(def, c) - oracle.Gradient(c)).norm(), 1e-11);
+}
+
+// optimal_state: the table beta(t, s) that minimises tr Cov, against least squares over every
+// table on the enumerated paths (g = g_0 - sum_t psi_t beta(t, s_t) is linear in the table), and
+// no worse than the per-step form, the value baseline or the best constant.
+TEST_P(TabularOracleBrute, OptimalStateBaselineMinimisesTheVarianceOverEveryTable) {
+  const int seed = GetParam();
+  const TabularDef def = RandomTable(3, 2 + seed % 2, 4, 0.9, seed + 300);
+  const TabularOracle oracle(def);
+  const TabularSoftmax pi(TabularLogits(def));
+  const std::vector<Path> paths = Enumerate(def);
+  const int P = def.states * def.actions, H = def.horizon, S = def.states, K = H * S;
+  for (bool rtg : {false, true})
+    for (double c : {0.0, 2.0}) {
+      SCOPED_TRACE(::testing::Message() << "rtg=" << rtg << " c=" << c);
+      // Normal equations E[Phi^T Phi] beta = E[Phi^T g_0], Phi's column (t, x) = 1{s_t = x} psi_t.
+      Eigen::MatrixXd ata = Eigen::MatrixXd::Zero(K, K);
+      Eigen::VectorXd atb = Eigen::VectorXd::Zero(K), mean = Eigen::VectorXd::Zero(P);
+      double g2 = 0;
+      for (const Path& path : paths) {
+        const std::vector<double> w =
+            Weights(def, path, {.reward_to_go = rtg, .offset = c}, 0, oracle);
+        Eigen::VectorXd g0 = Eigen::VectorXd::Zero(P);
+        Eigen::MatrixXd phi = Eigen::MatrixXd::Zero(P, K);
+        for (size_t t = 0; t < path.steps.size(); ++t) {
+          const Eigen::VectorXd psi = Score(def, pi, path.steps[t].s, path.steps[t].a);
+          g0 += w[t] * psi;
+          phi.col(static_cast<int>(t) * S + path.steps[t].s) = psi;
+        }
+        ata += path.prob * phi.transpose() * phi;
+        atb += path.prob * phi.transpose() * g0;
+        mean += path.prob * g0;
+        g2 += path.prob * g0.squaredNorm();
+      }
+      const Eigen::VectorXd best = ata.completeOrthogonalDecomposition().solve(atb);
+      const double brute_min = g2 - 2 * best.dot(atb) + best.dot(ata * best) - mean.squaredNorm();
+      const Eigen::MatrixXd beta = oracle.OptimalStateBaseline(rtg, c).value();
+      for (int t = 0; t < H; ++t)
+        for (int x = 0; x < S; ++x)
+          if (ata(t * S + x, t * S + x) > 1e-12) {
+            EXPECT_NEAR(beta(t, x), best[t * S + x], 1e-9 * (1 + std::abs(best[t * S + x])))
+                << "t=" << t << " x=" << x;
+          }
+      const double exact_min = oracle.TableCovariance(rtg, c, beta).value().trace();
+      EXPECT_NEAR(exact_min, brute_min, 1e-10 * (1 + brute_min));
+      const double per_step =
+          oracle.TableCovariance(rtg, c, oracle.PerStepOptimalBaseline(rtg, c)).value().trace();
+      const double value =
+          oracle
+              .EpisodeCovariance(
+                  {.reward_to_go = rtg, .baseline = ExactBaseline::kValue, .offset = c})
+              .value()
+              .trace();
+      const double constant =
+          oracle
+              .EpisodeCovariance(
+                  {.reward_to_go = rtg, .baseline = ExactBaseline::kOptimal, .offset = c})
+              .value()
+              .trace();
+      for (double other : {per_step, value, constant}) EXPECT_LE(exact_min, other * (1 + 1e-12));
+    }
 }
 
 INSTANTIATE_TEST_SUITE_P(Seeds, TabularOracleBrute, ::testing::Values(1, 2, 3, 4, 5, 6));
