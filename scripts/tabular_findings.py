@@ -24,14 +24,15 @@ def tabular_findings(r, say, fmt, pct, share_pct, n=16):
         j0, g0 = plain["truth"]["objective"], plain["truth"]["gradient"]
         b = n * exact(plain) / _norm(g0) ** 2  # tr Cov₁/‖∇J‖², episodes
         d = plain["variance"].get("decomposition")
-        if isinstance(d, dict):
+        frozen = str(p.get("preset", "")).startswith("FrozenLake") or "map" in p
+        if isinstance(d, dict) and frozen:
             total = d["sum"]
             v = r.find(label, n, 0, "value")
             say("**The rare success drives the variance, `%s` (%s, exact):** at the uniform policy J = %s "
                 "(the chance of reaching the goal in %d steps) and ‖∇J‖ = %s. Of one episode's tr Cov, "
                 "%s is `trajectory` (whether the rest of the episode slips into the goal, after the "
-                "action is chosen), %s `action` and %s `state`: no baseline of the state can remove more "
-                "than the action share, and the exact value baseline takes the total from %s to %s "
+                "action is chosen), %s `action` (the part a per-step baseline targets) and %s `state`; "
+                "the exact value baseline takes the total from %s to %s "
                 "(N = %d), %s× less. Gradient noise scale B = tr Cov₁/‖∇J‖² = %s episodes."
                 % (label, name, fmt(j0), p["horizon"], fmt(_norm(g0)), share_pct(d["trajectory"] / total),
                    share_pct(d["action"] / total), share_pct(d["state"] / total), fmt(exact(plain)),
@@ -39,18 +40,22 @@ def tabular_findings(r, say, fmt, pct, share_pct, n=16):
         offsets = sorted({c["reward_offset"] for c in r.cells if c["label"] == label})
         if len(offsets) > 1:
             c1 = r.find(label, n, offsets[1], "none")
-            steps = (c1["truth"]["objective"] - j0) / (offsets[1] - offsets[0])
+            j_first = r.find(label, n, offsets[0], "none")["truth"]["objective"]
+            steps = (c1["truth"]["objective"] - j_first) / (offsets[1] - offsets[0])  # J is linear in c
             angles = []
+            g0 = r.find(label, n, offsets[0], "none")["truth"]["gradient"]
             for off in offsets[1:2]:
                 g = r.find(label, n, off, "none")["truth"]["gradient"]
                 angles.append("%s° at offset %g" % (fmt(math.degrees(math.acos(max(-1, min(1, _cos(g, g0)))))), off))
-            say("**An offset is a different objective when episodes end early, `%s`:** J_c = J + c·E[T] with "
-                "E[T] = %s steps (exact: J = %s at offset %g), and E[T] depends on the policy, so ∇J_c is not "
-                "∇J: the exact gradients are %s away from the offset-0 one. A positive offset is an "
-                "alive bonus, rewarding episodes that stay out of the holes and the goal alike, not a "
+            length = "E[T]" if p.get("discount", 1) == 1 else "E[Σₜ γᵗ]"
+            say("**An offset is a different objective when episodes end early, `%s`:** J_c = J + c·%s with "
+                "%s = %s steps (exact: J = %s at offset %g), and it depends on the policy, so ∇J_c is not "
+                "∇J: the exact gradients are %s away from the offset-%g one. A positive offset is an "
+                "alive bonus, rewarding episodes that last, whatever ends them, not a "
                 "shift the baselines can undo; a study of the reward offset on this env compares "
                 "different problems (the cart-pole's J_c = (1 + c)·E[T] is the extreme case)."
-                % (label, fmt(steps), fmt(c1["truth"]["objective"]), offsets[1], "; ".join(angles)))
+                % (label, length, length, fmt(steps), fmt(c1["truth"]["objective"]), offsets[1],
+                   "; ".join(angles), offsets[0]))
         for off in offsets[:2]:  # past the first offset c dominates the rewards: the same ratios
             base = r.find(label, n, off, "none")
             parts = []

@@ -21,7 +21,8 @@ void Compare(const char* name, const TabularDef& def, bool rtg, double c) {
                value = tr(ExactBaseline::kValue);
   const double per_step =
       o.TableCovariance(rtg, c, o.PerStepOptimalBaseline(rtg, c)).value().trace();
-  const double best = o.TableCovariance(rtg, c, o.OptimalStateBaseline(rtg, c).value()).value().trace();
+  const double best =
+      o.TableCovariance(rtg, c, o.OptimalStateBaseline(rtg, c).value()).value().trace();
   std::printf("%-28s %s c=%-5g none %.6g  b* %.6g  value %.6g  per-step %.6g  optimal_state %.6g\n",
               name, rtg ? "rtg " : "full", c, none, constant, value, per_step, best);
   for (double other : {none, constant, value, per_step}) EXPECT_LE(best, other * (1 + 1e-12));
@@ -35,7 +36,8 @@ TEST(OptimalStateBaseline, OnTheStudysTablesAtTheUniformPolicyAndAwayFromIt) {
   TabularDef lake = *TabularPreset("FrozenLake-v1");
   TabularDef lake_tilted = lake;
   lake_tilted.logits = Eigen::MatrixXd::Zero(16, 4);
-  for (int s = 0; s < 16; ++s) lake_tilted.logits(s, 1) = lake_tilted.logits(s, 2) = 1.0;  // down, right
+  for (int s = 0; s < 16; ++s)
+    lake_tilted.logits(s, 1) = lake_tilted.logits(s, 2) = 1.0;  // down, right
   for (bool rtg : {false, true})
     for (double c : {0.0, 10.0}) {
       Compare("chain5, uniform", ChainTable(chain), rtg, c);

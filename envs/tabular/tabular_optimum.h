@@ -3,10 +3,13 @@
 // J* of the best time-dependent policy: finite-horizon dynamic programming,
 //   V_H = 0,  V_t(s) = max_a sum_branches p [r + gamma (1 - terminated) V_{t+1}(next)],
 //   J* = sum_s initial(s) V_0(s).
-// A stationary softmax (pgvar's policy) can only come near the best deterministic stationary
-// policy, which may be worse: near the time limit the best action can change. That one is known
-// by exhaustive search over the actions^states deterministic policies while that count is at most
-// kMaxStationarySearch, each evaluated exactly by a forward pass.
+// A stationary softmax (pgvar's policy) may not reach J*: near the time limit the best action can
+// change. The best deterministic stationary policy is known by exhaustive search over the
+// actions^states policies while that count is at most kMaxStationarySearch, each evaluated
+// exactly by a forward pass. With a time limit a stochastic stationary policy can beat every
+// deterministic one (H = 2, "go" pays 1 and leads to a state that costs 1 a step: going with
+// probability 1/2 gives 1/4, both deterministic policies 0), so that is a lower bound on what a
+// softmax can approach, and J* an upper one.
 #pragma once
 
 #include <algorithm>

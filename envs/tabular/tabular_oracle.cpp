@@ -46,7 +46,7 @@ void ValidateTabularDef(const TabularDef& def) {
       double sum = 0;
       for (int k = def.BranchBegin(s, a); k < def.BranchEnd(s, a); ++k) {
         const TabularBranch& b = def.branches[k];
-        if (!(b.prob >= 0 && b.prob <= 1))
+        if (!(b.prob >= 0 && b.prob <= 1 + 1e-9))
           bad(fmt::format("state {} action {}: probability {} outside [0, 1]", s, a, b.prob));
         if (b.next < 0 || b.next >= def.states)
           bad(fmt::format("state {} action {}: next state {} outside 0..{}", s, a, b.next,
@@ -357,8 +357,9 @@ Result<TabularOracle::Moments> TabularOracle::RunMoments(bool reward_to_go, doub
   }
 
   Eigen::MatrixXd gg = cols + cols.transpose();
+  cols.resize(0, 0);
   for (int x = 0; x < n_; ++x) gg.block(x * A, x * A, A, A) += blocks[x];
-  Moments m{.mean = done.g1, .second = gg, .s_dot_g = s_dot_g, .s_norm2 = s_norm2};
+  Moments m{.mean = done.g1, .second = std::move(gg), .s_dot_g = s_dot_g, .s_norm2 = s_norm2};
   for (const Acc& M : cur) m.mean += M.g1;
   return m;
 }

@@ -37,9 +37,10 @@ struct TabularOracleLimits {
 class TabularOracle : public ExactOracle {
  public:
   // Work limit of the second-moment program: horizon * branches * (A + 3) * P (about 4e9 a
-  // second here). FrozenLake 8x8 at horizon 200 is 200 * 768 * 7 * 256 = 2.8e8: 0.07 s.
+  // second here). FrozenLake 8x8 at horizon 200 is 200 * 680 * 7 * 256 = 2.4e8: 0.07 s.
   static constexpr double kMaxWork = TabularOracleLimits{}.work;
-  // Memory limit, in doubles: 2 P^2 + 6 S P.
+  // Memory limit, in doubles: 2 P^2 + 6 S P for the program (EpisodeCovariance holds one or two
+  // more P x P matrices while it subtracts the mean and symmetrises).
   static constexpr double kMaxMemory = TabularOracleLimits{}.memory;
   // Limit on states * actions * horizon for the first-moment tables (32 bytes each), checked
   // before anything is allocated.

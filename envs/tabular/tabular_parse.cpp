@@ -6,6 +6,7 @@
 
 #include <fmt/format.h>
 
+#include <algorithm>
 #include <cmath>
 #include <optional>
 #include <vector>
@@ -98,8 +99,9 @@ TabularDef FromGymnasiumP(const nlohmann::json& j, const std::string& path) {
               bp, "expected [probability, next_state, reward, terminated], got " + Describe(e));
         TabularBranch b;
         b.prob = Number(e[0], Index(bp, 0));
-        if (b.prob < 0)
-          throw ConfigError(Index(bp, 0), fmt::format("negative probability {}", b.prob));
+        if (b.prob < 0 || b.prob > 1 + kSumTolerance)
+          throw ConfigError(Index(bp, 0), fmt::format("probability {} outside [0, 1]", b.prob));
+        b.prob = std::min(b.prob, 1.0);  // within the tolerance: 1
         b.next = static_cast<int>(Integer(e[1], Index(bp, 1), 0, def.states - 1));
         b.reward = Number(e[2], Index(bp, 2));
         b.terminated = Boolean(e[3], Index(bp, 3));
@@ -148,10 +150,10 @@ TabularDef FromDense(const nlohmann::json& j, const std::string& path) {
     for (int a = 0; a < def.actions; ++a) {
       std::vector<TabularBranch> branches;
       for (int n = 0; n < def.states; ++n) {
-        if (p(a, n) < 0)
+        if (p(a, n) < 0 || p(a, n) > 1 + kSumTolerance)
           throw ConfigError(Index(Index(Index(tp, s), a), n),
-                            fmt::format("negative probability {}", p(a, n)));
-        if (p(a, n) > 0) branches.push_back({p(a, n), n, r(a, n), terminal[n]});
+                            fmt::format("probability {} outside [0, 1]", p(a, n)));
+        if (p(a, n) > 0) branches.push_back({std::min(p(a, n), 1.0), n, r(a, n), terminal[n]});
       }
       const std::string ap = Index(Index(tp, s), a);
       if (branches.empty()) throw ConfigError(ap, "no next state has a positive probability");
@@ -185,8 +187,16 @@ FrozenLakeSpec ParseFrozenLake(const nlohmann::json& j, const std::string& path)
   } else {
     if (!j["map"].is_array() || j["map"].empty())
       throw ConfigError(mp, "expected a list of rows of S, F, H, G, got " + Describe(j["map"]));
-    for (size_t r = 0; r < j["map"].size(); ++r)
+    for (size_t r = 0; r < j["map"].size(); ++r) {
       spec.map.push_back(String(j["map"][r], Index(mp, r)));
+      // Before the table is built: cells past the oracle's limit at any horizon are refused here.
+      if (static_cast<double>(spec.map.size()) * spec.map[0].size() * 4 >
+          TabularOracle::kMaxTableCells)
+        throw ConfigError(
+            mp, fmt::format("a map of {} rows of {} cells is past the tabular "
+                            "oracle's limit of {:g} states * actions * steps",
+                            j["map"].size(), spec.map[0].size(), TabularOracle::kMaxTableCells));
+    }
   }
   if (j.contains("slippery")) spec.slippery = Boolean(j["slippery"], Join(path, "slippery"));
   if (j.contains("success_rate")) {

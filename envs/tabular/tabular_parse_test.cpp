@@ -65,11 +65,30 @@ TEST(TabularParseP, SmallTableIsAccepted) {
 TEST(TabularParseP, NegativeProbability) {
   json p = SmallP();
   p["0"]["1"] = json::parse("[[-0.5, 0, 0, false], [1.5, 1, 0, false]]");
-  ExpectRejected(WithP(p), "envs[0].P.0.1[0][0]", {"negative probability", "-0.5"});
+  ExpectRejected(WithP(p), "envs[0].P.0.1[0][0]", {"probability -0.5 outside [0, 1]"});
   // In the list form the path has indices.
   json list = json::array(
       {json::array({p["0"]["0"], p["0"]["1"]}), json::array({p["1"]["0"], p["1"]["1"]})});
-  ExpectRejected(WithP(list), "envs[0].P[0][1][0][0]", {"negative probability"});
+  ExpectRejected(WithP(list), "envs[0].P[0][1][0][0]", {"outside [0, 1]"});
+}
+
+// A probability above 1 is a config error at its path (it used to pass the parser and fail the
+// oracle's own check as an internal error); one a rounding above 1 is 1.
+TEST(TabularParseP, ProbabilityAboveOne) {
+  json p = SmallP();
+  p["0"]["1"] = json::parse("[[1.5, 0, 0, false], [-0.5, 1, 0, false]]");
+  ExpectRejected(WithP(p), "envs[0].P.0.1[0][0]", {"probability 1.5 outside [0, 1]"});
+  p["0"]["1"] = json::parse("[[1.0000000000000002, 0, 0, false]]");
+  EXPECT_NO_THROW(MakeEnv(WithP(p), "envs[0]"));
+}
+
+// A map past the oracle's table limit is refused before its table is built.
+TEST(TabularParseMap, PastTheTableLimitBeforeTheTableIsBuilt) {
+  const std::string row(2000, 'F');
+  json map = json::array();
+  for (int r = 0; r < 2000; ++r) map.push_back(r == 0 ? "S" + row.substr(1) : row);
+  ExpectRejected({{"name", "tabular"}, {"map", map}}, "envs[0].map",
+                 {"rows of 2000 cells", "past the tabular oracle's limit"});
 }
 
 TEST(TabularParseP, ProbabilitiesNotSummingToOne) {
@@ -353,7 +372,7 @@ json Dense() {
 TEST(TabularParseDense, Errors) {
   json spec = Dense();
   spec["transitions"][1][1][0] = -0.2;
-  ExpectRejected(spec, "envs[0].transitions[1][1][0]", {"negative probability", "-0.2"});
+  ExpectRejected(spec, "envs[0].transitions[1][1][0]", {"probability -0.2 outside [0, 1]"});
   spec = Dense();
   spec["transitions"][1][1][2] = 0.4;
   ExpectRejected(spec, "envs[0].transitions[1][1]", {"sum to 0.9", "tolerance 1e-09"});
@@ -501,7 +520,7 @@ class TabularCli : public BinaryTest {
 TEST_F(TabularCli, BadTablesExitWithStatusTwo) {
   json p = SmallP();
   p["0"]["1"][0][0] = -1;
-  ExpectRejectedByCli(WithP(p), "envs[0].P.0.1[0][0]", {"negative probability"});
+  ExpectRejectedByCli(WithP(p), "envs[0].P.0.1[0][0]", {"outside [0, 1]"});
   p = SmallP();
   p["1"]["1"][0][0] = 0.5;  // 0.5 + 0.75
   ExpectRejectedByCli(WithP(p), "envs[0].P.1.1", {"sum to 1.25", "tolerance 1e-09"});
