@@ -85,8 +85,10 @@ TEST(TabularParseP, ProbabilityAboveOne) {
 // A map past the oracle's table limit is refused before its table is built.
 TEST(TabularParseMap, PastTheTableLimitBeforeTheTableIsBuilt) {
   const std::string row(2000, 'F');
+  std::string first = row;
+  first[0] = 'S';
   json map = json::array();
-  for (int r = 0; r < 2000; ++r) map.push_back(r == 0 ? "S" + row.substr(1) : row);
+  for (int r = 0; r < 2000; ++r) map.push_back(r == 0 ? first : row);
   ExpectRejected({{"name", "tabular"}, {"map", map}}, "envs[0].map",
                  {"rows of 2000 cells", "past the tabular oracle's limit"});
 }
