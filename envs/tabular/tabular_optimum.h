@@ -21,8 +21,11 @@
 
 namespace pgvar {
 
-inline double TimeDependentOptimum(const TabularDef& def) {
+// The finite-horizon dynamic program: J* of the best time-dependent policy; with `first`, also
+// its actions at t = 0.
+inline double TimeDependentOptimum(const TabularDef& def, std::vector<int>* first = nullptr) {
   std::vector<double> next(def.states, 0.0), v(def.states);
+  if (first) first->assign(def.states, 0);
   for (int t = def.horizon - 1; t >= 0; --t) {
     for (int s = 0; s < def.states; ++s) {
       double best = -INFINITY;
@@ -32,7 +35,10 @@ inline double TimeDependentOptimum(const TabularDef& def) {
           const TabularBranch& b = def.branches[k];
           q += b.prob * (b.reward + (b.terminated ? 0.0 : def.discount * next[b.next]));
         }
-        best = std::max(best, q);
+        if (q > best) {
+          best = q;
+          if (first && t == 0) (*first)[s] = a;
+        }
       }
       v[s] = best;
     }
@@ -68,23 +74,8 @@ inline double StationaryObjective(const TabularDef& def, const std::vector<int>&
 // stationary policy's (and the time-dependent J* an upper one): the bracket in which the best a
 // stationary softmax can approach lies, where the search below cannot enumerate.
 inline double StationaryLowerBound(const TabularDef& def) {
-  std::vector<double> next(def.states, 0.0), v(def.states);
-  std::vector<int> action(def.states, 0);
-  for (int t = def.horizon - 1; t >= 0; --t) {
-    for (int s = 0; s < def.states; ++s) {
-      double best = -INFINITY;
-      for (int a = 0; a < def.actions; ++a) {
-        double q = 0;
-        for (int k = def.BranchBegin(s, a); k < def.BranchEnd(s, a); ++k) {
-          const TabularBranch& b = def.branches[k];
-          q += b.prob * (b.reward + (b.terminated ? 0.0 : def.discount * next[b.next]));
-        }
-        if (q > best) best = q, action[s] = t == 0 ? a : action[s];
-      }
-      v[s] = best;
-    }
-    next.swap(v);
-  }
+  std::vector<int> action;
+  TimeDependentOptimum(def, &action);
   double j = StationaryObjective(def, action);
   for (bool improved = true; improved;) {
     improved = false;
