@@ -12,6 +12,7 @@
 #include "envs/cartpole/cartpole.h"
 #include "envs/cartpole/cartpole_analytic.h"
 #include "envs/cartpole/linear_policy.h"
+#include "policy/mlp_policy.h"
 
 namespace pgvar {
 
@@ -20,5 +21,9 @@ PGVAR_GROUP_INSTANCES(extern, Cartpole, LinearSoftmaxPolicy)
 PGVAR_GROUP_INSTANCES(extern, CartpoleContinuous, GaussianLinearPolicy)
 PGVAR_GROUP_INSTANCES(extern, CartpoleAnalytic, LinearSoftmaxPolicy)
 PGVAR_GROUP_INSTANCES(extern, CartpoleAnalyticContinuous, GaussianLinearPolicy)
+PGVAR_GROUP_INSTANCES(extern, Cartpole, MlpSoftmaxPolicy<CartpoleObs>)
+PGVAR_GROUP_INSTANCES(extern, CartpoleContinuous, MlpGaussianPolicy<CartpoleObs>)
+PGVAR_GROUP_INSTANCES(extern, CartpoleAnalytic, MlpSoftmaxPolicy<CartpoleObs>)
+PGVAR_GROUP_INSTANCES(extern, CartpoleAnalyticContinuous, MlpGaussianPolicy<CartpoleObs>)
 
 }  // namespace pgvar

@@ -20,6 +20,8 @@
 #include "model/env_model_for.h"
 #include "model/reference.h"
 #include "model/stream_key.h"
+#include "policy/mlp_config.h"
+#include "policy/mlp_policy.h"
 
 namespace pgvar {
 namespace {
@@ -34,7 +36,10 @@ constexpr const char* kFeatureNames[kCartpoleFeatures] = {"x", "x_dot", "theta",
 
 struct CartpoleSpec {
   PolicyKind policy = PolicyKind::kSoftmax;
-  Eigen::VectorXd params;  // softmax: W row by row (10); gaussian: [w (5), log_std]
+  Eigen::VectorXd params;  // softmax: W row by row (10); gaussian: [w (5), log_std]; mlp: mlp.h
+  // A network over [x, x_dot, theta, theta_dot] instead of the linear policy; `policy` is then its
+  // head and `params` its parameters.
+  std::optional<MlpPolicyConfig> mlp;
   int max_steps = cartpole::kDefaultMaxSteps;
   int velocity_iterations = CartpoleDef{}.velocity_iterations;  // Box2D only
   int position_iterations = CartpoleDef{}.position_iterations;
@@ -79,7 +84,9 @@ class CartpoleModel final : public EnvModelFor<CartpoleModel<Physics>> {
   nlohmann::json Params() const override {
     nlohmann::json j;
     const Eigen::VectorXd& p = spec_.params;
-    if (spec_.policy == PolicyKind::kSoftmax) {
+    if (spec_.mlp) {
+      j["policy"] = spec_.mlp->canonical;
+    } else if (spec_.policy == PolicyKind::kSoftmax) {
       j["policy"] = "softmax";
       j["weights"] = {
           std::vector<double>(p.data(), p.data() + kCartpoleFeatures),
@@ -106,6 +113,19 @@ class CartpoleModel final : public EnvModelFor<CartpoleModel<Physics>> {
   template <class F>
   auto WithPolicy(const Eigen::VectorXd& params, F&& f) const {
     const auto def = Traits::Def(spec_);
+    if (spec_.mlp) {
+      const MlpShape& shape = spec_.mlp->shape;
+      auto net = std::make_shared<const Mlp>(shape, params.head(shape.NumParams()));
+      if (spec_.policy == PolicyKind::kSoftmax) {
+        using E = CartpoleTask<Physics, CartpoleActions::kDiscrete>;
+        const MlpSoftmaxPolicy<CartpoleObs> policy(std::move(net));
+        return f(policy, std::function<E()>([def] { return E(def); }));
+      }
+      using E = CartpoleTask<Physics, CartpoleActions::kContinuous>;
+      const MlpGaussianPolicy<CartpoleObs> policy(std::move(net),
+                                                  params.tail(params.size() - shape.NumParams()));
+      return f(policy, std::function<E()>([def] { return E(def); }));
+    }
     if (spec_.policy == PolicyKind::kSoftmax) {
       using E = CartpoleTask<Physics, CartpoleActions::kDiscrete>;
       const LinearSoftmaxPolicy policy(params);
@@ -142,7 +162,12 @@ class CartpoleModel final : public EnvModelFor<CartpoleModel<Physics>> {
 
   bool SupportsFiniteDiff() const override { return true; }
   Eigen::VectorXd PolicyParams() const override { return spec_.params; }
+  std::vector<ParamBlock> ParamBlocks() const override {
+    if (spec_.mlp) return spec_.mlp->Blocks();
+    return EnvModel::ParamBlocks();
+  }
   std::vector<std::string> ParamNames() const override {
+    if (spec_.mlp) return spec_.mlp->ParamNames();
     std::vector<std::string> names;
     if (spec_.policy == PolicyKind::kSoftmax) {
       for (const char* action : {"left", "right"})
@@ -156,6 +181,7 @@ class CartpoleModel final : public EnvModelFor<CartpoleModel<Physics>> {
   std::unique_ptr<EnvModel> WithPolicyParams(const Eigen::VectorXd& params) const override {
     CartpoleSpec spec = spec_;
     spec.params = params;
+    if (spec.mlp) spec.mlp = spec.mlp->WithParams(params);
     auto out = std::make_unique<CartpoleModel>(std::move(spec));
     out->SetLabel(this->Label());
     return out;
@@ -166,7 +192,7 @@ class CartpoleModel final : public EnvModelFor<CartpoleModel<Physics>> {
   // depends on the state, and only Evaluate() measures it.
   std::optional<double> PolicyEntropy() const override {
     if (spec_.policy != PolicyKind::kGaussian) return std::nullopt;
-    return GaussianEntropy(spec_.params[kCartpoleFeatures]);
+    return GaussianEntropy(spec_.params[spec_.params.size() - 1]);
   }
   bool SupportsEvaluate() const override { return true; }
   EnvModel::EvaluationEpisodes Evaluate(StreamKey key, int64_t episodes,
@@ -189,6 +215,9 @@ class CartpoleModel final : public EnvModelFor<CartpoleModel<Physics>> {
                     // The binary entropy -p log p - (1 - p) log(1 - p), from the stable log-probs.
                     const double p = policy.ProbRight(obs);
                     entropy_sum -= p * policy.LogProb(obs, 1) + (1 - p) * policy.LogProb(obs, 0);
+                  } else if constexpr (requires { policy.Prob(obs, 1); }) {
+                    const double p = policy.Prob(obs, 1);
+                    entropy_sum -= p * policy.LogProb(obs, 1) + (1 - p) * policy.LogProb(obs, 0);
                   }
                 });
             out.returns[i] = end.r;
@@ -205,6 +234,16 @@ class CartpoleModel final : public EnvModelFor<CartpoleModel<Physics>> {
   const ReferenceEstimate& Reference() const {
     std::lock_guard<std::mutex> lock(mu_);
     if (reference_) return *reference_;
+    // The reference keeps every replicate's estimate and their full covariance: past this many
+    // parameters (a 64 x 64 network has 4,610) that is gigabytes. Training, fdcheck and the
+    // benchmarks do not need it.
+    constexpr int kMaxReferenceParams = 1024;
+    if (NumParams() > kMaxReferenceParams)
+      throw std::length_error(fmt::format(
+          "the reference gradient of \"{}\" would hold a {} x {} covariance ({} parameters, "
+          "pgvar's limit for a reference is {}): sweep a smaller network here (\"hidden\": "
+          "[16, 16] has 386), or study this one with pgvar train and fdcheck",
+          this->Label(), NumParams(), NumParams(), NumParams(), kMaxReferenceParams));
     const ReferenceSettings settings;
     const nlohmann::json params = Params();
     // The key also holds a fingerprint of the code the episodes run on (random streams, physics,
@@ -300,7 +339,19 @@ std::unique_ptr<EnvModel> ParseCartpoleWith(const nlohmann::json& j, const std::
     known.push_back("integrator");
   CheckObject(j, path, known);
   CartpoleSpec s;
-  if (j.contains("policy")) {
+  if (j.contains("policy") && j["policy"].is_object()) {
+    for (const char* key : {"weights", "log_std"})
+      if (j.contains(key))
+        throw ConfigError(Join(path, key), std::string("a network policy takes its \"") + key +
+                                               "\" inside \"policy\" (\"layers\", \"log_std\")");
+    s.mlp = ParseMlpPolicy(j["policy"], Join(path, "policy"),
+                           {.inputs = 4,
+                            .actions = 2,
+                            .action_dims = 1,
+                            .inputs_are = "[x, x_dot, theta, theta_dot]"});
+    s.policy = s.mlp->head == MlpHead::kSoftmax ? PolicyKind::kSoftmax : PolicyKind::kGaussian;
+    s.params = s.mlp->params;
+  } else if (j.contains("policy")) {
     const std::string p = String(j["policy"], Join(path, "policy"));
     if (p == "gaussian")
       s.policy = PolicyKind::kGaussian;
@@ -309,7 +360,9 @@ std::unique_ptr<EnvModel> ParseCartpoleWith(const nlohmann::json& j, const std::
                         "unknown policy \"" + p + "\" (known: softmax, gaussian)");
   }
   const std::string wpath = Join(path, "weights");
-  if (s.policy == PolicyKind::kSoftmax) {
+  if (s.mlp) {
+    // the network's parameters are set above
+  } else if (s.policy == PolicyKind::kSoftmax) {
     s.params.setZero(LinearSoftmaxPolicy::kNumParams);
     if (j.contains("log_std"))
       throw ConfigError(Join(path, "log_std"), "only the gaussian policy has a log_std");

@@ -10,6 +10,9 @@
 #include "envs/chain/chain_estimator_truth.h"
 #include "envs/chain/chain_groups.h"
 #include "envs/chain/chain_oracle.h"
+#include "envs/chain/chain_table.h"
+#include "envs/tabular/tabular_model.h"
+#include "envs/tabular/tabular_parse.h"
 #include "model/env_model_for.h"
 
 namespace pgvar {
@@ -140,7 +143,7 @@ class ChainModel final : public EnvModelFor<ChainModel> {
 std::unique_ptr<EnvModel> ParseChain(const nlohmann::json& j, const std::string& path) {
   CheckObject(j, path,
               {"name", "label", "states", "slip", "step_reward", "large", "small", "horizon",
-               "discount", "logits"});
+               "discount", "logits", "policy"});
   ChainDef def;
   auto number = [&](const char* key, double& field) {
     if (j.contains(key)) field = Number(j[key], Join(path, key));
@@ -160,6 +163,10 @@ std::unique_ptr<EnvModel> ParseChain(const nlohmann::json& j, const std::string&
   if (!(def.discount > 0 && def.discount <= 1))
     throw ConfigError(Join(path, "discount"),
                       fmt::format("expected a number in (0, 1], got {}", def.discount));
+  if (j.contains("logits") && j.contains("policy"))
+    throw ConfigError(Join(path, "logits"),
+                      "give either \"logits\" (the tabular softmax) or a network \"policy\", not "
+                      "both");
   if (j.contains("logits"))
     def.logits = NumberMatrix(j["logits"], Join(path, "logits"), def.states, 2);
   // Before the oracle allocates its tables (ChainOracle::kMaxTableCells).
@@ -169,6 +176,16 @@ std::unique_ptr<EnvModel> ParseChain(const nlohmann::json& j, const std::string&
         fmt::format("states * horizon = {} * {} is past the chain's limit of {:g} (the "
                     "exact oracle's tables take 32 bytes per state and step)",
                     def.states, def.horizon, ChainOracle::kMaxTableCells));
+  if (j.contains("policy")) {
+    // A network over one-hot states runs on the chain's table, as a tabular env does.
+    TabularDef table = ChainTable(def);
+    MlpPolicyConfig mlp = ParseOneHotMlp(j["policy"], Join(path, "policy"), table);
+    const nlohmann::json source = {
+        {"states", def.states},    {"slip", def.slip},   {"step_reward", def.step_reward},
+        {"large", def.large},      {"small", def.small}, {"horizon", def.horizon},
+        {"discount", def.discount}};
+    return MakeTabularModel(std::move(table), source, std::move(mlp), "chain");
+  }
   return std::make_unique<ChainModel>(std::move(def));
 }
 

@@ -4,5 +4,6 @@
 namespace pgvar {
 
 PGVAR_GROUP_INSTANCES(, TabularEnv, TabularSoftmax)
+PGVAR_GROUP_INSTANCES(, TabularEnv, OneHotMlpPolicy)
 
 }  // namespace pgvar

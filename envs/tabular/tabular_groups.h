@@ -9,9 +9,11 @@
 #include "core/rollout.h"
 #include "core/softmax.h"
 #include "envs/tabular/tabular_env.h"
+#include "policy/one_hot_mlp.h"
 
 namespace pgvar {
 
 PGVAR_GROUP_INSTANCES(extern, TabularEnv, TabularSoftmax)
+PGVAR_GROUP_INSTANCES(extern, TabularEnv, OneHotMlpPolicy)
 
 }  // namespace pgvar

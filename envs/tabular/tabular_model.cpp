@@ -1,4 +1,6 @@
 // The tabular env as the sweep sees it: the EnvModel over a parsed table (tabular_parse.h).
+#include "envs/tabular/tabular_model.h"
+
 #include <fmt/format.h>
 
 #include <algorithm>
@@ -9,28 +11,39 @@
 #include "envs/tabular/tabular_env.h"
 #include "envs/tabular/tabular_estimator_truth.h"
 #include "envs/tabular/tabular_groups.h"
+#include "envs/tabular/tabular_mlp_oracle.h"
 #include "envs/tabular/tabular_optimum.h"
 #include "envs/tabular/tabular_oracle.h"
 #include "envs/tabular/tabular_parse.h"
 #include "model/env_model_for.h"
+#include "policy/one_hot_mlp.h"
 
 namespace pgvar {
 namespace {
 
 class TabularModel final : public EnvModelFor<TabularModel> {
  public:
-  TabularModel(TabularDef def, nlohmann::json source)
+  TabularModel(TabularDef def, nlohmann::json source, std::optional<MlpPolicyConfig> mlp,
+               std::string name)
       : def_(std::move(def)),
         source_(std::move(source)),
+        mlp_(std::move(mlp)),
+        name_(std::move(name)),
         policy_(TabularLogits(def_)),
         oracle_(def_),
-        sampler_(std::make_shared<const TabularSampler>(def_)) {}
+        sampler_(std::make_shared<const TabularSampler>(def_)) {
+    if (mlp_) mlp_oracle_.emplace(oracle_, OneHotTables(*mlp_->Net()).jacobian);
+  }
 
-  std::string_view Name() const override { return "tabular"; }
+  std::string_view Name() const override { return name_; }
   nlohmann::json Params() const override {
     nlohmann::json p = source_;
     p["states"] = def_.states;
     p["actions"] = def_.actions;
+    if (mlp_) {
+      p["policy"] = mlp_->canonical;
+      return p;
+    }
     const Eigen::MatrixXd logits = TabularLogits(def_);
     nlohmann::json rows = nlohmann::json::array();
     for (int s = 0; s < def_.states; ++s) {
@@ -41,29 +54,49 @@ class TabularModel final : public EnvModelFor<TabularModel> {
     p["logits"] = rows;
     return p;
   }
-  int NumParams() const override { return policy_.NumParams(); }
+  int NumParams() const override {
+    return mlp_ ? static_cast<int>(mlp_->params.size()) : policy_.NumParams();
+  }
   int Horizon() const override { return def_.horizon; }
   double Discount() const override { return def_.discount; }
-  const ExactOracle* Oracle() const override { return &oracle_; }
+  const ExactOracle* Oracle() const override {
+    if (mlp_oracle_) return &*mlp_oracle_;
+    return &oracle_;
+  }
   int TabularStates() const override { return def_.states; }
   Truth TruthAt(double offset) const override {
     return {.source = "exact",
-            .objective = oracle_.Objective(offset),
-            .gradient = oracle_.Gradient(offset)};
+            .objective = Oracle()->Objective(offset),
+            .gradient = Oracle()->Gradient(offset)};
   }
   Eigen::VectorXd PolicyParams() const override {
+    if (mlp_) return mlp_->params;
     const Eigen::MatrixXd logits = TabularLogits(def_);
     Eigen::VectorXd theta(logits.size());
     for (int s = 0; s < def_.states; ++s)
       for (int a = 0; a < def_.actions; ++a) theta[s * def_.actions + a] = logits(s, a);
     return theta;
   }
+  std::vector<std::string> ParamNames() const override {
+    if (mlp_) return mlp_->ParamNames();
+    return EnvModel::ParamNames();
+  }
+  std::vector<ParamBlock> ParamBlocks() const override {
+    if (mlp_) return mlp_->Blocks();
+    return EnvModel::ParamBlocks();
+  }
   std::unique_ptr<EnvModel> WithPolicyParams(const Eigen::VectorXd& params) const override {
     TabularDef def = def_;
-    def.logits.resize(def_.states, def_.actions);
-    for (int s = 0; s < def_.states; ++s)
-      for (int a = 0; a < def_.actions; ++a) def.logits(s, a) = params[s * def_.actions + a];
-    auto out = std::make_unique<TabularModel>(std::move(def), source_);
+    std::optional<MlpPolicyConfig> mlp;
+    if (mlp_) {
+      mlp = mlp_->WithParams(params);
+      def.logits = OneHotTables(*mlp->Net()).logits;
+    } else {
+      def.logits.resize(def_.states, def_.actions);
+      for (int s = 0; s < def_.states; ++s)
+        for (int a = 0; a < def_.actions; ++a) def.logits(s, a) = params[s * def_.actions + a];
+    }
+    auto out = std::make_unique<TabularModel>(std::move(def), source_, std::move(mlp), name_);
     out->SetLabel(Label());
     return out;
   }
@@ -88,15 +121,24 @@ class TabularModel final : public EnvModelFor<TabularModel> {
   std::optional<ActionValueTable> ActionValues() const override {
     return TabularActionValues(def_);
   }
+  // The logits' E[g] mapped by the network's Jacobian: every estimator covered is linear in the
+  // scores (tabular_mlp_oracle.h).
   Result<Eigen::VectorXd> EstimatorMean(const Variant& v, int n) const override {
-    return TabularVariantMean(def_, v, n);
+    Result<Eigen::VectorXd> g = TabularVariantMean(def_, v, n);
+    if (!g || !mlp_oracle_) return g;
+    return Eigen::VectorXd(mlp_oracle_->Jacobian() * *g);
   }
   template <class F>
   auto WithPolicy(const Eigen::VectorXd& params, F&& f) const {
+    std::function<TabularEnv()> make_env([this] { return TabularEnv(sampler_); });
+    if (mlp_) {
+      const OneHotMlpPolicy policy(Mlp(mlp_->shape, params));
+      return f(policy, make_env);
+    }
     using RowMajor = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
     const TabularSoftmax policy(
         Eigen::MatrixXd(Eigen::Map<const RowMajor>(params.data(), def_.states, def_.actions)));
-    return f(policy, std::function<TabularEnv()>([this] { return TabularEnv(sampler_); }));
+    return f(policy, make_env);
   }
 
  private:
@@ -110,16 +152,25 @@ class TabularModel final : public EnvModelFor<TabularModel> {
 
   TabularDef def_;
   nlohmann::json source_;
-  TabularSoftmax policy_;
-  TabularOracle oracle_;
+  std::optional<MlpPolicyConfig> mlp_;
+  std::string name_;
+  TabularSoftmax policy_;  // the action probabilities, whatever computes the logits
+  TabularOracle oracle_;   // in the logits' coordinates
+  std::optional<TabularMlpOracle> mlp_oracle_;
   std::shared_ptr<const TabularSampler> sampler_;
 };
 
 }  // namespace
 
+std::unique_ptr<EnvModel> MakeTabularModel(TabularDef def, nlohmann::json source,
+                                           std::optional<MlpPolicyConfig> mlp, std::string name) {
+  return std::make_unique<TabularModel>(std::move(def), std::move(source), std::move(mlp),
+                                        std::move(name));
+}
+
 std::unique_ptr<EnvModel> ParseTabular(const nlohmann::json& j, const std::string& path) {
   ParsedTabular parsed = ParseTabularDef(j, path);
-  return std::make_unique<TabularModel>(std::move(parsed.def), std::move(parsed.source));
+  return MakeTabularModel(std::move(parsed.def), std::move(parsed.source), std::move(parsed.mlp));
 }
 
 }  // namespace pgvar

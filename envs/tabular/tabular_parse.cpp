@@ -14,6 +14,7 @@
 #include "config/json_check.h"
 #include "envs/tabular/tabular_grids.h"
 #include "envs/tabular/tabular_oracle.h"
+#include "policy/one_hot_mlp.h"
 
 namespace pgvar {
 namespace {
@@ -230,7 +231,7 @@ ParsedTabular ParseTabularDef(const nlohmann::json& j, const std::string& path) 
   CheckObject(j, path,
               {"name", "label", "P", "transitions", "rewards", "terminal", "map", "slippery",
                "success_rate", "reward_schedule", "cliff_walking", "preset", "initial", "horizon",
-               "discount", "logits"});
+               "discount", "logits", "policy"});
   int sources = 0;
   for (const char* k : {"P", "transitions", "map", "cliff_walking", "preset"})
     sources += j.contains(k) ? 1 : 0;
@@ -307,6 +308,10 @@ ParsedTabular ParseTabularDef(const nlohmann::json& j, const std::string& path) 
     def.initial = Eigen::VectorXd::Zero(def.states);
     def.initial[0] = 1.0;  // as Gymnasium's tables do not say, the first state
   }
+  if (j.contains("logits") && j.contains("policy"))
+    throw ConfigError(Join(path, "logits"),
+                      "give either \"logits\" (the tabular softmax) or a network \"policy\", not "
+                      "both");
   if (j.contains("logits"))
     def.logits = NumberMatrix(j["logits"], Join(path, "logits"), def.states, def.actions);
 
@@ -328,8 +333,28 @@ ParsedTabular ParseTabularDef(const nlohmann::json& j, const std::string& path) 
   out.source["horizon"] = def.horizon;
   out.source["discount"] = def.discount;
   out.source["initial"] = std::vector<double>(def.initial.data(), def.initial.data() + def.states);
+  if (j.contains("policy")) out.mlp = ParseOneHotMlp(j["policy"], Join(path, "policy"), def);
   ValidateTabularDef(def);  // what the checks above leave: none expected
   return out;
+}
+
+MlpPolicyConfig ParseOneHotMlp(const nlohmann::json& policy, const std::string& path,
+                               TabularDef& def) {
+  MlpPolicyConfig mlp =
+      ParseMlpPolicy(policy, path,
+                     {.inputs = def.states,
+                      .actions = def.actions,
+                      .action_dims = 0,
+                      .inputs_are = fmt::format("the one-hot state ({})", def.states)});
+  const double jacobian = static_cast<double>(mlp.shape.NumParams()) * def.states * def.actions;
+  if (jacobian > kMaxOneHotJacobian)
+    throw ConfigError(path, fmt::format("{} parameters x {} states x {} actions = {:.3g}: the "
+                                        "policy's table of scores would pass pgvar's limit of "
+                                        "{:g} doubles",
+                                        mlp.shape.NumParams(), def.states, def.actions, jacobian,
+                                        kMaxOneHotJacobian));
+  def.logits = OneHotTables(*mlp.Net()).logits;
+  return mlp;
 }
 
 }  // namespace pgvar

@@ -16,6 +16,13 @@
 namespace pgvar {
 namespace {
 
+// A network policy's spec in a few words: "mlp [64, 64] tanh gaussian".
+std::string PolicySummary(const nlohmann::json& p) {
+  return fmt::format("{} {} {} {}", p.value("type", "?"),
+                     p.value("hidden", nlohmann::json()).dump(), p.value("activation", "?"),
+                     p.value("head", "?"));
+}
+
 double ZScore(double a, double b, double se) {
   if (se > 0) return (a - b) / se;
   return a == b ? 0.0 : std::numeric_limits<double>::infinity();
@@ -145,7 +152,9 @@ std::string FdCheckText(const std::vector<FdCheckEnv>& envs, const FdCheckOption
   for (const FdCheckEnv& e : envs) {
     const std::string policy =
         e.params.contains("policy")
-            ? fmt::format(", {} policy", e.params["policy"].get<std::string>())
+            ? fmt::format(", {} policy", e.params["policy"].is_string()
+                                             ? e.params["policy"].get<std::string>()
+                                             : PolicySummary(e.params["policy"]))
             : "";
     s += fmt::format("## {} ({}{}): J = {:.4g} ± {:.2g}\n", e.label, e.name, policy, e.objective,
                      e.objective_stderr);

@@ -40,15 +40,28 @@ concept Policy = requires(const P& p, const Obs& o, Action a, Stream& rng, doubl
   p.AddScore(o, a, w, out);
 };
 
-// A policy whose score is one-hot minus probabilities inside one row of a table:
-// grad log pi(a|s) = e_{s,a} - pi(.|s) placed in row s. Rollouts exploit it: they add
-// weights into Index(s, a) and turn the table into a gradient once per batch
-// (ScatterToGradient), which makes a step cost O(1) instead of O(actions).
+// A policy whose score is fixed per (state, action) cell of a table of TableSize() cells: a
+// tabular softmax (grad log pi(a|s) = e_{s,a} - pi(.|s) placed in row s), or a network over
+// one-hot states (policy/one_hot_mlp.h). Rollouts exploit it: they add weights into Index(s, a)
+// and turn the table into a gradient once per batch (ScatterToGradient), which makes a step cost
+// O(1) instead of O(actions) or O(params). AddLogitGradient maps a gradient with respect to the
+// logits table (the all-action estimator's) into the parameters.
 template <class P, class Obs, class Action>
 concept TabularScore = Policy<P, Obs, Action> &&
     requires(const P& p, const Obs& o, Action a, const Eigen::VectorXd& w, Eigen::VectorXd& g) {
   { p.Index(o, a) } -> std::convertible_to<int>;
+  { p.TableSize() } -> std::convertible_to<int>;
   p.ScatterToGradient(w, g);
+  p.AddLogitGradient(w, g);
+};
+
+// A policy that adds the score of one step under several weights for the cost of one (a
+// network's forward and backward pass): outs[k] += weights[k] * grad log pi(a | o), k < count.
+template <class P, class Obs, class Action>
+concept MultiScore = Policy<P, Obs, Action> &&
+    requires(const P& p, const Obs& o, Action a, const double* w, Eigen::VectorXd* const* outs,
+             int count) {
+  p.AddScores(o, a, w, outs, count);
 };
 
 }  // namespace pgvar

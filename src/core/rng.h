@@ -27,6 +27,7 @@ enum class Purpose : uint64_t {
   kTrain = 5,       // the batches `pgvar train` follows its gradient estimate on
   kEvaluation = 6,  // Monte Carlo evaluation of J along a training run (never a training sample)
   kDecompose = 7,   // the nested Monte Carlo of the variance decomposition (src/stats/nested_mc.h)
+  kPolicyInit = 8,  // a network policy's initial weights (src/policy/mlp_config.cpp)
 };
 
 struct StreamKey {

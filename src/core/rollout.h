@@ -122,7 +122,8 @@ class BatchRollout {
  private:
   void Prepare(RolloutScratch<Obs, Action>& sc, int p) const {
     if constexpr (kTabular) {
-      for (Eigen::VectorXd* v : {&sc.w1, &sc.wr, &sc.wd, &sc.wx, &sc.wy}) v->setZero(p);
+      const int cells = policy_.TableSize();
+      for (Eigen::VectorXd* v : {&sc.w1, &sc.wr, &sc.wd, &sc.wx, &sc.wy}) v->setZero(cells);
     }
     sc.s.setZero(p);
     sc.xi.setZero(p);
@@ -145,10 +146,16 @@ class BatchRollout {
                        }
                      }
                      if (dense_episode) {
-                       policy_.AddScore(obs, a, 1.0, sc.s);
-                       if (t > 0) {  // Rb_0 = Db_0 = 0
-                         policy_.AddScore(obs, a, rb, sc.xi);
-                         policy_.AddScore(obs, a, db, sc.yi);
+                       if constexpr (MultiScore<P, Obs, Action>) {
+                         const double w[3] = {1.0, rb, db};
+                         Eigen::VectorXd* outs[3] = {&sc.s, &sc.xi, &sc.yi};
+                         policy_.AddScores(obs, a, w, outs, t > 0 ? 3 : 1);  // Rb_0 = Db_0 = 0
+                       } else {
+                         policy_.AddScore(obs, a, 1.0, sc.s);
+                         if (t > 0) {  // Rb_0 = Db_0 = 0
+                           policy_.AddScore(obs, a, rb, sc.xi);
+                           policy_.AddScore(obs, a, db, sc.yi);
+                         }
                        }
                      }
                      if (needs_.Steps())
@@ -196,8 +203,8 @@ class BatchRollout {
   void Channel(RolloutScratch<Obs, Action>& sc, Eigen::VectorXd& out0, Eigen::VectorXd& out1,
                Beta beta) const {
     if constexpr (kTabular) {
-      sc.channel0.setZero(out0.size());
-      sc.channel1.setZero(out0.size());
+      sc.channel0.setZero(policy_.TableSize());
+      sc.channel1.setZero(policy_.TableSize());
       for (const auto& st : sc.steps) {
         const auto [b0, b1] = beta(st);
         const int idx = policy_.Index(st.obs, st.action);
@@ -209,8 +216,14 @@ class BatchRollout {
     } else {
       for (const auto& st : sc.steps) {
         const auto [b0, b1] = beta(st);
-        policy_.AddScore(st.obs, st.action, b0, out0);
-        policy_.AddScore(st.obs, st.action, b1, out1);
+        if constexpr (MultiScore<P, Obs, Action>) {
+          const double w[2] = {b0, b1};
+          Eigen::VectorXd* outs[2] = {&out0, &out1};
+          policy_.AddScores(st.obs, st.action, w, outs, 2);
+        } else {
+          policy_.AddScore(st.obs, st.action, b0, out0);
+          policy_.AddScore(st.obs, st.action, b1, out1);
+        }
       }
     }
   }
@@ -323,7 +336,7 @@ class BatchRollout {
   void AddWeighted(RolloutScratch<Obs, Action>& sc, const std::vector<double>& w,
                    Eigen::VectorXd& acc) const {
     if constexpr (kTabular) {
-      sc.channel0.setZero(acc.size());
+      sc.channel0.setZero(policy_.TableSize());
       for (size_t k = 0; k < sc.steps.size(); ++k)
         sc.channel0[policy_.Index(sc.steps[k].obs, sc.steps[k].action)] += w[k];
       policy_.ScatterToGradient(sc.channel0, acc);
@@ -333,14 +346,17 @@ class BatchRollout {
     }
   }
 
-  // acc += sum_t sum_a grad pi(a|s_t) gamma^t Q_t(s_t, a): for a tabular softmax, entry (s, b) of
-  // sum_a grad pi(a|s) Q(a) is pi(b|s) (Q(b) - sum_a pi(a|s) Q(a)).
+  // acc += sum_t sum_a grad pi(a|s_t) gamma^t Q_t(s_t, a): with respect to the logits, entry
+  // (s, b) of sum_a grad pi(a|s) Q(a) is pi(b|s) (Q(b) - sum_a pi(a|s) Q(a)), summed in a table
+  // and mapped into the parameters at the end (for a tabular softmax they are the logits).
   void AllAction(RolloutScratch<Obs, Action>& sc, double offset, Eigen::VectorXd& acc) const {
     if constexpr (kAllAction) {
       const ActionValueTable& q = *q_;
       const int na = policy_.Actions();
       std::vector<double>& row = sc.action_row;
       row.resize(na);
+      Eigen::VectorXd& logit_gradient = sc.channel0;
+      logit_gradient.setZero(policy_.TableSize());
       for (const auto& st : sc.steps) {
         const int s = st.obs;
         const size_t first = static_cast<size_t>(st.t * q.states + s) * q.actions;
@@ -348,8 +364,10 @@ class BatchRollout {
           row[a] = q.q1.empty() ? q.q[first + a] : q.q[first + a] + offset * q.q1[first + a];
         double v = 0.0;
         for (int a = 0; a < na; ++a) v += policy_.Prob(s, a) * row[a];
-        for (int a = 0; a < na; ++a) acc[policy_.Index(s, a)] += policy_.Prob(s, a) * (row[a] - v);
+        for (int a = 0; a < na; ++a)
+          logit_gradient[policy_.Index(s, a)] += policy_.Prob(s, a) * (row[a] - v);
       }
+      policy_.AddLogitGradient(logit_gradient, acc);
     }
   }
 

@@ -44,6 +44,8 @@ class TabularSoftmax {
   }
 
   int NumParams() const { return states_ * actions_; }
+  // The size of the per-(s, a) tables the rollout scatters (TabularScore): the parameters.
+  int TableSize() const { return NumParams(); }
   int States() const { return states_; }
   int Actions() const { return actions_; }
   double Prob(int s, int a) const { return probs_[s * actions_ + a]; }
@@ -63,6 +65,11 @@ class TabularSoftmax {
   void AddScore(int s, int a, double weight, Eigen::VectorXd& out) const {
     for (int b = 0; b < actions_; ++b) out[s * actions_ + b] -= weight * probs_[s * actions_ + b];
     out[s * actions_ + a] += weight;
+  }
+
+  // grad += g for a gradient g with respect to the logits: here the logits are the parameters.
+  void AddLogitGradient(const Eigen::VectorXd& logit_gradient, Eigen::VectorXd& grad) const {
+    grad += logit_gradient;
   }
 
   // `table` holds summed weights per (s, a) index; adds to `grad` the matching sum of scores:

@@ -15,6 +15,7 @@
 
 #include "core/group.h"
 #include "model/oracle.h"
+#include "model/param_block.h"
 #include "model/result.h"
 #include "stats/decomposition.h"
 
@@ -100,6 +101,9 @@ class EnvModel {
   virtual bool SupportsFiniteDiff() const { return false; }
   // The policy parameters the gradient is taken against, and a short name for each.
   virtual Eigen::VectorXd PolicyParams() const { return Eigen::VectorXd::Zero(NumParams()); }
+  // The policy's parameters in named blocks, in order, covering them all (a network's layers);
+  // by default one block, "theta".
+  virtual std::vector<ParamBlock> ParamBlocks() const { return {{"theta", 0, NumParams()}}; }
   virtual std::vector<std::string> ParamNames() const {
     std::vector<std::string> names;
     for (int k = 0; k < NumParams(); ++k) names.push_back("theta[" + std::to_string(k) + "]");

@@ -46,6 +46,37 @@ std::optional<Angle> AngleOf(const Eigen::VectorXd& mean, const Eigen::MatrixXd&
   return Angle{.deg = theta * kDeg, .stderr_deg = se * kDeg, .noise_deg = noise * kDeg};
 }
 
+// variance.by_block: per named block of the parameters (a network's layers), its part of tr Cov,
+// its relative variance tr Cov_block / |grad J_block|^2 and the cosine of the block's mean
+// estimate with its true gradient; the oracle's exact figures where it has the covariance.
+nlohmann::json ByBlockJson(const std::vector<ParamBlock>& blocks, const Eigen::MatrixXd& cov,
+                           const Eigen::VectorXd& mean, const Eigen::VectorXd& truth,
+                           const std::optional<Eigen::MatrixXd>& exact) {
+  nlohmann::json out = nlohmann::json::array();
+  const double total = cov.trace();
+  const double exact_total = exact ? exact->trace() : 0.0;
+  for (const ParamBlock& b : blocks) {
+    const double tr = cov.diagonal().segment(b.begin, b.size).sum();
+    const Eigen::VectorXd g = truth.segment(b.begin, b.size), e = mean.segment(b.begin, b.size);
+    const double g2 = g.squaredNorm(), en = e.norm();
+    nlohmann::json j = {
+        {"block", b.name},
+        {"params", b.size},
+        {"total", tr},
+        {"share", total > 0 ? Num(tr / total) : nlohmann::json()},
+        {"relative_variance", g2 > 0 ? Num(tr / g2) : nlohmann::json()},
+        {"cosine", g2 > 0 && en > 0 ? Num(e.dot(g) / (en * std::sqrt(g2))) : nlohmann::json()}};
+    if (exact) {
+      const double x = exact->diagonal().segment(b.begin, b.size).sum();
+      j["exact_total"] = x;
+      j["exact_share"] = exact_total > 0 ? Num(x / exact_total) : nlohmann::json();
+      j["exact_relative_variance"] = g2 > 0 ? Num(x / g2) : nlohmann::json();
+    }
+    out.push_back(j);
+  }
+  return out;
+}
+
 }  // namespace
 
 nlohmann::json CellJson(const EnvModel& env, const CellMeasurement& m) {
@@ -125,6 +156,8 @@ nlohmann::json CellJson(const EnvModel& env, const CellMeasurement& m) {
   // one (env, N) can be compared paired (pgvar table's ties), not only each with its reference.
   var["block_totals"] = m.block_totals;
   var["exact_total"] = m.exact_total ? nlohmann::json(*m.exact_total) : nlohmann::json();
+  var["by_block"] =
+      ByBlockJson(env.ParamBlocks(), cov, m.stats.Mean(), m.truth.gradient, m.exact_covariance);
   if (!m.exact_total) var["exact_note"] = m.exact_note;
   if (m.decompose) {
     var["decomposition"] = m.decomposition

@@ -9,6 +9,7 @@
 
 #include "config/json_check.h"
 #include "model/estimator_axes.h"
+#include "report/by_block_report.h"
 #include "report/decomposition_report.h"
 #include "report/markdown_table.h"
 #include "stats/stats.h"
@@ -383,12 +384,14 @@ std::string TableColumn(const nlohmann::json& cell) {
 
 const char* TableMetrics() {
   return "total_variance, relative_variance, bias_norm, max_z, bias_p_value, detectable_bias, mse, "
-         "cosine, wrong_direction_fraction, noise_scale, variance_ratio, decomposition";
+         "cosine, wrong_direction_fraction, noise_scale, variance_ratio, decomposition, "
+         "variance_by_block";
 }
 
 std::string RenderTable(const nlohmann::json& report, const TableOptions& o) {
   if (o.metric == "decomposition")
     return RenderDecompositionTable(report, o);  // a layout of its own
+  if (o.metric == "variance_by_block") return RenderByBlockTable(report, o);
   const Metric* metric = nullptr;
   for (const Metric& m : kMetrics)
     if (o.metric == m.name) metric = &m;
