@@ -118,6 +118,12 @@ class BanditModel final : public EnvModelFor<BanditModel> {
     out->SetLabel(Label());
     return out;
   }
+  bool SetPolicyParams(const Eigen::VectorXd& params) override {
+    def_.logits.assign(params.data(), params.data() + params.size());
+    policy_ = BanditPolicy(def_);
+    oracle_ = BanditOracle(def_);
+    return true;
+  }
   Result<double> BestObjective() const override {
     return *std::max_element(def_.means.begin(), def_.means.end());
   }

@@ -186,6 +186,13 @@ class CartpoleModel final : public EnvModelFor<CartpoleModel<Physics>> {
     out->SetLabel(this->Label());
     return out;
   }
+  bool SetPolicyParams(const Eigen::VectorXd& params) override {
+    spec_.params = params;
+    if (spec_.mlp) spec_.mlp = spec_.mlp->WithParams(params);
+    std::lock_guard<std::mutex> lock(mu_);
+    reference_.reset();
+    return true;
+  }
   // Every step pays 1, so no policy does better than lasting max_steps.
   Result<double> BestObjective() const override { return spec_.max_steps; }
   // The Gaussian's entropy, 1/2 log(2 pi e) + log_std, the same in every state; the softmax's

@@ -59,6 +59,14 @@ class ChainModel final : public EnvModelFor<ChainModel> {
     out->SetLabel(Label());
     return out;
   }
+  bool SetPolicyParams(const Eigen::VectorXd& params) override {
+    def_.logits.resize(def_.states, kChainActions);
+    for (int s = 0; s < def_.states; ++s)
+      for (int a = 0; a < kChainActions; ++a) def_.logits(s, a) = params[s * kChainActions + a];
+    policy_ = TabularSoftmax(ChainLogits(def_));
+    oracle_ = ChainOracle(def_);
+    return true;
+  }
   // J* of the best policy the stationary tabular softmax can come near: the best deterministic
   // stationary policy, by exhaustive search with an exact forward pass for each (2^n of them, up to
   // n = kMaxSearchStates). Past that, the time-dependent dynamic-programming optimum, an upper

@@ -40,10 +40,9 @@ class TabularModel final : public EnvModelFor<TabularModel> {
     nlohmann::json p = source_;
     p["states"] = def_.states;
     p["actions"] = def_.actions;
-    if (mlp_) {
-      p["policy"] = mlp_->canonical;
-      return p;
-    }
+    // A network's logits z(s) too: the action probabilities it gives, so that a tabular policy
+    // with the same ones can be configured beside it.
+    if (mlp_) p["policy"] = mlp_->canonical;
     const Eigen::MatrixXd logits = TabularLogits(def_);
     nlohmann::json rows = nlohmann::json::array();
     for (int s = 0; s < def_.states; ++s) {
@@ -87,18 +86,19 @@ class TabularModel final : public EnvModelFor<TabularModel> {
   }
   std::unique_ptr<EnvModel> WithPolicyParams(const Eigen::VectorXd& params) const override {
     TabularDef def = def_;
-    std::optional<MlpPolicyConfig> mlp;
-    if (mlp_) {
-      mlp = mlp_->WithParams(params);
-      def.logits = OneHotTables(*mlp->Net()).logits;
-    } else {
-      def.logits.resize(def_.states, def_.actions);
-      for (int s = 0; s < def_.states; ++s)
-        for (int a = 0; a < def_.actions; ++a) def.logits(s, a) = params[s * def_.actions + a];
-    }
+    std::optional<MlpPolicyConfig> mlp = mlp_;
+    SetLogits(params, def, mlp);
     auto out = std::make_unique<TabularModel>(std::move(def), source_, std::move(mlp), name_);
     out->SetLabel(Label());
     return out;
+  }
+  bool SetPolicyParams(const Eigen::VectorXd& params) override {
+    mlp_oracle_.reset();  // it refers to oracle_, rebuilt below
+    SetLogits(params, def_, mlp_);
+    policy_ = TabularSoftmax(TabularLogits(def_));
+    oracle_ = TabularOracle(def_);
+    if (mlp_) mlp_oracle_.emplace(oracle_, OneHotTables(*mlp_->Net()).jacobian);
+    return true;
   }
   // J*: the best time-dependent policy's value by finite-horizon dynamic programming, which a
   // stationary softmax may not reach (tabular_optimum.h says when the gap is known).
@@ -142,6 +142,20 @@ class TabularModel final : public EnvModelFor<TabularModel> {
   }
 
  private:
+  // The policy at `params`: the network's (and def.logits its z(s)), or the logits table row by
+  // row.
+  static void SetLogits(const Eigen::VectorXd& params, TabularDef& def,
+                        std::optional<MlpPolicyConfig>& mlp) {
+    if (mlp) {
+      mlp = mlp->WithParams(params);
+      def.logits = OneHotTables(*mlp->Net()).logits;
+      return;
+    }
+    def.logits.resize(def.states, def.actions);
+    for (int s = 0; s < def.states; ++s)
+      for (int a = 0; a < def.actions; ++a) def.logits(s, a) = params[s * def.actions + a];
+  }
+
   // E[T]: the expected number of steps taken, sum_t sum_s d_t(s).
   double TabularStateDistributionSteps() const {
     double steps = 0;

@@ -124,6 +124,11 @@ class EnvModel {
   virtual std::unique_ptr<EnvModel> WithPolicyParams(const Eigen::VectorXd& /*params*/) const {
     return nullptr;
   }
+  // The same, in place: the policy's parameters set to `params` and what depends on them (the
+  // policy's tables, the oracle) recomputed, what does not (the env's tables and samplers, the
+  // config's JSON, the label) kept; the same state WithPolicyParams makes. False for an env that
+  // cannot (pgvar train then rebuilds it each step).
+  virtual bool SetPolicyParams(const Eigen::VectorXd& /*params*/) { return false; }
   // J* at offset 0: the best objective any policy attains (bandit: the best arm; chain: dynamic
   // programming; cart-pole: max_steps), or the reason pgvar does not know it.
   virtual Result<double> BestObjective() const {

@@ -172,7 +172,10 @@ TrainCurve TrainOnce(const TrainConfig& config, const TrainRun& run, int seed_in
     }
     theta += step;
     last_step = step.norm();
-    current = env0.WithPolicyParams(theta);
+    // In place where the env can (its own copy, made at the first step): the same state as a
+    // rebuild, without remaking what the parameters do not change.
+    if (!current || settings.rebuild_each_step || !current->SetPolicyParams(theta))
+      current = env0.WithPolicyParams(theta);
     model = current.get();
   }
   return c;

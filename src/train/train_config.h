@@ -23,6 +23,9 @@ struct TrainSettings {
   int eval_every = 5;           // iterations between evaluations (at the largest N in budget mode)
   int64_t eval_episodes = 256;  // Monte Carlo episodes per evaluation, envs with no oracle
   std::optional<int64_t> budget_episodes;  // N x iterations fixed: iterations = budget / N
+  // Not a config key: rebuild the env at every step (WithPolicyParams) instead of setting its
+  // parameters in place, the path pgvar train took before; the benchmark times both.
+  bool rebuild_each_step = false;
   // An env object's own "learning_rates" replace the train object's for that env (a cart-pole
   // and a bandit have gradients of other scales); empty: the train object's.
   std::vector<std::vector<double>> env_learning_rates;
