@@ -13,6 +13,7 @@ import sys
 
 from report_columns import axis_tags, column
 from report_schema import load_report
+from network_findings import network_findings
 from tabular_findings import tabular_findings
 
 
@@ -573,6 +574,7 @@ def main():
                        fmt(max(abs(x / (k * k) - 1) for x in scale)), k, k))
 
     tabular_findings(r, say, fmt, pct, share_pct)
+    network_findings(r, say, fmt, share_pct)
     lqr_findings(r, say)
     decomposition_findings(r, say)
     estimator_findings(r, say)

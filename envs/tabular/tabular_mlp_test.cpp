@@ -196,6 +196,22 @@ TEST(TabularMlp, MonteCarloCellsAgreeWithTheExactOracle) {
   }
 }
 
+// The default study compares a network over the chain's one-hot states with the tabular softmax of
+// the same logits (chain5-mlp-twin, its logits written out in the config): they must stay the
+// network's z(s), bit for bit, or the comparison compares two policies.
+TEST(TabularMlp, TheStudysTabularTwinHasTheNetworksLogits) {
+  const SweepConfig config = ParseConfig(ParseJsonText(DefaultSweepConfig(), "the default sweep"));
+  const EnvModel* net = nullptr;
+  const EnvModel* twin = nullptr;
+  for (const auto& env : config.envs) {
+    if (env->Label() == "chain5-mlp") net = env.get();
+    if (env->Label() == "chain5-mlp-twin") twin = env.get();
+  }
+  ASSERT_TRUE(net && twin);
+  EXPECT_EQ(net->Params()["logits"], twin->Params()["logits"]);
+  EXPECT_EQ(net->Oracle()->Objective(0.0), twin->Oracle()->Objective(0.0));
+}
+
 TEST(TabularMlp, ConfigErrorsNameTheirPath) {
   auto message = [](const json& j) {
     try {

@@ -1,4 +1,5 @@
-// Network policies (src/policy/mlp_policy.h), 64 x 64 tanh over the cart-pole's observation:
+// Network policies (src/policy/mlp_policy.h), 64 x 64 tanh over the cart-pole's observation (in the
+// cart-pole's folder: its bench.json states the floor ratio's target):
 //   BM_MlpSampleScore/head:H      Sample then AddScore of one step (H: 0 softmax, 1 Gaussian);
 //   BM_MlpSampleScoreChannels     the same with the rollout's three weights (1, Rb_t, Db_t) in one
 //                                 backward pass, as BatchRollout scores every step;
@@ -32,6 +33,12 @@ MlpPolicyConfig Config(const char* head) {
       {.inputs = 4, .actions = 2, .action_dims = 1, .inputs_are = "[x, x_dot, theta, theta_dot]"});
 }
 
+// Seconds per step (or per sample-and-score), what the floor ratio is stated in.
+void ReportPerStep(benchmark::State& state, double steps) {
+  state.counters["seconds_per_step"] =
+      benchmark::Counter(steps, benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
+}
+
 std::vector<CartpoleObs> RandomObservations() {
   Stream rng(StreamKey{1, Hash64("mlp bench observations")}, Purpose::kTest, 0, 0);
   std::vector<CartpoleObs> obs(256);
@@ -57,6 +64,7 @@ void SampleScore(benchmark::State& state, const P& policy, int weights) {
   benchmark::DoNotOptimize(s.data());
   benchmark::DoNotOptimize(xi.data());
   ReportRates(state, static_cast<double>(state.iterations()), 0.0);
+  ReportPerStep(state, static_cast<double>(state.iterations()));
 }
 
 void BM_MlpSampleScore(benchmark::State& state) {
@@ -114,6 +122,7 @@ void BM_MlpFloor(benchmark::State& state) {
   benchmark::DoNotOptimize(g1.data());
   benchmark::DoNotOptimize(g2.data());
   ReportRates(state, static_cast<double>(state.iterations()), 0.0);
+  ReportPerStep(state, static_cast<double>(state.iterations()));
 }
 
 void BM_CartpoleMlpRolloutScore(benchmark::State& state) {
@@ -122,8 +131,7 @@ void BM_CartpoleMlpRolloutScore(benchmark::State& state) {
   Cartpole env;
   const double steps = RunRolloutLayer(state, env, policy, static_cast<int>(state.range(0)),
                                        "pgvar_bench|cartpole mlp rollout");
-  state.counters["seconds_per_step"] =
-      benchmark::Counter(steps, benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
+  ReportPerStep(state, steps);
 }
 
 void BM_CartpoleMlpGroup(benchmark::State& state) {
@@ -155,6 +163,6 @@ void RegisterMlpBenchmarks(const Options& o) {
       ->UseRealTime()
       ->Unit(benchmark::kMillisecond);
 }
-PGVAR_BENCHMARKS(20, RegisterMlpBenchmarks);
+PGVAR_BENCHMARKS(10, RegisterMlpBenchmarks);
 
 }  // namespace pgvar::bench
