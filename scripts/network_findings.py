@@ -21,11 +21,13 @@ def _network_labels(r):
 
 
 def _twin(r, cell):
-    """The label of a tabular-policy block of the same env with the same logits."""
-    logits = cell["env_params"].get("logits")
+    """The label of a tabular-policy block of the same env with the same logits and every other
+    parameter equal (the network's own "policy" and the table's "actions" aside)."""
+    mine = {k: v for k, v in cell["env_params"].items() if k not in ("policy", "states", "actions")}
     for c in r.cells:
+        theirs = {k: v for k, v in c["env_params"].items() if k not in ("policy", "states", "actions")}
         if (c["env"] == cell["env"] and not isinstance(c["env_params"].get("policy"), dict)
-                and c["env_params"].get("logits") == logits and logits is not None):
+                and theirs == mine):
             return c["label"]
     return None
 
@@ -44,6 +46,10 @@ def network_findings(r, say, fmt, share_pct, n=16):
         rel = lambda c: exact(c) / _norm(c["truth"]["gradient"]) ** 2  # noqa: E731
         if twin:
             t = r.find(twin, n, 0, "none+rtg")
+            j_net, j_tab = plain["truth"]["objective"], t["truth"]["objective"]
+            if abs(j_net - j_tab) > 1e-9 * (1 + abs(j_net)):
+                raise SystemExit("network_findings.py: `%s` and its twin `%s` have J %r and %r: not the "
+                                 "same policy" % (label, twin, j_net, j_tab))
             say("**A network against the tabular softmax it acts as, `%s` (%s, %d parameters) and `%s` (%d "
                 "logits):** the same action probabilities, so the same J = %s and the same episodes' law; "
                 "‖∇J‖ is %s in the network's parameters and %s in the logits. Per unit of gradient the "
@@ -66,7 +72,7 @@ def network_findings(r, say, fmt, share_pct, n=16):
                 for variant in ("loo+rtg", "time+rtg", "fitted_value+rtg"):
                     a, b = r.find(label, n, off, variant), r.find(twin, n, off, variant)
                     base_a, base_b = r.find(label, n, off, "none+rtg"), r.find(twin, n, off, "none+rtg")
-                    if a and b:
+                    if a and b and base_a and base_b:
                         measured.append("%s %s× (tabular %s×)" % (
                             variant, fmt(base_a["variance"]["total"] / a["variance"]["total"]),
                             fmt(base_b["variance"]["total"] / b["variance"]["total"])))
@@ -80,8 +86,8 @@ def network_findings(r, say, fmt, share_pct, n=16):
             noisiest = max((b for b in blocks if b.get("exact_relative_variance") is not None),
                            key=lambda b: b["exact_relative_variance"])
             say("**Variance by layer, `%s` (reward-to-go, no baseline, offset 0, N = %d, exact):** %s. The "
-                "noisiest per unit of its own gradient is `%s` (tr Cov/‖∇J‖² = %s); measured shares agree "
-                "with the exact ones to %s."
+                "noisiest per unit of its own gradient is `%s` (tr Cov/‖∇J‖² = %s); the measured shares "
+                "are within %s (absolute, in fractions of tr Cov) of the exact ones."
                 % (label, n, "; ".join("`%s` %s of tr Cov (relative variance %s)"
                                        % (b["block"], tiny_share(b["exact_share"]),
                                           fmt(b["exact_relative_variance"])

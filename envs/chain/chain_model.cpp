@@ -192,7 +192,9 @@ std::unique_ptr<EnvModel> ParseChain(const nlohmann::json& j, const std::string&
         {"states", def.states},    {"slip", def.slip},   {"step_reward", def.step_reward},
         {"large", def.large},      {"small", def.small}, {"horizon", def.horizon},
         {"discount", def.discount}};
-    return MakeTabularModel(std::move(table), source, std::move(mlp), "chain");
+    // J* is the chain's own (the best stationary policy), the target pgvar train aims at.
+    Result<double> best = ChainModel(def).BestObjective();
+    return MakeTabularModel(std::move(table), source, std::move(mlp), "chain", std::move(best));
   }
   return std::make_unique<ChainModel>(std::move(def));
 }

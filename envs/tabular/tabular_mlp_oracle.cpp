@@ -37,6 +37,10 @@ double TabularMlpOracle::OptimalBaseline(bool reward_to_go, double offset) const
     return std::move(*c);
   };
   const Eigen::MatrixXd c0 = cov(0.0), cp = cov(s), cm = cov(-s);
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    if (metric_.size() == 0) metric_ = m_.transpose() * m_;
+  }
   const double b_term = (metric_.array() * (cm - cp).array()).sum();             // 2 s tr(G B)
   const double d_term = (metric_.array() * (cp + cm - 2.0 * c0).array()).sum();  // 2 s^2 tr(G D)
   const double b = d_term > 0 ? s * b_term / (2.0 * d_term) : 0.0;

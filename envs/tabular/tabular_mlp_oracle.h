@@ -25,7 +25,7 @@ class TabularMlpOracle : public ExactOracle {
   // `logits` is the tabular oracle of the network's action probabilities (its def's logits the
   // network's z(s)); `jacobian` is M, params x states * actions.
   TabularMlpOracle(const TabularOracle& logits, Eigen::MatrixXd jacobian)
-      : logits_(logits), m_(std::move(jacobian)), metric_(m_.transpose() * m_) {}
+      : logits_(logits), m_(std::move(jacobian)) {}
 
   double Objective(double offset) const override { return logits_.Objective(offset); }
   Eigen::VectorXd Gradient(double offset) const override { return m_ * logits_.Gradient(offset); }
@@ -48,8 +48,8 @@ class TabularMlpOracle : public ExactOracle {
   Result<void> FitsInMemory() const;
 
   const TabularOracle& logits_;
-  Eigen::MatrixXd m_;       // params x states * actions
-  Eigen::MatrixXd metric_;  // G = M^T M
+  Eigen::MatrixXd m_;               // params x states * actions
+  mutable Eigen::MatrixXd metric_;  // G = M^T M, made by the first OptimalBaseline
   mutable std::mutex mu_;
   mutable std::map<std::pair<bool, double>, double> optimal_;
 };

@@ -11,6 +11,7 @@
 #include <string>
 
 #include "config/config.h"
+#include "config/json_check.h"
 #include "model/env_model.h"
 #include "sweep/sweep.h"
 
@@ -20,14 +21,10 @@ namespace {
 using nlohmann::json;
 
 json ChainMlp(json hidden, const char* activation) {
-  return {{"name", "chain"},
-          {"label", "chain-mlp"},
-          {"horizon", 12},
-          {"policy",
-           {{"type", "mlp"},
-            {"hidden", hidden},
-            {"activation", activation},
-            {"init", {{"seed", 3}, {"output_gain", 1.0}}}}}};
+  json policy = {
+      {"type", "mlp"}, {"hidden", hidden}, {"init", {{"seed", 3}, {"output_gain", 1.0}}}};
+  if (!hidden.empty()) policy["activation"] = activation;  // none without a hidden layer
+  return {{"name", "chain"}, {"label", "chain-mlp"}, {"horizon", 12}, {"policy", policy}};
 }
 
 json FrozenLakeMlp() {
@@ -212,6 +209,31 @@ TEST(TabularMlp, TheStudysTabularTwinHasTheNetworksLogits) {
   EXPECT_EQ(net->Oracle()->Objective(0.0), twin->Oracle()->Objective(0.0));
 }
 
+// The all-action estimator through the network: its logit-space sum mapped by M
+// (OneHotMlpPolicy::AddLogitGradient), against its exact mean (the tabular one mapped by M).
+TEST(TabularMlp, AllActionCellsAgreeWithTheirExactMean) {
+  const json spec = {{"seed", 13},
+                     {"replicates", 4000},
+                     {"batch_sizes", {1}},
+                     {"reward_offsets", {0, 2}},
+                     {"reward_to_go", {true}},
+                     {"baselines", {"none", "value"}},
+                     {"estimators", {"score_function", "all_action"}},
+                     {"envs", {ChainMlp({5}, "tanh")}}};
+  const json report = RunSweep(ParseConfig(spec), SweepOptions{});
+  int all_action = 0;
+  for (const json& c : report["cells"]) {
+    if (c.value("estimator", "") != "all_action") continue;
+    ++all_action;
+    ASSERT_TRUE(c["truth_of_estimator"].is_object()) << c.dump();
+    const int p = static_cast<int>(c["mean_gradient"].size());
+    EXPECT_LE(c["truth_of_estimator"]["max_z"].get<double>(), ZLimit(p)) << c["label"];
+    EXPECT_LT(c["truth_of_estimator"]["bias_norm"].get<double>(),
+              1e-9 * (1 + std::sqrt(c["variance"]["total"].get<double>())));
+  }
+  EXPECT_EQ(all_action, 2);  // one per offset: the all-action estimator is run without a baseline
+}
+
 TEST(TabularMlp, ConfigErrorsNameTheirPath) {
   auto message = [](const json& j) {
     try {
@@ -237,6 +259,24 @@ TEST(TabularMlp, ConfigErrorsNameTheirPath) {
       message(layers),
       "envs[0].policy.layers: 1 layers given, but hidden [6] makes 2 (one per hidden layer and "
       "the output layer)");
+  json wide = ChainMlp({4096}, "tanh");  // 1000 states x 4096 units, counted in 64 bits
+  wide["states"] = 1000;
+  EXPECT_EQ(message(wide),
+            "envs[0].policy.hidden: 4108290 parameters, more than the 1048576 pgvar "
+            "takes");
+}
+
+// A sweep whose accumulators would not fit is refused before any work, at the network's path.
+TEST(TabularMlp, ASweepTooLargeForMemoryIsRefused) {
+  json env = FrozenLakeMlp();
+  env["policy"]["hidden"] = {64, 64};  // 5,508 parameters
+  try {
+    ParseConfig({{"seed", 1}, {"replicates", 1000}, {"envs", {env}}});
+    ADD_FAILURE() << "no error";
+  } catch (const ConfigError& e) {
+    EXPECT_EQ(std::string(e.what()).substr(0, 38), "envs[0].policy.hidden: 5508 parameters")
+        << e.what();
+  }
 }
 
 }  // namespace

@@ -24,8 +24,9 @@ namespace {
 class TabularModel final : public EnvModelFor<TabularModel> {
  public:
   TabularModel(TabularDef def, nlohmann::json source, std::optional<MlpPolicyConfig> mlp,
-               std::string name)
+               std::string name, std::optional<Result<double>> best)
       : def_(std::move(def)),
+        best_(std::move(best)),
         source_(std::move(source)),
         mlp_(std::move(mlp)),
         name_(std::move(name)),
@@ -88,7 +89,8 @@ class TabularModel final : public EnvModelFor<TabularModel> {
     TabularDef def = def_;
     std::optional<MlpPolicyConfig> mlp = mlp_;
     SetLogits(params, def, mlp);
-    auto out = std::make_unique<TabularModel>(std::move(def), source_, std::move(mlp), name_);
+    auto out =
+        std::make_unique<TabularModel>(std::move(def), source_, std::move(mlp), name_, best_);
     out->SetLabel(Label());
     return out;
   }
@@ -102,7 +104,9 @@ class TabularModel final : public EnvModelFor<TabularModel> {
   }
   // J*: the best time-dependent policy's value by finite-horizon dynamic programming, which a
   // stationary softmax may not reach (tabular_optimum.h says when the gap is known).
-  Result<double> BestObjective() const override { return TimeDependentOptimum(def_); }
+  Result<double> BestObjective() const override {
+    return best_ ? *best_ : TimeDependentOptimum(def_);
+  }
   std::optional<double> PolicyEntropy() const override {
     double h = 0;
     for (int t = 0; t < def_.horizon; ++t)
@@ -165,6 +169,7 @@ class TabularModel final : public EnvModelFor<TabularModel> {
   }
 
   TabularDef def_;
+  std::optional<Result<double>> best_;  // J* where the env that made the table knows it better
   nlohmann::json source_;
   std::optional<MlpPolicyConfig> mlp_;
   std::string name_;
@@ -177,9 +182,10 @@ class TabularModel final : public EnvModelFor<TabularModel> {
 }  // namespace
 
 std::unique_ptr<EnvModel> MakeTabularModel(TabularDef def, nlohmann::json source,
-                                           std::optional<MlpPolicyConfig> mlp, std::string name) {
+                                           std::optional<MlpPolicyConfig> mlp, std::string name,
+                                           std::optional<Result<double>> best) {
   return std::make_unique<TabularModel>(std::move(def), std::move(source), std::move(mlp),
-                                        std::move(name));
+                                        std::move(name), std::move(best));
 }
 
 std::unique_ptr<EnvModel> ParseTabular(const nlohmann::json& j, const std::string& path) {

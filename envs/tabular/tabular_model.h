@@ -14,9 +14,11 @@
 namespace pgvar {
 
 // `source` is what Params() reports (with the policy's canonical spec added), `name` the env's
-// config name. With `mlp`, def.logits must be its z(s) (ParseOneHotMlp).
+// config name. With `mlp`, def.logits must be its z(s) (ParseOneHotMlp). `best`, if given, is the
+// env's own J* (the chain's: the best stationary policy), else the time-dependent optimum.
 std::unique_ptr<EnvModel> MakeTabularModel(TabularDef def, nlohmann::json source,
                                            std::optional<MlpPolicyConfig> mlp,
-                                           std::string name = "tabular");
+                                           std::string name = "tabular",
+                                           std::optional<Result<double>> best = std::nullopt);
 
 }  // namespace pgvar

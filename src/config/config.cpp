@@ -9,6 +9,7 @@
 #include "core/rng.h"
 #include "default_sweep_text.h"
 #include "model/baseline_spec.h"
+#include "stats/stats.h"
 
 namespace pgvar {
 namespace {
@@ -247,6 +248,32 @@ void CheckBaselinesFor(const EnvModel& env, const std::vector<Baseline>& baselin
   }
 }
 
+// A group keeps, per block of replicates and per variant, the P x P sum of the estimates' outer
+// products (src/core/group.h), and the threads one set each: with a network's thousands of
+// parameters that is more memory than the machine has. Refused here, before any work, at the
+// policy's path; the count of variants is a lower bound (the estimator axes multiply it).
+namespace {
+
+void CheckAccumulatorMemory(const EnvModel& env, const SweepConfig::EnvAxes& axes, size_t offsets,
+                            const nlohmann::json& spec, const std::string& path) {
+  constexpr double kLimitBytes = 4e9;
+  const double p = env.NumParams();
+  const double variants = static_cast<double>(axes.baselines.size() * axes.reward_to_go.size() *
+                                              std::max<size_t>(1, offsets));
+  const int blocks = BlockCount(axes.replicates);
+  const double bytes = (blocks + 3.0) * variants * 8.0 * p * p;
+  if (bytes <= kLimitBytes) return;
+  const bool network = spec.is_object() && spec.contains("policy") && spec["policy"].is_object();
+  throw ConfigError(
+      network ? Join(Join(path, "policy"), "hidden") : path,
+      fmt::format("{} parameters: a cell group's accumulators would hold (blocks + threads) x "
+                  "variants x P^2 doubles = ({} + 3) x {:g} x {:g}^2 x 8 bytes = {:.3g} GB, past "
+                  "pgvar's limit of {:g} GB; use a smaller network or fewer variants",
+                  env.NumParams(), blocks, variants, p, bytes / 1e9, kLimitBytes / 1e9));
+}
+
+}  // namespace
+
 void CheckSomeCellRuns(const SweepConfig& c) {
   int largest = 0;
   for (int n : c.batch_sizes) largest = std::max(largest, n);
@@ -370,6 +397,7 @@ SweepConfig ParseConfig(const nlohmann::json& j) {
     if (!decompose.is_null())
       axes.decompose = ParseDecompose(decompose, Join(path, "decompose"), *env);
     CheckAxesFor(*env, axes.axes, axis_paths, path);
+    CheckAccumulatorMemory(*env, axes, c.reward_offsets.size(), spec, path);
     c.envs.push_back(std::move(env));
     c.env_axes.push_back(std::move(axes));
   }

@@ -36,6 +36,15 @@ std::string Widths(const std::vector<int>& v) {
   return s + "]";
 }
 
+// The parameter count of `shape` in 64 bits: a config can ask for widths whose product passes
+// what an int holds (a chain of 10^6 states into 4096 units).
+int64_t CountParams(const MlpShape& shape) {
+  int64_t n = 0;
+  for (int l = 0; l < shape.Layers(); ++l)
+    n += (static_cast<int64_t>(shape.In(l)) + 1) * static_cast<int64_t>(shape.Out(l));
+  return n;
+}
+
 struct InitSpec {
   std::string scheme = "orthogonal";
   uint64_t seed = 1;
@@ -175,15 +184,19 @@ Eigen::VectorXd ParseLayers(const LayersSource& src, const MlpEnvShape& env, int
               "expected {} x {} (out x in: {}, {}), got {} x {}", want_out, in,
               l == 0 ? first_in : fmt::format("layer {} takes layer {}'s {} outputs", l, l - 1, in),
               l + 1 == n ? "the last layer gives the env's outputs" : "its width", out, cols));
+    if (static_cast<int64_t>(out) * in > kMaxMlpParams)
+      throw ConfigError(Join(at, "W"), fmt::format("{} x {} weights, more than the {} parameters "
+                                                   "pgvar takes",
+                                                   out, in, kMaxMlpParams));
     ws.push_back(NumberMatrix(wj, Join(at, "W"), out, in));
     bs.push_back(NumberArray(layers[l]["b"], Join(at, "b"), out));
     if (l + 1 < n) widths.push_back(out);
     in = out;
   }
   shape.hidden = widths;
-  if (shape.NumParams() > kMaxMlpParams)
+  if (CountParams(shape) > kMaxMlpParams)
     throw ConfigError(src.path, fmt::format("{} parameters, more than the {} pgvar takes",
-                                            shape.NumParams(), kMaxMlpParams));
+                                            CountParams(shape), kMaxMlpParams));
   Eigen::VectorXd theta(shape.NumParams());
   for (int l = 0; l < n; ++l) {
     const RowMajor w = ws[l];
@@ -309,6 +322,7 @@ MlpPolicyConfig ParseMlpPolicy(const nlohmann::json& j, const std::string& path,
   if (j.contains("layers") && j.contains("init"))
     throw ConfigError(Join(path, "init"), "give either \"init\" or explicit \"layers\", not both");
   nlohmann::json log_std = j.value("log_std", nlohmann::json());
+  std::string log_std_path = Join(path, "log_std");
   nlohmann::json canonical = {
       {"type", "mlp"}, {"activation", ActivationName(c.shape.activation)}, {"head", head}};
   Eigen::VectorXd theta;
@@ -319,14 +333,15 @@ MlpPolicyConfig ParseMlpPolicy(const nlohmann::json& j, const std::string& path,
       if (!log_std.is_null())
         throw ConfigError(Join(path, "log_std"), "given both here and in the weights file");
       log_std = src.log_std;
+      log_std_path = Join(path + " (file " + src.file + ")", "log_std");
     }
     canonical["layers_fingerprint"] = ParamsFingerprint(theta);
     if (!src.file.empty()) canonical["layers_file"] = src.file;
   } else {
-    if (c.shape.NumParams() > kMaxMlpParams)
+    if (CountParams(c.shape) > kMaxMlpParams)
       throw ConfigError(Join(path, "hidden"),
                         fmt::format("{} parameters, more than the {} pgvar takes",
-                                    c.shape.NumParams(), kMaxMlpParams));
+                                    CountParams(c.shape), kMaxMlpParams));
     const InitSpec init =
         j.contains("init") ? ParseInit(j["init"], Join(path, "init")) : InitSpec{};
     theta = Initialise(c.shape, init);
@@ -336,13 +351,18 @@ MlpPolicyConfig ParseMlpPolicy(const nlohmann::json& j, const std::string& path,
                          {"hidden_gain", init.hidden_gain}};
   }
   canonical["hidden"] = c.shape.hidden;
+  if (c.shape.hidden.empty()) canonical.erase("activation");  // nothing it applies to
   if (c.head == MlpHead::kSoftmax && !log_std.is_null())
-    throw ConfigError(Join(path, "log_std"), "only the gaussian head has a log_std");
+    throw ConfigError(log_std_path, "only the gaussian head has a log_std");
+  if (c.shape.hidden.empty() && j.contains("activation"))
+    throw ConfigError(Join(path, "activation"),
+                      "a network with no hidden layer has no activation (it is linear in its "
+                      "inputs)");
   c.params = theta;
   if (c.head == MlpHead::kGaussian) {
     const Eigen::VectorXd ls = log_std.is_null()
                                    ? Eigen::VectorXd::Zero(c.shape.outputs)
-                                   : ParseLogStd(log_std, Join(path, "log_std"), c.shape.outputs);
+                                   : ParseLogStd(log_std, log_std_path, c.shape.outputs);
     c.params.conservativeResize(theta.size() + ls.size());
     c.params.tail(ls.size()) = ls;
     canonical["log_std"] = LogStdJson(ls);

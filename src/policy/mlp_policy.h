@@ -10,20 +10,21 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <array>
 #include <atomic>
-#include <cassert>
 #include <cmath>
 #include <cstring>
 #include <memory>
 #include <numbers>
+#include <stdexcept>
 
 #include "core/rng.h"
 #include "policy/mlp.h"
 
 namespace pgvar {
 
-// What a network needs from an observation: its input vector. An env's observation type
-// specialises it (the cart-pole's std::array, the LQR's vector).
+// What a network needs from an observation: its input vector. An observation type specialises
+// it (the cart-pole's std::array here).
 template <class Obs>
 struct MlpInputOf;
 
@@ -71,6 +72,8 @@ class MlpPolicyBase {
   detail::MlpScratch& ForwardAt(const Obs& o) const {
     detail::MlpScratch& s = detail::ThreadMlpScratch();
     if (s.owner != id_) {
+      if (net_->Shape().inputs != MlpInputOf<Obs>::kSize)
+        throw std::invalid_argument("MlpPolicy: the network's inputs are not the observation's");
       s.ws = net_->MakeWorkspace();
       s.candidate.setZero(net_->Shape().inputs);
       s.head.setZero(net_->Shape().outputs);
@@ -161,10 +164,11 @@ class MlpGaussianPolicy : public MlpPolicyBase<Obs> {
   // REQUIRES: the network has one output, log_std.size() == 1.
   MlpGaussianPolicy(std::shared_ptr<const Mlp> net, const Eigen::VectorXd& log_std)
       : Base(std::move(net)),
-        log_std_(log_std[0]),
-        std_(std::exp(log_std[0])),
-        inv_std_(std::exp(-log_std[0])) {
-    assert(this->net_->Shape().outputs == 1 && log_std.size() == 1);
+        log_std_(LogStd1(log_std)),
+        std_(std::exp(log_std_)),
+        inv_std_(std::exp(-log_std_)) {
+    if (this->net_->Shape().outputs != 1)
+      throw std::invalid_argument("MlpGaussianPolicy: one action dimension");
   }
 
   int NumParams() const { return this->net_->NumParams() + 1; }
@@ -194,6 +198,11 @@ class MlpGaussianPolicy : public MlpPolicyBase<Obs> {
   }
 
  private:
+  static double LogStd1(const Eigen::VectorXd& log_std) {
+    if (log_std.size() != 1) throw std::invalid_argument("MlpGaussianPolicy: one log_std");
+    return log_std[0];
+  }
+
   double log_std_, std_, inv_std_;
 };
 

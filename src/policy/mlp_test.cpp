@@ -1,6 +1,12 @@
 // The network policies' scores against finite differences of their log-probabilities, their
 // parameter layout against a hand computation in PyTorch's convention, the initialisations, the
 // one-hot tables, and the config's messages.
+//
+// Eigen allocates with malloc, which the allocation counter (operator new) does not see: this
+// file is built with Eigen's own check, EIGEN_RUNTIME_NO_MALLOC, so that a heap allocation by
+// Eigen inside the no-allocation test aborts it. The network's inline functions are this object's
+// copies (it is linked before pgvar_core, whose copies of them are then not pulled in).
+#define EIGEN_RUNTIME_NO_MALLOC
 #include "policy/mlp.h"
 
 #include <fmt/format.h>
@@ -164,10 +170,12 @@ TEST(MlpPolicy, SampleAndScoreDoNotAllocateOnceWarm) {
   Obs3 o = RandomObs(rng);
   policy.AddScore(o, policy.Sample(o, rng), 1.0, g);  // makes this thread's scratch
   const long before = pgvar_test::g_news.load();
+  Eigen::internal::set_is_malloc_allowed(false);
   for (int k = 0; k < 100; ++k) {
     o = RandomObs(rng);
     policy.AddScore(o, policy.Sample(o, rng), 0.5, g);
   }
+  Eigen::internal::set_is_malloc_allowed(true);
   EXPECT_EQ(pgvar_test::g_news.load() - before, 0);
 }
 

@@ -52,7 +52,7 @@ std::string RenderByBlockTable(const nlohmann::json& report, const TableOptions&
                       .exact_relative = NumberOr(b, "exact_relative_variance")});
   }
   if (rows.empty())
-    throw ConfigError("",
+    throw ConfigError(o.env ? "--env" : "--metric",
                       "no cells whose policy has more than one parameter block match the filters "
                       "(a network policy has one per layer: \"policy\": {\"type\": \"mlp\"})");
   std::vector<std::pair<std::string, double>> tables;
