@@ -80,8 +80,8 @@ TEST(EnvStreamHash, IsPinnedForTheDefaultStudy) {
       {"di-H10", "52c7a93bd813df65"},
       {"di-H40", "e5b2e52b276e5203"},
       {"di-H5", "c4245f4879a357fc"},
-      {"chain5-mlp", "a7c14ef35f4df1c6"},
-      {"chain5-mlp-twin", "ba6daa18280eb456"},
+      {"chain5-mlp", "0fa223971bada7d0"},
+      {"chain5-mlp-twin", "dbbf5c4460c115d4"},
       {"frozenlake4x4", "3e51e724b100a7b2"},
   };
   const SweepConfig config = ParseConfig(ParseJsonText(DefaultSweepConfig(), "default config"));

@@ -107,6 +107,28 @@ class Mlp {
     }
   }
 
+  // z(x) in plain loops of a fixed order (sum_j W(i, j) x_j from j = 0, then + b_i): the same bits
+  // for any SIMD width and compiler, unlike Forward's matrix-vector products. For what enters an
+  // env's parameters and stream keys (the one-hot logits table).
+  Eigen::VectorXd ForwardInOrder(const Eigen::VectorXd& x) const {
+    Eigen::VectorXd in = x;
+    for (int l = 0; l < shape_.Layers(); ++l) {
+      const ConstMatrix w = W(l);
+      const auto b = B(l);
+      Eigen::VectorXd out(shape_.Out(l));
+      for (int i = 0; i < shape_.Out(l); ++i) {
+        double acc = 0;
+        for (int j = 0; j < shape_.In(l); ++j) acc += w(i, j) * in[j];
+        acc += b[i];
+        if (l + 1 < shape_.Layers())
+          acc = shape_.activation == MlpActivation::kTanh ? std::tanh(acc) : std::max(acc, 0.0);
+        out[i] = acc;
+      }
+      in.swap(out);
+    }
+    return in;
+  }
+
   // With ws.delta[L] = d(objective)/dz set (L the output layer) after Forward on the same input:
   // adds weights[k] * d(objective)/d(theta) into outs[k][offset ...] for k < count, one backward
   // pass shared by every k.

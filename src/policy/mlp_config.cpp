@@ -16,7 +16,6 @@
 
 #include <fmt/format.h>
 
-#include <Eigen/QR>
 #include <cmath>
 #include <cstring>
 #include <fstream>
@@ -53,20 +52,39 @@ struct InitSpec {
 };
 
 // W (rows x cols) with orthonormal rows or columns (whichever there are fewer of) times gain: the
-// Q of a QR of a Gaussian matrix, its columns' signs fixed by R's diagonal so that Q is uniform
-// (Haar), as torch.nn.init.orthogonal_ does. The Gaussian matrix is max x min, filled row by row.
+// Q of the QR of a Gaussian matrix whose R has a positive diagonal, so that Q is uniform (Haar),
+// as torch.nn.init.orthogonal_ makes it. The Gaussian matrix is max x min, filled row by row. Q by
+// modified Gram-Schmidt, each column orthogonalised twice, in plain loops of a fixed order: the
+// same bits for any SIMD width and compiler (Eigen's QR kernels are not; the weights enter a
+// tabular env's logits, its parameters and its stream keys).
 RowMajor Orthogonal(int rows, int cols, double gain, Stream& rng) {
   const int tall = std::max(rows, cols), thin = std::min(rows, cols);
-  RowMajor a(tall, thin);
+  std::vector<std::vector<double>> q(thin, std::vector<double>(tall));  // the columns
   for (int i = 0; i < tall; ++i)
-    for (int j = 0; j < thin; ++j) a(i, j) = rng.Normal();
-  const Eigen::HouseholderQR<Eigen::MatrixXd> qr{Eigen::MatrixXd(a)};
-  Eigen::MatrixXd q = qr.householderQ() * Eigen::MatrixXd::Identity(tall, thin);
-  for (int j = 0; j < thin; ++j)
-    if (qr.matrixQR()(j, j) < 0) q.col(j) = -q.col(j);
-  q *= gain;
-  if (rows >= cols) return q;
-  return q.transpose();
+    for (int j = 0; j < thin; ++j) q[j][i] = rng.Normal();
+  for (int j = 0; j < thin; ++j) {
+    std::vector<double>& v = q[j];
+    for (int pass = 0; pass < 2; ++pass)
+      for (int k = 0; k < j; ++k) {
+        double r = 0;
+        for (int i = 0; i < tall; ++i) r += q[k][i] * v[i];
+        for (int i = 0; i < tall; ++i) v[i] -= r * q[k][i];
+      }
+    double norm2 = 0;
+    for (int i = 0; i < tall; ++i) norm2 += v[i] * v[i];
+    const double inv = 1.0 / std::sqrt(norm2);
+    for (int i = 0; i < tall; ++i) v[i] *= inv;
+  }
+  RowMajor w(rows, cols);
+  for (int i = 0; i < tall; ++i)
+    for (int j = 0; j < thin; ++j) {
+      const double x = gain * q[j][i];
+      if (rows >= cols)
+        w(i, j) = x;
+      else
+        w(j, i) = x;
+    }
+  return w;
 }
 
 // U(-g sqrt(6 / (in + out)), +...), row by row: torch.nn.init.xavier_uniform_.

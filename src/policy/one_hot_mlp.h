@@ -34,9 +34,10 @@ inline OneHotMlpTables OneHotTables(const Mlp& net) {
   for (int s = 0; s < states; ++s) {
     ws.Input().setZero();
     ws.Input()[s] = 1.0;
-    net.Forward(ws);
-    const Eigen::VectorXd z = ws.Output();
-    t.logits.row(s) = z.transpose();
+    net.Forward(ws);  // the activations the Jacobian's backward passes need
+    // The logits in a fixed order (Mlp::ForwardInOrder): they enter the env's parameters and its
+    // stream keys, which must not depend on the build's SIMD width.
+    t.logits.row(s) = net.ForwardInOrder(ws.Input()).transpose();
     for (int a = 0; a < actions; ++a) {  // Backward keeps the activations: one forward pass
       ws.delta.back().setZero();
       ws.delta.back()[a] = 1.0;
