@@ -54,6 +54,19 @@ Batch MakeBatch() {
   return b;
 }
 
+// Eigen splits matrix-matrix products over OpenMP's threads unless told not to: the batched
+// products here run on one, as the rollout's thread would (main() of pgvar sets one for all).
+class OneEigenThread {
+ public:
+  OneEigenThread() : before_(Eigen::nbThreads()) { Eigen::setNbThreads(1); }
+  ~OneEigenThread() { Eigen::setNbThreads(before_); }
+  OneEigenThread(const OneEigenThread&) = delete;
+  OneEigenThread& operator=(const OneEigenThread&) = delete;
+
+ private:
+  int before_;
+};
+
 void ReportSteps(benchmark::State& state) {
   state.counters["seconds_per_step"] =
       benchmark::Counter(static_cast<double>(state.iterations()) * kSteps,
@@ -61,6 +74,7 @@ void ReportSteps(benchmark::State& state) {
 }
 
 void BM_MlpStepwiseChannels(benchmark::State& state) {
+  const OneEigenThread one;
   const Net n = MakeNet();
   const Batch b = MakeBatch();
   Eigen::MatrixXd g0[3], g1[3], g2[3];
@@ -101,6 +115,7 @@ void BM_MlpStepwiseChannels(benchmark::State& state) {
 }
 
 void BM_MlpBatchedChannels(benchmark::State& state) {
+  const OneEigenThread one;
   const Net n = MakeNet();
   const Batch b = MakeBatch();
   Eigen::MatrixXd g0[3], g1[3], g2[3];
@@ -149,6 +164,7 @@ void BM_MlpBatchedChannels(benchmark::State& state) {
 }
 
 void BM_MlpStepwiseForward(benchmark::State& state) {
+  const OneEigenThread one;
   const Net n = MakeNet();
   const Batch b = MakeBatch();
   Eigen::VectorXd h1(kHidden), h2(kHidden), z(2);
@@ -168,6 +184,7 @@ void BM_MlpStepwiseForward(benchmark::State& state) {
 }
 
 void BM_MlpLockStepForward(benchmark::State& state) {
+  const OneEigenThread one;
   constexpr int kLanes = 64;  // episodes stepped together
   const Net n = MakeNet();
   const Batch b = MakeBatch();
