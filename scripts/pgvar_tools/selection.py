@@ -23,6 +23,9 @@ EXCLUSIONS = [
     (r"Group/rtg:1/baseline:0/", "groups without a baseline: the baseline's group does the same and more"),
     (r"(RandomFloor|NormalsFloor)$", "the random-number floors: reference points of the reference run; "
                                      "the history has a reference workload of its own"),
+    (r"BM_TrainIteration/.*(/batch:1/|/in_place:0)", "training's N = 1 and rebuilt-env iterations: the "
+                                                      "before/after figures of the notes; N = 16 in place "
+                                                      "is what pgvar train runs"),
 ]
 
 
