@@ -49,13 +49,19 @@ double TabularMlpOracle::OptimalBaseline(bool reward_to_go, double offset) const
   return b;
 }
 
+// The same estimator for the logits' oracle: b* is the network's, given as a constant.
+EpisodeEstimator TabularMlpOracle::InLogits(const EpisodeEstimator& e) const {
+  EpisodeEstimator out = e;
+  if (e.baseline == ExactBaseline::kOptimal) {
+    out.baseline = ExactBaseline::kConstant;
+    out.constant = OptimalBaseline(e.reward_to_go, e.offset);
+  }
+  return out;
+}
+
 Result<Eigen::MatrixXd> TabularMlpOracle::EpisodeCovariance(const EpisodeEstimator& e) const {
   if (Result<void> ok = FitsInMemory(); !ok) return Missing(ok.error());
-  EpisodeEstimator in_logits = e;
-  if (e.baseline == ExactBaseline::kOptimal) {
-    in_logits.baseline = ExactBaseline::kConstant;
-    in_logits.constant = OptimalBaseline(e.reward_to_go, e.offset);
-  }
+  const EpisodeEstimator in_logits = InLogits(e);
   Result<Eigen::MatrixXd> c = logits_.EpisodeCovariance(in_logits);
   if (!c) return c;
   Eigen::MatrixXd out = m_ * *c * m_.transpose();
@@ -63,11 +69,7 @@ Result<Eigen::MatrixXd> TabularMlpOracle::EpisodeCovariance(const EpisodeEstimat
 }
 
 Result<Eigen::VectorXd> TabularMlpOracle::EpisodeMean(const EpisodeEstimator& e) const {
-  EpisodeEstimator in_logits = e;
-  if (e.baseline == ExactBaseline::kOptimal) {
-    in_logits.baseline = ExactBaseline::kConstant;
-    in_logits.constant = OptimalBaseline(e.reward_to_go, e.offset);
-  }
+  const EpisodeEstimator in_logits = InLogits(e);
   Result<Eigen::VectorXd> g = logits_.EpisodeMean(in_logits);
   if (!g) return g;
   return Eigen::VectorXd(m_ * *g);

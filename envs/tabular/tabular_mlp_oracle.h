@@ -46,6 +46,7 @@ class TabularMlpOracle : public ExactOracle {
 
  private:
   Result<void> FitsInMemory() const;
+  EpisodeEstimator InLogits(const EpisodeEstimator& e) const;
 
   const TabularOracle& logits_;
   Eigen::MatrixXd m_;               // params x states * actions

@@ -96,10 +96,10 @@ class TabularModel final : public EnvModelFor<TabularModel> {
   }
   bool SetPolicyParams(const Eigen::VectorXd& params) override {
     mlp_oracle_.reset();  // it refers to oracle_, rebuilt below
-    SetLogits(params, def_, mlp_);
+    std::optional<OneHotMlpTables> tables = SetLogits(params, def_, mlp_);
     policy_ = TabularSoftmax(TabularLogits(def_));
     oracle_ = TabularOracle(def_);
-    if (mlp_) mlp_oracle_.emplace(oracle_, OneHotTables(*mlp_->Net()).jacobian);
+    if (tables) mlp_oracle_.emplace(oracle_, std::move(tables->jacobian));
     return true;
   }
   // J*: the best time-dependent policy's value by finite-horizon dynamic programming, which a
@@ -148,16 +148,19 @@ class TabularModel final : public EnvModelFor<TabularModel> {
  private:
   // The policy at `params`: the network's (and def.logits its z(s)), or the logits table row by
   // row.
-  static void SetLogits(const Eigen::VectorXd& params, TabularDef& def,
-                        std::optional<MlpPolicyConfig>& mlp) {
+  // Returns the network's tables (one pass makes both), nullopt for the logits table.
+  static std::optional<OneHotMlpTables> SetLogits(const Eigen::VectorXd& params, TabularDef& def,
+                                                  std::optional<MlpPolicyConfig>& mlp) {
     if (mlp) {
       mlp = mlp->WithParams(params);
-      def.logits = OneHotTables(*mlp->Net()).logits;
-      return;
+      OneHotMlpTables tables = OneHotTables(*mlp->Net());
+      def.logits = tables.logits;
+      return tables;
     }
     def.logits.resize(def.states, def.actions);
     for (int s = 0; s < def.states; ++s)
       for (int a = 0; a < def.actions; ++a) def.logits(s, a) = params[s * def.actions + a];
+    return std::nullopt;
   }
 
   // E[T]: the expected number of steps taken, sum_t sum_s d_t(s).
